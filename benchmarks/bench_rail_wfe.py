@@ -1,4 +1,5 @@
-"""Benchmark of the waveguide FE rail: receptances on the default grid, moving Green's function at one speed.
+"""Benchmark of the waveguide FE rail: receptances on the default grid, moving Green's function at one speed
+(refined frequency grid, decay bound, fit).
 
 Prints a small table (figure, seconds, machine, threads) and, with ``--figure``, writes
 ``docs/rail_wfe_receptance.png`` (WFE vs Timoshenko beam receptances, dispersion curves, and the
@@ -132,24 +133,19 @@ def main():
     Y = rail.receptance(F_DEFAULT)
     rows.append(("receptance, 200 freqs 10 Hz-6 kHz", time.perf_counter() - t))
     dt, V = case.dt, case.speed
-    w = rail.green_frequencies(dt)
     t = time.perf_counter()
-    waves = rail.waves(w)
-    rows.append((f"wave expansion, {len(w)} freqs, {waves.n_waves} waves", time.perf_counter() - t))
-    n = rail.decay_steps(dt, 1e-3)
+    waves = rail.green_waves(dt)
+    rows.append((f"refined wave expansion, {len(waves.omega)} freqs, {waves.n_waves} waves",
+                 time.perf_counter() - t))
+    n = rail.decay_steps(dt, 1e-3, waves)
     t = time.perf_counter()
     g = moving_green(waves, V, dt, n)
     rows.append((f"moving Green V={V:.2f} m/s, {n} steps", time.perf_counter() - t))
     if not args.no_fit:
-        for tol in (1e-3, 3e-2):
-            t = time.perf_counter()
-            try:
-                green = fit_exponentials(g, dt, tol=tol)
-                rows.append((f"exponential fit tol {tol:g}: {green.n_terms} terms, "
-                             f"err {green.fit_error.max():.3g}", time.perf_counter() - t))
-            except ValueError as e:
-                best = str(e).split("best relative error ")[-1].split(")")[0]
-                rows.append((f"exponential fit tol {tol:g}: not reached (best {best})", time.perf_counter() - t))
+        t = time.perf_counter()
+        green = fit_exponentials(g, dt, tol=1e-3)
+        rows.append((f"exponential fit tol 1e-3: {green.n_terms} terms, err {green.fit_error.max():.3g}",
+                     time.perf_counter() - t))
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus"
     threads = os.environ.get("OMP_NUM_THREADS", "unset")
     print(f"{'figure':58s} {'seconds':>8s}  machine / threads")

@@ -60,7 +60,8 @@ class Dynamics:
 
 
 @functools.lru_cache(maxsize=32)
-def _case_dynamics(speed: float, dx: float, contact_offset: float, rail_model: str) -> Dynamics:
+def _case_dynamics(speed: float, dx: float, contact_offset: float, rail_model: str,
+                   rail_contact_offset: float) -> Dynamics:
     from .wheel_fe import default_wheel
 
     dt = dx / speed
@@ -70,10 +71,14 @@ def _case_dynamics(speed: float, dx: float, contact_offset: float, rail_model: s
         rail = BeamRail().moving_exponential(speed, dt)
     else:
         from .rail_wfe import WFERail
-        rail = WFERail().moving_exponential(speed, dt)
+        # the rail's directions are those of the force on the rail, -F: its lateral axis points away
+        # from the flange (to the field side), so a gauge-side contact lies at negative section y
+        rail = WFERail(contact_offset=-rail_contact_offset).moving_exponential(speed, dt)
     return Dynamics(wheel.exponential(dt, (2, 3)), rail)
 
 
 def case_dynamics(case: Case) -> Dynamics:
     """Default wheel (FE modes of the 780 mm wheel) and rail of ``case``, on its time grid (cached)."""
-    return _case_dynamics(case.speed, case.dx, case.contact_offset, case.rail_model)
+    # the beam rail does not depend on the rail contact position: do not recompute it per offset
+    rail_offset = case.rail_contact_offset if case.rail_model == "wfe" else 0.0
+    return _case_dynamics(case.speed, case.dx, case.contact_offset, case.rail_model, rail_offset)

@@ -1,17 +1,27 @@
-r"""Fit a sampled Green's function by damped complex exponentials with shared poles (ERA).
+r"""Fit a sampled Green's function by damped complex exponentials with shared poles (time-domain vector fitting).
 
 Model (the representation of :class:`kernels.greens.ExponentialGreen`):
 
 .. math::
-    g_{ij}[m] \approx \mathrm{Re}\sum_{p=1}^{P} R_{p,ij}\, z_p^m + D_{ij}\,\delta_{m0}, \qquad |z_p| < 1.
+    g_{ij}[m] \approx \mathrm{Re}\sum_{p=1}^{P} R_{p,ij}\, z_p^m + D_{ij}\,\delta_{m0}, \qquad |z_p| < 1,
 
-Poles by the Eigensystem Realization Algorithm (Juang & Pappa 1985; the matrix-pencil method of Hua &
-Sarkar 1990 in block form): the block Hankel matrices :math:`H_0 = [g_{a+b+1}]`, :math:`H_1 = [g_{a+b+2}]`
-of the samples m >= 1, the SVD :math:`H_0 = U\Sigma V^H` truncated to order r, and the poles are the
-eigenvalues of :math:`\Sigma_r^{-1/2} U_r^H H_1 V_r \Sigma_r^{-1/2}` (``scipy.linalg.svd``/``eigvals``).
-Poles of a real sequence come in conjugate pairs; one of each pair is kept, poles with
-:math:`|z| \ge 1` are dropped. Residues by real linear least squares on m >= 1; ``g[0]`` is kept exactly
-through ``D``.
+that is, a rational z-transform :math:`G(z) = D' + \sum_p r_p/(z - z_p)` (with the conjugate poles).
+Poles by vector fitting (Gustavsen & Semlyen, IEEE Trans. Power Deliv. 14, 1999) in its time-domain,
+discrete form (Grivet-Talocia, IEEE Microw. Wireless Compon. Lett. 13, 2003): for trial poles
+:math:`a_k` and the real basis :math:`\psi_k(z)` of :math:`1/(z - a_k)` (conjugate pairs combined), the
+weight :math:`\sigma(z) = 1 + \sum_k \tilde c_k \psi_k(z)` and the numerators solve the linear least
+squares problem :math:`\sigma G \approx \sum_k c_{ij,k}\psi_k` sample by sample, m = 1 .. n-1 (the products
+:math:`\psi_k G` are first-order recursive filters of g, ``scipy.signal.lfilter``); the zeros of
+:math:`\sigma`, the eigenvalues of :math:`A - b\tilde c^T` of its real state-space realisation, are the
+next poles (poles outside the unit circle are reflected inside). Ten such relocations from poles spread
+log-uniformly in frequency converge (for a finite mode sum to the exact poles). Residues then by real
+linear least squares on m >= 1; ``g[0]`` is kept exactly through ``D``.
+
+Why vector fitting and not a Hankel-matrix (ERA / matrix-pencil) method: it works on the samples
+themselves, so it fits responses that span several time scales (a sharp 80 Hz rail-on-pad resonance
+and broadband cross-section waves) and responses that are not finite mode sums (waveguide branch
+points), where the Hankel SVD's truncation stalls: on the waveguide rail's moving Green's function the
+matrix pencil stopped at 1.1 % relative error, vector fitting reaches 1e-3 (``tests/test_rail_wfe.py``).
 
 Error measure (stated and returned): for each output direction i,
 
@@ -21,28 +31,99 @@ Error measure (stated and returned): for each output direction i,
 
 which is the RMS relative error of the response :math:`\chi_i` to a white-noise force history with
 independent unit-variance components (the response variance is :math:`\sum_{m,j} g_{ij}[m]^2`). The fit
-is accepted when :math:`\max_i e_i \le` ``tol``. The sequence beyond the n samples is assumed negligible
-(sample long enough).
+is accepted when :math:`\max_i e_i \le` ``tol``; the smallest number of poles tried that meets it is
+returned. The sequence beyond the n samples is assumed negligible (sample long enough).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.signal import lfilter
 
 from . import _validate as v
 from .greens import ExponentialGreen
 
+#: relative imaginary part below which a pole is taken as real
+_REAL = 1e-10
 
-def _orders(max_order):
-    """Trial model orders: every even order to 40, then growing by ~10 %."""
-    r, out = 2, []
-    while r <= max_order:
-        out.append(r)
-        r += 2 if r < 40 else 2 * max(1, int(0.05 * r))
-    if not out or out[-1] != max_order:
-        out.append(max_order)
+
+def _pair_counts(max_terms):
+    """Trial numbers of starting pole pairs: 1..6, then growing by ~25 %."""
+    p, out = 1, []
+    while p <= max_terms:
+        out.append(p)
+        p += 1 if p < 6 else max(1, p // 4)
     return out
+
+
+def _split(poles):
+    """Real poles and the upper member of each complex pair (both exactly as used by the basis)."""
+    poles = np.asarray(poles, dtype=complex)
+    real = np.abs(poles.imag) <= _REAL * np.maximum(1.0, np.abs(poles))
+    return np.sort(poles[real].real), poles[~real & (poles.imag > 0)]
+
+
+def _basis(re, cx, n):
+    r"""Impulse responses (m = 0..n-1) of the real basis: :math:`1/(z-a)` (real a), and
+    :math:`1/(z-a) + 1/(z-\bar a)`, :math:`i/(z-a) - i/(z-\bar a)` per pair; columns (n, n_b)."""
+    m = np.arange(n)
+    mm = np.maximum(m - 1, 0)[:, None]
+    on = (m >= 1)[:, None]
+    pr = np.where(on, re[None, :] ** mm, 0.0)
+    pc = np.where(on, cx[None, :] ** mm, 0.0)
+    return np.concatenate([pr, 2 * pc.real, -2 * pc.imag], axis=1)
+
+
+def _filtered(g, re, cx):
+    r"""Columns :math:`\psi_k * g` (n, n_b) of a real sequence g (n,), as :func:`_basis`."""
+    cols = [lfilter([0.0, 1.0], [1.0, -a], g) for a in re]
+    yc = [lfilter([0.0, 1.0], [1.0, -a], g.astype(complex)) for a in cx]
+    cols += [2 * y.real for y in yc] + [-2 * y.imag for y in yc]
+    return np.stack(cols, axis=1) if cols else np.zeros((len(g), 0))
+
+
+def _realisation(re, cx):
+    """Real (A, b) with sum_k c_k psi_k(z) = c^T (zI - A)^{-1} b (Gustavsen & Semlyen 1999, appendix)."""
+    nr, nc = len(re), len(cx)
+    A = np.zeros((nr + 2 * nc, nr + 2 * nc))
+    b = np.zeros(nr + 2 * nc)
+    A[np.arange(nr), np.arange(nr)] = re
+    b[:nr] = 1.0
+    i0, i1 = nr + np.arange(nc), nr + nc + np.arange(nc)
+    A[i0, i0] = A[i1, i1] = cx.real
+    A[i0, i1] = cx.imag
+    A[i1, i0] = -cx.imag
+    b[i0] = 2.0
+    return A, b
+
+
+def _relocate(y, weights, poles):
+    """One vector-fitting pole relocation for the samples y (n-1, n_e) of m >= 1, weighted per column."""
+    re, cx = _split(poles)
+    n = len(y) + 1
+    Phi = _basis(re, cx, n)[1:]
+    nb = Phi.shape[1]
+    rows, rhs = [], []
+    for e in range(y.shape[1]):
+        # fast VF: the numerator unknowns of each entry are eliminated by a QR of their block
+        M = np.hstack([Phi, -_filtered(np.concatenate([[0.0], y[:, e]]), re, cx)[1:]]) * weights[e]
+        Q, R = np.linalg.qr(M)
+        rows.append(R[nb:, nb:])
+        rhs.append(Q[:, nb:].T @ (y[:, e] * weights[e]))
+    ct = sla.lstsq(np.vstack(rows), np.concatenate(rhs), lapack_driver="gelsy")[0]
+    A, b = _realisation(re, cx)
+    new = sla.eigvals(A - np.outer(b, ct))
+    out = np.abs(new) >= 1.0
+    new[out] = 1.0 / new[out].conj()  # |z| >= 1 would not decay: reflect into the unit disk
+    return np.where(np.abs(new) >= 1.0, new * (1.0 - 1e-12), new)
+
+
+def _starting_poles(n_pairs, n, dt):
+    """Conjugate pole pairs log-spaced from 1/(n dt) to just below the Nyquist frequency, 1 % damped."""
+    beta = np.geomspace(2 * np.pi / (n * dt), 0.98 * np.pi / dt, n_pairs)
+    z = np.exp((-beta / 100 + 1j * beta) * dt)
+    return np.concatenate([z, z.conj()])
 
 
 def _residues(g, z):
@@ -71,7 +152,7 @@ def fit_errors(g, green: ExponentialGreen) -> np.ndarray:
 
 
 def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
-                     directions=(2, 3), hankel_rows: int | None = None) -> ExponentialGreen:
+                     directions=(2, 3), iterations: int = 10) -> ExponentialGreen:
     r"""Fit ``g`` (n, ni, nj) by :math:`\mathrm{Re}\sum_p R_p z_p^m + D\delta_{m0}` with shared poles.
 
     Parameters
@@ -86,9 +167,8 @@ def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
         Most exponential terms (poles with Im z >= 0) allowed.
     directions : tuple of int
         Directions of rows/columns, stored on the result.
-    hankel_rows : int, optional
-        Block rows of the Hankel matrix (default: enough for ``max_terms`` and at least a tenth of the
-        samples, at most half of them).
+    iterations : int
+        Vector-fitting pole relocations per trial order.
 
     Returns
     -------
@@ -103,6 +183,7 @@ def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
     dt = v.positive("dt", dt)
     tol = v.real("tol", tol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
     max_terms = v.integer("max_terms", max_terms, lo=1)
+    iterations = v.integer("iterations", iterations, lo=1)
     g = np.asarray(g, dtype=float)
     if g.ndim != 3 or g.shape[1] != len(directions) or g.shape[2] != len(directions):
         raise ValueError(f"g has shape {g.shape}, expected (n, {len(directions)}, {len(directions)})")
@@ -111,25 +192,23 @@ def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
     if n < 8:
         raise ValueError(f"g has n = {n} samples, expected >= 8")
     y = g[1:]
-    N = len(y) - 1  # the shifted Hankel matrix needs one more sample
-    # the Hankel window must span a good part of the decay, not just enough rows for the order
-    L = hankel_rows or min(N // 2, max(2 * max_terms // ni + 10, 50, n // 10))
-    L = v.integer("hankel_rows", L, lo=1, hi=N - 1)
-    M = N - L + 1
-    idx = np.arange(L)[:, None] + np.arange(M)[None, :]
-    H0 = y[idx].transpose(0, 2, 1, 3).reshape(L * ni, M * nj)
-    H1 = y[idx + 1].transpose(0, 2, 1, 3).reshape(L * ni, M * nj)
-    U, S, Vh = sla.svd(H0, full_matrices=False, lapack_driver="gesdd")
-    keep = S > S[0] * 1e-13
-    U, S, Vh = U[:, keep], S[:, None][keep, 0], Vh[keep]
-    Aful = (U.T @ H1 @ Vh.T)
     norm = np.sqrt((g ** 2).sum(axis=(0, 2)))
     norm = np.where(norm > 0, norm, 1.0)
+    live = [(i, j) for i in range(ni) for j in range(nj) if np.any(y[:, i, j] != 0)]
+    if not live:  # a zero Green's function (a rigid body) needs no terms
+        green = ExponentialGreen(np.zeros(0, complex), np.zeros((0, ni, nj), complex), g[0], dt,
+                                 tuple(directions))
+        object.__setattr__(green, "fit_error", np.zeros(ni))
+        return green
+    ys = np.stack([y[:, i, j] for i, j in live], axis=1)
+    weights = np.array([1.0 / norm[i] for i, _ in live])  # relative error per output direction
     best = (np.inf, 0)
-    for r in _orders(min(2 * max_terms, len(S))):
-        sr = 1.0 / np.sqrt(S[:r])
-        z = sla.eigvals(sr[:, None] * Aful[:r, :r] * sr[None, :])
-        z = z[(z.imag >= -1e-12) & (np.abs(z) < 1.0)]
+    for pairs in _pair_counts(max_terms):
+        poles = _starting_poles(pairs, n, dt)
+        for _ in range(iterations):
+            poles = _relocate(ys, weights, poles)
+        re, cx = _split(poles)
+        z = np.concatenate([re.astype(complex), cx])
         z = z[np.abs(z) > 1e-300]
         if len(z) == 0 or len(z) > max_terms:
             continue

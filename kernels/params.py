@@ -123,8 +123,14 @@ class Case:
     contact_offset : float
         Lateral position of the contact point on the wheel tread, from the nominal rolling circle,
         positive towards the flange, m.
+    rail_contact_offset : float
+        Lateral position of the contact point on the rail head from its centre line, positive towards
+        the gauge side, m (the wheel's flange side, so a centred wheelset, whose nominal rolling circle
+        runs over the rail centre line, has ``rail_contact_offset = contact_offset``); within the
+        BV50-like head, +-35 mm. Only the waveguide rail resolves it (the beam rail has no torsion).
     rail_model : str
-        ``"beam"`` (Timoshenko beams on a pad) or ``"wfe"`` (waveguide FE rail).
+        ``"wfe"`` (default: the seed's waveguide FE rail, :class:`kernels.rail_wfe.WFERail`) or
+        ``"beam"`` (Timoshenko beams on a pad: the fast option and the cross-check).
     tangential_stiffness_factor : float
         SPOINT: tangential contact stiffness / normal contact stiffness (seed: 1.2, after [12]).
     seed_force : float
@@ -147,7 +153,8 @@ class Case:
     duration: float = 0.5
     model: str = "spoint"
     contact_offset: float = 0.0
-    rail_model: str = "beam"
+    rail_contact_offset: float = 0.0
+    rail_model: str = "wfe"
     tangential_stiffness_factor: float = 1.2
     seed_force: float = 100.0
     material: Material = field(default_factory=Material)
@@ -165,6 +172,8 @@ class Case:
         v.choice("Case.model", self.model, MODELS)
         # the tread of the default wheel profile (kernels.wheel_profile.WheelProfile().tread)
         v.real("Case.contact_offset", self.contact_offset, lo=-0.065, hi=0.035)
+        # half the head width of the default rail section (kernels.rail_section.RailSection().head_width)
+        v.real("Case.rail_contact_offset", self.rail_contact_offset, lo=-0.035, hi=0.035)
         v.choice("Case.rail_model", self.rail_model, RAIL_MODELS)
         v.positive("Case.tangential_stiffness_factor", self.tangential_stiffness_factor)
         v.real("Case.seed_force", self.seed_force)

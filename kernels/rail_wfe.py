@@ -61,6 +61,12 @@ lateral position of the contact point from the head centre line, positive along 
 at +y twists the section about its shear centre (low in the web, below the head), the head top moves
 towards +y.
 
+Moving Green's function (:meth:`WFERail.moving_exponential`): the wave expansion on a frequency grid
+refined where the point receptance is sharp (:meth:`WFERail.green_waves`; the lateral rail-on-pad
+resonance of the seed's soft pad is 5 Hz wide at 80 Hz), the Filon quadrature of
+:func:`kernels.moving_green.moving_green` over as many steps as the slowest resonance needs
+(:meth:`WFERail.decay_steps`), then the vector fit of :func:`kernels.expfit.fit_exponentials`.
+
 Damping (assumptions): rail steel with a constant (hysteretic) loss factor ``rail_loss_factor`` (0.02,
 the value TWINS-type rail models use); the pad with the damping law and loss factor of its
 :class:`kernels.rail_beam.RailPad` applied to its modulus (viscous by default:
@@ -70,7 +76,8 @@ the value TWINS-type rail models use); the pad with the damping law and loss fac
 from __future__ import annotations
 
 import functools
-import warnings
+import json
+from pathlib import Path
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,7 +92,11 @@ from .rail_beam import BeamRail, RailPad
 from .rail_section import RailSection, SectionMesh, section_properties
 
 #: cache format version: bump when the model changes, so stale disk caches are not reused
-CACHE_VERSION = 1
+CACHE_VERSION = 2
+#: the default rail's fitted moving Green's function at the seed's speed and dt, shipped with the package
+#: (4-6 min to compute on 2 cores); regenerate with :func:`write_default_green` when the model changes
+#: (``tests/test_rail_wfe.py`` recomputes it and fails when it is stale)
+DEFAULT_GREEN_PATH = Path(__file__).parent / "data" / "wfe_rail_green_50kmh.npz"
 
 
 # ---------------------------------------------------------------------------------------- matrices
@@ -485,21 +496,38 @@ class WFERail:
         Holds the waves that are not near field (:meth:`near_field_weight` > 0 at some frequency).
         """
         w = v.array("omega", np.atleast_1d(omega), shape=(None,), lo=0.0, lo_open=True)
-        n_f = len(self._families())
-        ks, As = [[] for _ in range(n_f)], [[] for _ in range(n_f)]
-        for wi in w:
-            for j, (k, A) in enumerate(self._solve(wi)):
-                ks[j].append(k)
-                As[j].append(A)
+        return self._expansion(w, [self._solve(wi) for wi in w], track)
+
+    def _expansion(self, w, solutions, track=True) -> WaveExpansion:
+        """:class:`WaveExpansion` from the per-frequency solutions ``[[(kappa, A) per family] per omega]``."""
         k_all, A_all = [], []
-        for j in range(n_f):
-            k, A = np.array(ks[j]), np.array(As[j])
+        for j in range(len(self._families())):
+            k = np.array([sol[j][0] for sol in solutions])
+            A = np.array([sol[j][1] for sol in solutions])
             if track:
                 k, A = track_waves(w, k, A)
             keep = np.any(self.near_field_weight(k) > 0, axis=0)  # near-field branches carry nothing
             k_all.append(k[:, keep])
             A_all.append(A[:, keep])
         return WaveExpansion(w, np.concatenate(k_all, axis=1), np.concatenate(A_all, axis=1), self.directions)
+
+    def green_waves(self, dt: float, rtol: float = 3e-4, rounds: int = 8) -> WaveExpansion:
+        r"""Wave expansion on a frequency grid refined until the moving Green's function is resolved.
+
+        Starts from :meth:`green_frequencies` (dt) and bisects, up to ``rounds`` times, every interval
+        below ``f_max`` whose linear-interpolation error would carry more than its share of the
+        allowed L2 error. By Parseval the L2 norm of g is that of :math:`H = Y(0,\omega)\,Z(\omega)`,
+        :math:`|Z| = |2\sin(\omega\Delta t/2)/\omega|` (the step average); an interval of width h has
+        the interpolation error :math:`|H''| h^2/8` (second divided differences), and is bisected when
+        :math:`|H''|^2 h^5/64 > \mathrm{rtol}^2 \int|H|^2 d\omega / N_{intervals}` for some direction.
+        Needed because the lateral rail-on-pad resonance (80 Hz, 5 Hz wide with the seed's soft pad)
+        is far narrower than the waves' cut-ons: on the unrefined 10 Hz grid the lateral g was 14 % off
+        (L2, against a grid four times finer everywhere).
+        """
+        dt = v.positive("dt", dt)
+        rtol = v.real("rtol", rtol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        rounds = v.integer("rounds", rounds, lo=0)
+        return _green_waves(self, dt, rtol, rounds)  # cached: the decay bound and g both need it
 
     def receptance(self, f, x: float = 0.0) -> np.ndarray:
         """Transfer receptance Y_ij(x, f), shape (n_f, 2, 2), m/N, at frequencies ``f`` (Hz, >= 0), distance x (m)."""
@@ -532,39 +560,83 @@ class WFERail:
     def moving_green(self, V: float, dt: float, n: int, omega=None) -> np.ndarray:
         """Moving Green's function g[m] (n, 2, 2), m/N, via :func:`kernels.moving_green.moving_green`.
 
-        ``omega`` (rad/s) defaults to :meth:`green_frequencies` (dt).
+        On the grid ``omega`` (rad/s) if given, else on the refined grid of :meth:`green_waves` (dt).
         """
-        w = self.green_frequencies(dt) if omega is None else omega
-        return moving_green(self.waves(w), V, dt, n)
+        waves = self.green_waves(dt) if omega is None else self.waves(omega)
+        return moving_green(waves, V, dt, n)
 
-    def decay_steps(self, dt: float, tol: float, duration_min: float = 0.02) -> int:
+    def decay_steps(self, dt: float, tol: float, waves: WaveExpansion | None = None,
+                    duration_min: float = 0.02) -> int:
         r"""Steps after which the moving Green's function has decayed below ``tol`` (a bound).
 
-        The slowest decay is that of a cross-section wave at its cut-on (zero group velocity), damped by
-        the steel only: rate :math:`\eta\,\omega_c/2`, with :math:`\omega_c = 2\pi\cdot 500` Hz below the
-        lowest such cut-on; a factor 1.5 of margin, and at least ``duration_min`` seconds.
+        Two slow decays: a cross-section wave at its cut-on (zero group velocity), damped by the steel
+        only, rate :math:`\eta\,\omega_c/2` with :math:`\omega_c = 2\pi\cdot 500` Hz below the lowest
+        such cut-on; and the rail-on-pad resonances below 500 Hz, whose rate is half their half-power
+        bandwidth :math:`\Delta\omega/2`, measured on the point receptance of ``waves`` (default
+        :meth:`green_waves` (dt)) -- the lateral one is the slowest (seed pad: 80 Hz, about 16 1/s).
+        A factor 1.5 of margin, and at least ``duration_min`` seconds.
         """
         dt = v.positive("dt", dt)
         tol = v.real("tol", tol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        waves = self.green_waves(dt) if waves is None else waves
         rate = 0.5 * self.rail_loss_factor * 2 * np.pi * 500.0
+        Y = waves.receptance(0.0)
+        low = waves.omega < 2 * np.pi * 500.0
+        for d in range(Y.shape[1]):
+            a, w = np.abs(Y[low, d, d]), waves.omega[low]
+            k = int(np.argmax(a))
+            if 0 < k < len(a) - 1:
+                level = a[k] / np.sqrt(2.0)
+                lo_i = k - np.argmax(a[k::-1] < level)       # last node below the level on either side
+                hi_i = k + np.argmax(a[k:] < level)
+                if a[lo_i] < level and a[hi_i] < level:
+                    # linear interpolation of the two crossings
+                    w_lo = np.interp(level, [a[lo_i], a[lo_i + 1]], [w[lo_i], w[lo_i + 1]])
+                    w_hi = np.interp(level, [a[hi_i], a[hi_i - 1]], [w[hi_i], w[hi_i - 1]])
+                    rate = min(rate, 0.5 * (w_hi - w_lo))
         steps = int(np.ceil(1.5 * np.log(1.0 / tol) / (rate * dt)))
         return max(steps, int(np.ceil(duration_min / dt)))
 
     def moving_exponential(self, V: float, dt: float, tol: float = 1e-3, *,
                            disk_cache: bool = True) -> ExponentialGreen:
-        """The moving Green's function fitted by damped exponentials to ``tol``.
-
-        Where :func:`kernels.expfit.fit_exponentials` cannot reach ``tol`` (measured: the default rail at
-        the seed's dt = 36 us reaches 1.9 %), the tolerance is relaxed by factors of 3 up to 5 % with a
-        ``RuntimeWarning``; the achieved errors are in ``fit_error`` of the result.
+        """The moving Green's function (on the refined grid of :meth:`green_waves`) fitted by damped
+        exponentials to ``tol`` (:func:`kernels.expfit.fit_exponentials`; measured for the default rail at
+        the seed's dt = 36 us: see ``tests/test_rail_wfe.py``).
 
         Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as ``.npz`` in the folder
-        ``$CURVE_SQUEAL_CACHE`` (default ``~/.cache/curve-squeal``), so a sweep computes it once.
+        ``$CURVE_SQUEAL_CACHE`` (default ``~/.cache/curve-squeal``), so a sweep computes it once; the
+        default rail at the default case's speed and dt is read from :data:`DEFAULT_GREEN_PATH`.
         """
         return _moving_exponential(self, float(V), float(dt), float(tol), bool(disk_cache))
 
 
 # ---------------------------------------------------------------------------------------- caches
+
+@functools.lru_cache(maxsize=4)
+def _green_waves(rail: WFERail, dt: float, rtol: float, rounds: int) -> WaveExpansion:
+    w = rail.green_frequencies(dt)
+    sols = [rail._solve(wi) for wi in w]
+    top = 2 * np.pi * rail.f_max
+    for _ in range(rounds):
+        Y = np.array([sum(A.sum(axis=0) for _, A in sol) for sol in sols])  # (n_w, 2, 2)
+        H = Y * np.abs(2 * np.sin(0.5 * w * dt) / w)[:, None, None]
+        h = np.diff(w)
+        slope = np.diff(H, axis=0) / h[:, None, None]
+        d2 = np.zeros_like(H)
+        d2[1:-1] = 2 * np.diff(slope, axis=0) / (h[1:] + h[:-1])[:, None, None]
+        curv = np.maximum(np.abs(d2[:-1]), np.abs(d2[1:]))  # per interval, (n_w - 1, 2, 2)
+        err2 = (curv ** 2).sum(axis=2) * (h ** 5 / 64)[:, None]  # per interval and output
+        total = ((np.abs(H[:-1]) ** 2 + np.abs(H[1:]) ** 2).sum(axis=2) * (0.5 * h)[:, None]).sum(axis=0)
+        bad = np.any(err2 > rtol ** 2 * total[None, :] / len(h), axis=1) & (w[1:] <= top)
+        if not bad.any():
+            break
+        mid = 0.5 * (w[:-1] + w[1:])[bad]
+        w = np.concatenate([w, mid])
+        sols = sols + [rail._solve(wi) for wi in mid]
+        order = np.argsort(w, kind="stable")
+        w, sols = w[order], [sols[i] for i in order]
+    return rail._expansion(w, sols)
+
 
 @functools.lru_cache(maxsize=8)
 def _mesh(section: RailSection, pad_thickness: float) -> SectionMesh:
@@ -602,7 +674,36 @@ def _waveguides(section, pad_thickness, pad_E, pad_nu, pad_rho, material, offset
 
 
 def _green_arrays(green: ExponentialGreen) -> dict:
-    return dict(z=green.z, R=green.R, D=green.D, dt=green.dt, directions=np.array(green.directions))
+    return dict(z=green.z, R=green.R, D=green.D, dt=green.dt, directions=np.array(green.directions),
+                fit_error=green.fit_error)
+
+
+def _from_arrays(d) -> ExponentialGreen:
+    green = ExponentialGreen(d["z"], d["R"], d["D"], float(d["dt"]), tuple(int(i) for i in d["directions"]))
+    object.__setattr__(green, "fit_error", np.asarray(d["fit_error"]))
+    return green
+
+
+def _shipped_key(rail: WFERail, V: float, dt: float, tol: float) -> str:
+    return json.dumps([CACHE_VERSION, repr(rail), repr(V), repr(dt), repr(tol)])
+
+
+def default_green_inputs():
+    """(rail, V, dt, tol) of :data:`DEFAULT_GREEN_PATH`: the default rail at the default case's speed and dt."""
+    from .params import default_case
+
+    case = default_case()
+    return WFERail(), float(case.speed), float(case.dt), 1e-3
+
+
+def write_default_green(path=None) -> Path:
+    """Compute the default rail's fitted moving Green's function (no caches) and write it as ``.npz``."""
+    path = DEFAULT_GREEN_PATH if path is None else Path(path)
+    rail, V, dt, tol = default_green_inputs()
+    green = _moving_exponential(rail, V, dt, tol, False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, key=np.asarray(_shipped_key(rail, V, dt, tol)), **_green_arrays(green))
+    return path
 
 
 @functools.lru_cache(maxsize=32)
@@ -610,27 +711,18 @@ def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cac
     from .expfit import fit_exponentials
 
     if disk_cache:
-        from . import expfit, moving_green, rail_section, rail_wfe
+        from . import expfit, rail_section, rail_wfe
+        from . import moving_green as moving_green_module
         from .cache import npz_cached
 
+        if DEFAULT_GREEN_PATH.is_file():
+            with np.load(DEFAULT_GREEN_PATH) as f:
+                if str(f["key"]) == _shipped_key(rail, V, dt, tol):
+                    return _from_arrays(f)
         d = npz_cached("wfe_moving_green", (CACHE_VERSION, rail, V, dt, tol),
                        lambda: _green_arrays(_moving_exponential(rail, V, dt, tol, False)),
-                       rail_wfe, rail_section, moving_green, expfit)
-        return ExponentialGreen(d["z"], d["R"], d["D"], float(d["dt"]), tuple(int(i) for i in d["directions"]))
-    n = rail.decay_steps(dt, tol)
-    g = rail.moving_green(V, dt, n)
-    # the WFE response has branch points at the cut-ons (not a finite sum of exponentials): where tol is
-    # out of reach of fit_exponentials, relax it in steps of 3 up to 5 % and say so
-    trial = tol
-    while True:
-        try:
-            green = fit_exponentials(g, dt, tol=trial, directions=rail.directions)
-            break
-        except ValueError:
-            if trial >= 0.05:
-                raise
-            trial = min(3 * trial, 0.05)
-    if trial > tol:
-        warnings.warn(f"WFERail.moving_exponential: tol = {tol:g} not reachable, fitted to {trial:g} "
-                      f"(errors {np.round(green.fit_error, 4)})", RuntimeWarning, stacklevel=3)
-    return green
+                       rail_wfe, rail_section, moving_green_module, expfit)
+        return _from_arrays(d)
+    waves = rail.green_waves(dt)
+    n = rail.decay_steps(dt, tol, waves)
+    return fit_exponentials(moving_green(waves, V, dt, n), dt, tol=tol, directions=rail.directions)

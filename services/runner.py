@@ -34,7 +34,7 @@ from . import store as st
 from .progress import Progress
 
 # dynamics-sharing fields, in the order cases are grouped by
-_GROUP_FIELDS = ("rail_model", "dx", "speed", "contact_offset")
+_GROUP_FIELDS = ("rail_model", "dx", "speed", "contact_offset", "rail_contact_offset")
 
 
 @dataclass

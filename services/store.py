@@ -3,7 +3,8 @@
 Layout (dimension ``case``, one entry per simulated case, in run order)::
 
     coordinates  case (int 0..n-1), case_key (str), one per Case parameter: speed, dx, preload, gx,
-                 gy, gw, mu, duration, model (str), contact_offset, rail_model (str),
+                 gy, gw, mu, duration, model (str), contact_offset, rail_contact_offset,
+                 rail_model (str),
                  tangential_stiffness_factor, ..., material_E, material_nu, material_rho,
                  geometry_wheel_radius, geometry_rail_crown_radius, geometry_wheel_profile_radius
     data         every metric of kernels.metrics.METRICS (float64, NaN until done), status (int8:
@@ -51,6 +52,8 @@ PARAMETER_ATTRS = {
     "duration": ("s", "simulated time"),
     "model": ("1", "contact model"),
     "contact_offset": ("m", "lateral contact position on the tread from the rolling circle"),
+    "rail_contact_offset": ("m", "lateral contact position on the rail head from its centre line, "
+                                 "positive towards the gauge side"),
     "rail_model": ("1", "rail model"),
     "tangential_stiffness_factor": ("1", "SPOINT tangential over normal contact stiffness"),
     "seed_force": ("N", "initial lateral force perturbation"),

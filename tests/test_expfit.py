@@ -52,7 +52,7 @@ def test_unreachable_tolerance_raises():
 @pytest.mark.parametrize("kw,match", [
     (dict(tol=0.0), "tol"), (dict(tol=1.5), "tol"), (dict(dt=-1.0), "dt"), (dict(max_terms=0), "max_terms"),
     (dict(g=np.zeros((100, 3, 3))), "g has shape"), (dict(g=np.zeros((4, 2, 2))), "g has n"),
-    (dict(g=np.full((50, 2, 2), np.nan)), "g contains"), (dict(hankel_rows=10 ** 6), "hankel_rows"),
+    (dict(g=np.full((50, 2, 2), np.nan)), "g contains"), (dict(iterations=0), "iterations"),
 ])
 def test_bad_input(kw, match):
     args = dict(g=_modes().green(DT, 100), dt=DT) | kw

@@ -112,7 +112,7 @@ def test_exponential_green_bad_input(kw, match):
 
 @pytest.mark.parametrize("field,value", [
     ("speed", 0.0), ("dx", -1e-3), ("preload", np.nan), ("gy", 2.0), ("mu", -0.1), ("duration", 0.0),
-    ("model", "hertz"), ("rail_model", "string"), ("contact_offset", 0.2),
+    ("model", "hertz"), ("rail_model", "string"), ("contact_offset", 0.2), ("rail_contact_offset", -0.04),
     ("tangential_stiffness_factor", 0.0), ("material", 1.0), ("geometry", None),
 ])
 def test_case_bad_input(field, value):

@@ -230,6 +230,84 @@ def test_moving_exponential_is_cached_on_disk(coarse_waves, tmp_path, monkeypatc
     assert again is not green and np.array_equal(again.z, green.z) and np.array_equal(again.R, green.R)
 
 
+def _rel_l2(g, ref):
+    return np.sqrt(((g - ref) ** 2).sum(axis=(0, 2)) / (ref ** 2).sum(axis=(0, 2)))
+
+
+@pytest.mark.slow
+def test_refined_grid_resolves_the_moving_green_function():
+    # the coarse mesh has the same sharp 80 Hz lateral rail-on-pad resonance as the default rail
+    rail, dt, V, n = WFERail(section=COARSE, f_max=1500.0), 2e-4, 5.0, 2500
+    fine = rail.green_frequencies(dt, f_fine=0.25, rel=1e-3, rel_high=0.01)  # uniformly ~20x finer
+    ref = moving_green(rail.waves(fine), V, dt, n)
+    refined = rail.green_waves(dt, rtol=3e-4)
+    plain = moving_green(rail.waves(rail.green_frequencies(dt)), V, dt, n)
+    e_refined = _rel_l2(moving_green(refined, V, dt, n), ref)
+    e_plain = _rel_l2(plain, ref)
+    assert len(refined.omega) < len(fine) / 4       # refined only where needed
+    assert e_refined.max() < 1e-3, e_refined
+    assert e_plain[0] > 10 * e_refined[0], e_plain  # the 10 Hz grid misses the lateral resonance
+
+
+@pytest.fixture(scope="module")
+def default_rail_green():
+    """The default rail at the seed's speed and dt: refined waves, g, and the fit (the expensive one)."""
+    rail = WFERail()
+    V = 50 / 3.6
+    dt = 0.5e-3 / V
+    waves = rail.green_waves(dt)
+    n = rail.decay_steps(dt, 1e-3, waves)
+    g = moving_green(waves, V, dt, n + n // 2)  # half as much again, to check the tail has gone
+    return rail, V, dt, n, g, rail.moving_exponential(V, dt)
+
+
+@pytest.mark.slow
+def test_default_rail_moving_green_decays_within_its_bound(default_rail_green):
+    rail, V, dt, n, g, _ = default_rail_green
+    # the lateral rail-on-pad resonance sets the bound (about 16 1/s, 0.4 s), not the steel cut-ons
+    assert n * dt > 0.3
+    tail = np.sqrt((g[n:] ** 2).sum(axis=(0, 2)) / (g ** 2).sum(axis=(0, 2)))
+    assert tail.max() < 1e-3, tail  # measured 2.8e-4 (lateral), 9e-8 (vertical)
+
+
+@pytest.mark.slow
+def test_default_rail_fit_reproduces_the_convolution_within_1e_3(default_rail_green):
+    from kernels.expfit import fit_errors
+    from kernels.greens import direct_convolution
+
+    rail, V, dt, n, g, green = default_rail_green
+    assert fit_errors(g[:n], green).max() <= 1e-3
+    assert green.n_terms <= 60                      # O(terms) per step stays cheap
+    F = np.random.default_rng(7).standard_normal((2 * n, 2))
+    ref = direct_convolution(g, F)
+    err = np.linalg.norm(green.convolve(F) - ref, axis=0) / np.linalg.norm(ref, axis=0)
+    assert err.max() <= 1e-3, err
+
+
+def test_case_rail_contact_offset_reaches_the_waveguide_mirrored(monkeypatch):
+    """The rail's directions are those of the force on the rail: its lateral axis points to the field side."""
+    from kernels import dynamics
+    from kernels.params import default_case
+    from kernels.rail_beam import BeamRail
+
+    seen = []
+
+    def spy(self, V, dt, tol=1e-3, **kw):
+        seen.append(self.contact_offset)
+        return BeamRail().moving_exponential(V, dt)
+
+    monkeypatch.setattr(WFERail, "moving_exponential", spy)
+    dynamics._case_dynamics.cache_clear()
+    try:
+        dynamics.case_dynamics(default_case(rail_model="wfe", rail_contact_offset=0.01))
+        a = dynamics.case_dynamics(default_case(rail_model="beam", rail_contact_offset=0.01))
+        b = dynamics.case_dynamics(default_case(rail_model="beam", rail_contact_offset=-0.02))
+    finally:
+        dynamics._case_dynamics.cache_clear()
+    assert seen == [-0.01]
+    assert a is b  # the beam rail has no torsion: one Green's function for every rail offset
+
+
 # ---------------------------------------------------------------------------------------- bad input
 
 @pytest.mark.parametrize("kwargs, field", [
