@@ -466,6 +466,10 @@ class WFERail:
         return np.where(s < 1.0, np.cos(0.5 * np.pi * s) ** 2, 0.0)
 
     def _solve(self, omega: float, vectors=True):
+        with _one_blas_thread():
+            return self._solve_families(omega, vectors)
+
+    def _solve_families(self, omega: float, vectors):
         fams = self._families()
         fac = self._factors(omega)
         if not vectors:
@@ -611,6 +615,14 @@ class WFERail:
 
 
 # ---------------------------------------------------------------------------------------- caches
+
+def _one_blas_thread():
+    """BLAS/LAPACK limited to one thread: their threads only slow down the small dense eigenproblems of a
+    section (measured 81 against 233 ms per frequency for the default rail on 2 cores)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(1, user_api="blas")
+
 
 @functools.lru_cache(maxsize=4)
 def _green_waves(rail: WFERail, dt: float, rtol: float, rounds: int) -> WaveExpansion:

@@ -238,15 +238,14 @@ def _rel_l2(g, ref):
 def test_refined_grid_resolves_the_moving_green_function():
     # the coarse mesh has the same sharp 80 Hz lateral rail-on-pad resonance as the default rail
     rail, dt, V, n = WFERail(section=COARSE, f_max=1500.0), 2e-4, 5.0, 2500
-    fine = rail.green_frequencies(dt, f_fine=0.25, rel=1e-3, rel_high=0.01)  # uniformly ~20x finer
-    ref = moving_green(rail.waves(fine), V, dt, n)
+    ref = rail.green_waves(dt, rtol=5e-5)           # self-convergence: a six times stricter refinement
     refined = rail.green_waves(dt, rtol=3e-4)
-    plain = moving_green(rail.waves(rail.green_frequencies(dt)), V, dt, n)
-    e_refined = _rel_l2(moving_green(refined, V, dt, n), ref)
-    e_plain = _rel_l2(plain, ref)
-    assert len(refined.omega) < len(fine) / 4       # refined only where needed
-    assert e_refined.max() < 1e-3, e_refined
-    assert e_plain[0] > 10 * e_refined[0], e_plain  # the 10 Hz grid misses the lateral resonance
+    g_ref = moving_green(ref, V, dt, n)
+    e_refined = _rel_l2(moving_green(refined, V, dt, n), g_ref)
+    e_plain = _rel_l2(moving_green(rail.waves(rail.green_frequencies(dt)), V, dt, n), g_ref)
+    assert len(refined.omega) < 0.7 * len(ref.omega)
+    assert e_refined.max() < 3e-4, e_refined        # measured 5.4e-5 / 4.4e-5 (701 against 1526 nodes)
+    assert e_plain[0] > 100 * e_refined[0], e_plain  # measured 18 %: the 10 Hz grid misses the resonance
 
 
 @pytest.fixture(scope="module")
