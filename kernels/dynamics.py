@@ -73,7 +73,8 @@ def _case_dynamics(speed: float, dx: float, contact_offset: float, rail_model: s
         from .rail_wfe import WFERail
         # the rail's directions are those of the force on the rail, -F: its lateral axis points away
         # from the flange (to the field side), so a gauge-side contact lies at negative section y
-        rail = WFERail(contact_offset=-rail_contact_offset).moving_exponential(speed, dt)
+        # (0.0 - x, not -x: -0.0 would be another key than the shipped default rail's 0.0)
+        rail = WFERail(contact_offset=0.0 - rail_contact_offset).moving_exponential(speed, dt)
     return Dynamics(wheel.exponential(dt, (2, 3)), rail)
 
 
