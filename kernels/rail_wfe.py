@@ -525,8 +525,8 @@ class WFERail:
         the interpolation error :math:`|H''| h^2/8` (second divided differences), and is bisected when
         :math:`|H''|^2 h^5/64 > \mathrm{rtol}^2 \int|H|^2 d\omega / N_{intervals}` for some direction.
         Needed because the lateral rail-on-pad resonance (80 Hz, 5 Hz wide with the seed's soft pad)
-        is far narrower than the waves' cut-ons: on the unrefined 10 Hz grid the lateral g was 14 % off
-        (L2, against a grid four times finer everywhere).
+        is far narrower than the waves' cut-ons: on the unrefined 10 Hz grid the lateral g was 15.8 % off
+        (L2, against a three times stricter refinement; a grid four times finer everywhere: 2.1 %).
         """
         dt = v.positive("dt", dt)
         rtol = v.real("rtol", rtol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
