@@ -1,6 +1,6 @@
 """Throughput of the Taichi batch kernels (issue 7) against the single-case numpy reference.
 
-    python benchmarks/bench_batch.py [--cases 10000] [--duration 0.5] [--threads 2] [--model spoint]
+    python benchmarks/bench_batch.py [--cases 10000] [--duration 0.5] [--threads 2] [--model spoint] [--rail wfe]
 
 Prints case-steps per second, the wall time of the whole batch, the speed-up over the numpy reference
 measured in the same run (on a few cases), and the scaling with batch size. Cases form a mu x gy grid
@@ -19,12 +19,14 @@ import numpy as np  # noqa: E402
 
 from kernels import (Dynamics, ModalWheel, case_dynamics, default_case, default_wheel,  # noqa: E402
                      friction_curve_for, simulate, simulate_batch)
+from kernels.params import RAIL_MODELS  # noqa: E402
 
 
-def grid(n, duration):
+def grid(n, duration, rail_model):
     mus = (0.3, 0.4, 0.5, 0.6)
     gys = np.linspace(-0.05, -0.001, int(np.ceil(n / len(mus))))
-    return [default_case(mu=mu, gy=float(gy), duration=duration) for mu in mus for gy in gys][:n]
+    return [default_case(mu=mu, gy=float(gy), duration=duration, rail_model=rail_model)
+            for mu in mus for gy in gys][:n]
 
 
 def main():
@@ -33,19 +35,20 @@ def main():
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--model", default="spoint", choices=("spoint", "fastsim"))
+    ap.add_argument("--rail", default=default_case().rail_model, choices=RAIL_MODELS)
     ap.add_argument("--reference-cases", type=int, default=2)
     ap.add_argument("--scaling", type=int, nargs="*", default=[100, 1000])
     ap.add_argument("--modes", type=int, nargs="*", default=[],
                     help="also time the whole batch with only the first K wheel modes (rail unchanged)")
     args = ap.parse_args()
 
-    cases = grid(args.cases, args.duration)
+    cases = grid(args.cases, args.duration, args.rail)
     dyn = case_dynamics(cases[0])
     for c in cases[:: max(1, len(cases) // 4)]:
         friction_curve_for(c)  # derived once and cached: not kernel time
     steps = cases[0].n_steps
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"threads = {args.threads}; model = {args.model}; modes/terms: wheel {dyn.wheel.n_terms}, "
+          f"threads = {args.threads}; model = {args.model}; rail = {args.rail}; modes/terms: wheel {dyn.wheel.n_terms}, "
           f"rail {dyn.rail.n_terms}; steps per case = {steps}")
     simulate_batch(cases[:2], args.model, threads=args.threads)  # compile (offline cache afterwards)
 

@@ -129,8 +129,9 @@ class Case:
         runs over the rail centre line, has ``rail_contact_offset = contact_offset``); within the
         BV50-like head, +-35 mm. Only the waveguide rail resolves it (the beam rail has no torsion).
     rail_model : str
-        ``"beam"`` (default: Timoshenko beams on a pad, fast) or ``"wfe"`` (the seed's waveguide FE rail,
-        :class:`kernels.rail_wfe.WFERail`; not yet the default: see the README's "Known limits").
+        ``"wfe"`` (default: the seed's waveguide FE rail, :class:`kernels.rail_wfe.WFERail`; its Green's
+        function is shipped for the seed's speed and dx, computed and cached once elsewhere) or ``"beam"``
+        (Timoshenko beams on a pad: fast, the cross-check).
     tangential_stiffness_factor : float
         SPOINT: tangential contact stiffness / normal contact stiffness (seed: 1.2, after [12]).
     seed_force : float
@@ -154,7 +155,7 @@ class Case:
     model: str = "spoint"
     contact_offset: float = 0.0
     rail_contact_offset: float = 0.0
-    rail_model: str = "beam"
+    rail_model: str = "wfe"
     tangential_stiffness_factor: float = 1.2
     seed_force: float = 100.0
     material: Material = field(default_factory=Material)

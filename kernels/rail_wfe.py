@@ -93,10 +93,12 @@ from .rail_section import RailSection, SectionMesh, section_properties
 
 #: cache format version: bump when the model changes, so stale disk caches are not reused
 CACHE_VERSION = 2
-#: the default rail's fitted moving Green's function at the seed's speed and dt, shipped with the package
-#: (4-6 min to compute on 2 cores); regenerate with :func:`write_default_green` when the model changes
-#: (``tests/test_rail_wfe.py`` recomputes it and fails when it is stale)
-DEFAULT_GREEN_PATH = Path(__file__).parent / "data" / "wfe_rail_green_50kmh.npz"
+#: (speed V m/s, dx m) at which the default rail's fitted moving Green's function ships with the package
+#: (5-10 min each to compute on 2 cores): the seed's 50 km/h at dx = 0.5 mm and at 0.25 mm (the dx-halving
+#: check); regenerate with :func:`write_shipped_greens` when the model changes (``tests/test_rail_wfe.py``
+#: fails on a stale key and recomputes the seed's one)
+SHIPPED_GREENS = ((50.0 / 3.6, 0.5e-3), (50.0 / 3.6, 0.25e-3))
+SHIPPED_DIR = Path(__file__).parent / "data"
 
 
 # ---------------------------------------------------------------------------------------- matrices
@@ -609,7 +611,7 @@ class WFERail:
 
         Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as ``.npz`` in the folder
         ``$CURVE_SQUEAL_CACHE`` (default ``~/.cache/curve-squeal``), so a sweep computes it once; the
-        default rail at the default case's speed and dt is read from :data:`DEFAULT_GREEN_PATH`.
+        default rail at the (speed, dx) of :data:`SHIPPED_GREENS` is read from the package's data.
         """
         return _moving_exponential(self, float(V), float(dt), float(tol), bool(disk_cache))
 
@@ -700,22 +702,41 @@ def _shipped_key(rail: WFERail, V: float, dt: float, tol: float) -> str:
     return json.dumps([CACHE_VERSION, repr(rail), repr(V), repr(dt), repr(tol)])
 
 
-def default_green_inputs():
-    """(rail, V, dt, tol) of :data:`DEFAULT_GREEN_PATH`: the default rail at the default case's speed and dt."""
+def shipped_green_inputs():
+    """(rail, V, dt, tol, path) of each :data:`SHIPPED_GREENS` entry: the default rail, the cases' dt."""
     from .params import default_case
 
-    case = default_case()
-    return WFERail(), float(case.speed), float(case.dt), 1e-3
+    out = []
+    for speed, dx in SHIPPED_GREENS:
+        case = default_case(speed=speed, dx=dx)  # dt exactly as a case computes it: the key is its repr
+        path = SHIPPED_DIR / f"wfe_rail_green_{speed * 3.6:.0f}kmh_dx{dx * 1e6:.0f}um.npz"
+        out.append((WFERail(), float(case.speed), float(case.dt), 1e-3, path))
+    return out
 
 
-def write_default_green(path=None) -> Path:
-    """Compute the default rail's fitted moving Green's function (no caches) and write it as ``.npz``."""
-    path = DEFAULT_GREEN_PATH if path is None else Path(path)
-    rail, V, dt, tol = default_green_inputs()
-    green = _moving_exponential(rail, V, dt, tol, False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, key=np.asarray(_shipped_key(rail, V, dt, tol)), **_green_arrays(green))
-    return path
+def write_shipped_greens(which=None) -> list[Path]:
+    """Compute the shipped fitted moving Green's functions afresh (no caches) and write them as ``.npz``.
+
+    ``which``: indices into :data:`SHIPPED_GREENS` (default: all).
+    """
+    entries = shipped_green_inputs()
+    paths = []
+    for i in range(len(entries)) if which is None else which:
+        rail, V, dt, tol, path = entries[i]
+        green = _moving_exponential(rail, V, dt, tol, False)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, key=np.asarray(_shipped_key(rail, V, dt, tol)), **_green_arrays(green))
+        paths.append(path)
+    return paths
+
+
+def _shipped_green(rail: WFERail, V: float, dt: float, tol: float) -> ExponentialGreen | None:
+    key = _shipped_key(rail, V, dt, tol)
+    for path in sorted(SHIPPED_DIR.glob("wfe_rail_green_*.npz")):
+        with np.load(path) as f:
+            if str(f["key"]) == key:
+                return _from_arrays(f)
+    return None
 
 
 @functools.lru_cache(maxsize=32)
@@ -727,10 +748,9 @@ def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cac
         from . import moving_green as moving_green_module
         from .cache import npz_cached
 
-        if DEFAULT_GREEN_PATH.is_file():
-            with np.load(DEFAULT_GREEN_PATH) as f:
-                if str(f["key"]) == _shipped_key(rail, V, dt, tol):
-                    return _from_arrays(f)
+        shipped = _shipped_green(rail, V, dt, tol)
+        if shipped is not None:
+            return shipped
         d = npz_cached("wfe_moving_green", (CACHE_VERSION, rail, V, dt, tol),
                        lambda: _green_arrays(_moving_exponential(rail, V, dt, tol, False)),
                        rail_wfe, rail_section, moving_green_module, expfit)

@@ -283,6 +283,27 @@ def test_default_rail_fit_reproduces_the_convolution_within_1e_3(default_rail_gr
     assert err.max() <= 1e-3, err
 
 
+def test_every_shipped_green_function_is_current_and_within_its_tolerance(monkeypatch, tmp_path):
+    """Each shipped file matches today's model key (a CACHE_VERSION bump or a changed default rail without
+    regenerating fails here), is what a case at that (speed, dx) reads, and met the fit tolerance."""
+    from kernels import rail_wfe
+    from kernels.dynamics import _case_dynamics
+    from kernels.params import default_case
+
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))  # nothing may come from (or go to) the cache
+    for (speed, dx), (rail, V, dt, tol, path) in zip(rail_wfe.SHIPPED_GREENS, rail_wfe.shipped_green_inputs()):
+        assert path.is_file(), path
+        shipped = rail_wfe._shipped_green(rail, V, dt, tol)
+        assert shipped is not None, f"{path.name} is stale: regenerate with write_shipped_greens()"
+        assert np.all(shipped.fit_error <= tol) and shipped.dt == dt
+        case = default_case(speed=speed, dx=dx)
+        _case_dynamics.cache_clear()
+        got = _case_dynamics(case.speed, case.dx, case.contact_offset, case.rail_model, case.rail_contact_offset)
+        np.testing.assert_array_equal(got.rail.z, shipped.z)
+    _case_dynamics.cache_clear()
+    assert not list(tmp_path.glob("wfe_moving_green_*"))
+
+
 def test_case_rail_contact_offset_reaches_the_waveguide_mirrored(monkeypatch):
     """The rail's directions are those of the force on the rail: its lateral axis points to the field side."""
     from kernels import dynamics
