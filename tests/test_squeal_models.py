@@ -63,20 +63,27 @@ def test_contact_element_dissipation_while_oscillating():
 
 
 @pytest.mark.slow
-def test_steady_fastsim_is_non_physical_in_strong_stick_slip():
+@pytest.mark.parametrize("rail", ["wfe", "beam"])
+def test_steady_fastsim_is_non_physical_in_strong_stick_slip(rail):
     """The paper's finding (§4.1): steady FASTSIM with the dynamics in its rigid slip is not physical.
 
-    Measured at mu = 0.6, gy = -0.03 (strong stick-slip): without the contact's memory the creep force
-    follows the instantaneous slip, collapses in every stick phase and chatters near the Nyquist
-    frequency; transient FASTSIM and SPOINT keep a smooth stick-slip cycle.
+    Measured at mu = 0.6, gy = -0.03 (strong stick-slip), last 2000 samples of 0.3 s: without the
+    contact's memory the creep force follows the instantaneous slip, collapses in every stick phase and
+    chatters up to the Nyquist frequency. Share of the F2 power above 5 kHz / smallest F2:
+    beam: steady 0.53 / 7.7 kN, transient 4.5e-5 / 23.6 kN, SPOINT 2.3e-4;
+    waveguide: steady 0.65 / 3.3 kN, transient 0.17 / 23.2 kN, SPOINT 3.5e-4. On the waveguide rail
+    transient FASTSIM oscillates at 4.32 kHz, the harmonic of the 2.16 kHz wheel mode (as CONTACT does),
+    so its own harmonics lie above 5 kHz.
     """
     from scipy import signal
 
-    case = default_case(mu=0.6, gy=-0.03, duration=0.3)
-    hf = {}
+    case = default_case(mu=0.6, gy=-0.03, duration=0.3, rail_model=rail)
+    hf, low = {}, {}
     for model in ("fastsim-steady", "fastsim"):
         F2 = simulate(case, model).F2[-2000:]
         f, P = signal.periodogram(F2, fs=1 / case.dt, window="hann", detrend="constant")
-        hf[model] = P[f > 5000].sum() / P.sum()
-    assert hf["fastsim-steady"] > 0.1   # measured 0.56
-    assert hf["fastsim"] < 1e-3         # measured 4.5e-5
+        hf[model], low[model] = P[f > 5000].sum() / P.sum(), F2.min()
+    assert hf["fastsim-steady"] > 0.1 and hf["fastsim-steady"] > 3 * hf["fastsim"], hf
+    assert low["fastsim-steady"] < 0.5 * low["fastsim"], low
+    if rail == "beam":
+        assert hf["fastsim"] < 1e-3, hf  # a smooth stick-slip cycle at 889 Hz
