@@ -731,11 +731,13 @@ def write_shipped_greens(which=None) -> list[Path]:
 
 
 def _shipped_green(rail: WFERail, V: float, dt: float, tol: float) -> ExponentialGreen | None:
+    # only the file named for these inputs is opened; its stored key must still match (stale otherwise)
     key = _shipped_key(rail, V, dt, tol)
-    for path in sorted(SHIPPED_DIR.glob("wfe_rail_green_*.npz")):
-        with np.load(path) as f:
-            if str(f["key"]) == key:
-                return _from_arrays(f)
+    for *inputs, path in shipped_green_inputs():
+        if _shipped_key(*inputs) == key and path.is_file():
+            with np.load(path) as f:
+                if str(f["key"]) == key:
+                    return _from_arrays(f)
     return None
 
 
