@@ -1,4 +1,4 @@
-"""Benchmark CONTACT (kernels.contact): per-step transient NORM+TANG and one friction curve.
+"""Benchmark CONTACT (kernels.contact.contact): per-step transient NORM+TANG and one friction curve.
 
 Run: ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/bench_contact.py``
 Prints a small table (figure, value, machine, threads).
@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from kernels.contact import TransientContact, _friction_curve_cached, friction_curve_from_contact, hertz_window
-from kernels.hertz import hertz
+from kernels.contact.contact import TransientContact, _friction_curve_cached, friction_curve_from_contact, hertz_window
+from kernels.contact.hertz import hertz
 
 A, B, N, G, NU, MU = 1 / (2 * 0.39), 1 / (2 * 0.30), 50e3, 207e9 / 2.6, 0.3, 0.4
 V, DX = 50 / 3.6, 0.5e-3

@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from kernels.greens import RecursiveConvolution
-from kernels.rail_beam import BeamRail
+from kernels.dynamics.greens import RecursiveConvolution
+from kernels.dynamics.rail_beam import BeamRail
 
 
 def direct_step_cost(g, n_steps=400):

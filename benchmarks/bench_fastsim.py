@@ -9,9 +9,9 @@ import os
 import platform
 import timeit
 
-from kernels.fastsim import fastsim, fastsim_transient
-from kernels.hertz import hertz
-from kernels.kalker import kalker_coefficient
+from kernels.contact.fastsim import fastsim, fastsim_transient
+from kernels.contact.hertz import hertz
+from kernels.contact.kalker import kalker_coefficient
 
 
 def main(repeat: int = 5, number: int = 200):

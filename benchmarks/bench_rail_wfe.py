@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from kernels.expfit import fit_exponentials
-from kernels.moving_green import moving_green
+from kernels.dynamics.expfit import fit_exponentials
+from kernels.dynamics.moving_green import moving_green
 from kernels.params import default_case
-from kernels.rail_wfe import WFERail
+from kernels.dynamics.rail_wfe import WFERail
 
 #: the default receptance grid: 200 log-spaced frequencies, 10 Hz - 6 kHz
 F_DEFAULT = np.geomspace(10.0, 6000.0, 200)

@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from kernels.params import Material
-from kernels.wheel_fe import DEFAULT_ELEMENT_SIZE, _solve_wheel, assemble, free_dofs, solve_modes
-from kernels.wheel_profile import WheelProfile
+from kernels.dynamics.wheel_fe import DEFAULT_ELEMENT_SIZE, _solve_wheel, assemble, free_dofs, solve_modes
+from kernels.dynamics.wheel_profile import WheelProfile
 
 
 def _best(fun, repeat):

@@ -1,8 +1,8 @@
 """Write docs/wheel_receptance.png: receptance of the default FE wheel at the contact point.
 
 Run: ``python docs/plot_wheel_receptance.py [out.png]``. Lateral H22, vertical H33 and the
-lateral/vertical cross receptance |H23| (directions of kernels.wheel_modal), from
-:func:`kernels.wheel_fe.default_wheel` (contact at the nominal rolling circle); the axial (n, 0) modes
+lateral/vertical cross receptance |H23| (directions of kernels.dynamics.wheel_modal), from
+:func:`kernels.dynamics.wheel_fe.default_wheel` (contact at the nominal rolling circle); the axial (n, 0) modes
 are labelled with their number of nodal diameters.
 """
 
@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from kernels.wheel_fe import DEFAULT_MODES_PATH, default_wheel  # noqa: E402
+from kernels.dynamics.wheel_fe import DEFAULT_MODES_PATH, default_wheel  # noqa: E402
 
 
 def plot_wheel_receptance(path=None) -> Path:

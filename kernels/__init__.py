@@ -8,22 +8,22 @@ import os as _os
 _os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")  # taichi phones home otherwise
 
 from .params import Case, ContactGeometry, Material, MODELS, STEEL, default_case  # noqa: E402
-from .greens import ExponentialGreen, RecursiveConvolution, direct_convolution  # noqa: E402
-from .wheel_modal import ModalWheel  # noqa: E402
-from .wheel_fe import default_wheel, wheel_modes  # noqa: E402
-from .hertz import HertzContact, hertz  # noqa: E402
-from .kalker import kalker_coefficients, linear_creep_forces  # noqa: E402
-from .friction import FrictionCurve  # noqa: E402
-from .fastsim import FastsimResult, fastsim, fastsim_transient  # noqa: E402
-from .contact import (ContactResult, TransientContact, contact_rolling, contact_shift,  # noqa: E402
+from .dynamics.greens import ExponentialGreen, RecursiveConvolution, direct_convolution  # noqa: E402
+from .dynamics.wheel_modal import ModalWheel  # noqa: E402
+from .dynamics.wheel_fe import default_wheel, wheel_modes  # noqa: E402
+from .contact.hertz import HertzContact, hertz  # noqa: E402
+from .contact.kalker import kalker_coefficients, linear_creep_forces  # noqa: E402
+from .contact.friction import FrictionCurve  # noqa: E402
+from .contact.fastsim import FastsimResult, fastsim, fastsim_transient  # noqa: E402
+from .contact.contact import (ContactResult, TransientContact, contact_rolling, contact_shift,  # noqa: E402
                       friction_curve_from_contact, hertz_window)
-from .moving_green import WaveExpansion, frequency_grid, moving_green  # noqa: E402
-from .expfit import fit_exponentials  # noqa: E402
-from .rail_beam import BeamRail, RailPad  # noqa: E402
-from .dynamics import Dynamics, case_dynamics  # noqa: E402
-from .metrics import METRICS, lateral_force_level  # noqa: E402
-from .squeal import TimeHistory, friction_curve_for, simulate  # noqa: E402
-from .batch import simulate_batch  # noqa: E402
+from .dynamics.moving_green import WaveExpansion, frequency_grid, moving_green  # noqa: E402
+from .dynamics.expfit import fit_exponentials  # noqa: E402
+from .dynamics.rail_beam import BeamRail, RailPad  # noqa: E402
+from .dynamics.case import Dynamics, case_dynamics  # noqa: E402
+from .squeal.metrics import METRICS, lateral_force_level  # noqa: E402
+from .squeal.simulate import TimeHistory, friction_curve_for, simulate  # noqa: E402
+from .batch.simulate import simulate_batch  # noqa: E402
 
 __all__ = [
     "Case", "ContactGeometry", "Material", "MODELS", "STEEL", "default_case",

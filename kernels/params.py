@@ -129,7 +129,7 @@ class Case:
         runs over the rail centre line, has ``rail_contact_offset = contact_offset``); within the
         BV50-like head, +-35 mm. Only the waveguide rail resolves it (the beam rail has no torsion).
     rail_model : str
-        ``"wfe"`` (default: the seed's waveguide FE rail, :class:`kernels.rail_wfe.WFERail`; its Green's
+        ``"wfe"`` (default: the seed's waveguide FE rail, :class:`kernels.dynamics.rail_wfe.WFERail`; its Green's
         function is shipped for the seed's speed and dx, computed and cached once elsewhere) or ``"beam"``
         (Timoshenko beams on a pad: fast, the cross-check).
     tangential_stiffness_factor : float
@@ -171,9 +171,9 @@ class Case:
         v.real("Case.mu", self.mu, lo=0.0, hi=2.0)
         v.positive("Case.duration", self.duration)
         v.choice("Case.model", self.model, MODELS)
-        # the tread of the default wheel profile (kernels.wheel_profile.WheelProfile().tread)
+        # the tread of the default wheel profile (kernels.dynamics.wheel_profile.WheelProfile().tread)
         v.real("Case.contact_offset", self.contact_offset, lo=-0.065, hi=0.035)
-        # half the head width of the default rail section (kernels.rail_section.RailSection().head_width)
+        # half the head width of the default rail section (kernels.dynamics.rail_section.RailSection().head_width)
         v.real("Case.rail_contact_offset", self.rail_contact_offset, lo=-0.035, hi=0.035)
         v.choice("Case.rail_model", self.rail_model, RAIL_MODELS)
         v.positive("Case.tangential_stiffness_factor", self.tangential_stiffness_factor)

@@ -151,7 +151,7 @@ def _status(args):
 
 
 def _show(args):
-    from kernels.metrics import METRICS  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store)
     k = args.case if args.case is not None else _select(ds, args.where)
@@ -211,7 +211,7 @@ def _delegate(module):
 
 
 def _wheel_modes(args):
-    from kernels import wheel_fe  # noqa: PLC0415
+    from kernels.dynamics import wheel_fe  # noqa: PLC0415
     path = wheel_fe.write_default_modes(args.out)
     print(f"wheel modes: {path}")
     return 0

@@ -17,7 +17,7 @@ import jinja2
 import numpy as np
 import xarray as xr
 
-from kernels.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
+from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 
 from . import figures as fg
 

@@ -72,7 +72,7 @@ class RunSummary:
 def batch_models() -> tuple:
     """Models that ``kernels.simulate_batch`` runs as one Taichi batch (the rest: case by case)."""
     try:
-        from kernels.batch import TAICHI_MODELS  # noqa: PLC0415
+        from kernels.batch.simulate import TAICHI_MODELS  # noqa: PLC0415
     except ImportError:
         return ("spoint", "fastsim")
     return tuple(TAICHI_MODELS)
@@ -99,7 +99,7 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
     spec's ``window`` and squeal thresholds) the window is passed to the kernel and the squeal flag
     re-evaluated with the spec's thresholds.
     """
-    from kernels.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB  # noqa: PLC0415
     settings = settings or {}
     n = len(cases)
     t0 = time.perf_counter()
@@ -276,7 +276,7 @@ def _threads_here(threads):
     several sweeps in one Python session): Taichi cannot be re-initialised, so keep its count."""
     if threads is None:
         return None
-    from kernels.taichi_runtime import taichi_config  # noqa: PLC0415
+    from kernels.batch.runtime import taichi_config  # noqa: PLC0415
     cfg = taichi_config()
     if cfg is not None and cfg["threads"] != threads:
         warnings.warn(f"threads={threads} ignored: Taichi already runs with {cfg['threads']} threads in "
@@ -318,7 +318,7 @@ def _friction_curves(cases, client, tm):
             case_curve[i] = keys.index(k)
     if not keys:
         return [], case_curve
-    from kernels.friction import FrictionCurve  # noqa: PLC0415
+    from kernels.contact.friction import FrictionCurve  # noqa: PLC0415
     reps = [cases[i] for i in first]
     if client is not None:
         futures = client.map(task_friction_curve, reps, pure=False)
@@ -342,7 +342,7 @@ def _friction_curves(cases, client, tm):
 
 
 def _failed(n, tail, why):
-    from kernels.metrics import METRICS  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     res = {name: np.full(n, np.nan) for name in METRICS}
     if tail:
         for name in st.TAILS:

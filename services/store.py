@@ -7,7 +7,7 @@ Layout (dimension ``case``, one entry per simulated case, in run order)::
                  rail_model (str),
                  tangential_stiffness_factor, ..., material_E, material_nu, material_rho,
                  geometry_wheel_radius, geometry_rail_crown_radius, geometry_wheel_profile_radius
-    data         every metric of kernels.metrics.METRICS (float64, NaN until done), status (int8:
+    data         every metric of kernels.squeal.metrics.METRICS (float64, NaN until done), status (int8:
                  0 pending, 1 done, 2 failed), reason (str), runtime (s), written_at (POSIX s),
                  friction_curve (int32 index into ``curve``, -1 if none)
     optional     F2_tail, F3_tail (case, tail_step) N with coordinates tail_step (int, steps before the
@@ -160,7 +160,7 @@ def write_friction_curves(url: str, curves: list, case_curve: np.ndarray, *,
     """Replace the store's SPOINT friction curves and each case's index into them (coordinator only:
     after :func:`extend`, whose new cases may use more curves; then :func:`consolidate`).
 
-    ``curves`` are :class:`kernels.friction.FrictionCurve`; ``case_curve[k]`` the curve of case k or -1.
+    ``curves`` are :class:`kernels.contact.friction.FrictionCurve`; ``case_curve[k]`` the curve of case k or -1.
     """
     import zarr  # noqa: PLC0415
     group = zarr.open_group(_zarr_store(url, storage_options), mode="r+")
@@ -352,7 +352,7 @@ def _case_block(cases, spec, start: int):
     """A Dataset of pending entries for ``cases``, numbered from ``start``."""
     import dask.array as da  # noqa: PLC0415
     import xarray as xr  # noqa: PLC0415
-    from kernels.metrics import METRICS  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     from sweeps.spec import case_key, case_record  # noqa: PLC0415
     n = len(cases)
     recs = [case_record(c) for c in cases]

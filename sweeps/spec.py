@@ -233,7 +233,7 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
 
     metrics = _table(err, doc, "metrics")
     err.unknown("metrics", metrics, METRIC_KEYS)
-    from kernels import metrics as km  # noqa: PLC0415  (kernels import is slow: keep --help fast)
+    from kernels.squeal import metrics as km  # noqa: PLC0415  (kernels import is slow: keep --help fast)
     window = _integer(err, "metrics", "window", metrics.get("window", km.N_WINDOW), lo=2)
     level = _number(err, "metrics", "squeal_level_db", metrics.get("squeal_level_db", km.SQUEAL_LEVEL_DB))
     tonal = _number(err, "metrics", "squeal_tonality_db",

@@ -9,9 +9,9 @@ os.environ.setdefault("CURVE_SQUEAL_TI_DEBUG", "1")  # Taichi kernels bounds-che
 import numpy as np
 
 from kernels import ModalWheel
-from kernels.dynamics import Dynamics
-from kernels.friction import FrictionCurve
-from kernels.hertz import hertz
+from kernels.dynamics.case import Dynamics
+from kernels.contact.friction import FrictionCurve
+from kernels.contact.hertz import hertz
 
 
 def hertz_of(case):

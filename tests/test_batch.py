@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from kernels import default_case
-from kernels.batch import simulate_batch
-from kernels.metrics import METRIC_NAMES
-from kernels.squeal import simulate
+from kernels.batch.simulate import simulate_batch
+from kernels.squeal.metrics import METRIC_NAMES
+from kernels.squeal.simulate import simulate
 
 from conftest import kalker_curve, one_mode_dynamics
 
@@ -80,7 +80,7 @@ def _worker_run(cases, threads=None):
     import sys
     sys.path.insert(0, __import__("os").path.dirname(__file__))
     import test_batch as tb
-    from kernels.batch import simulate_batch as sb
+    from kernels.batch.simulate import simulate_batch as sb
     return sb(cases, dynamics=tb.dyn_of, friction=tb.curve_of, tail=1000, threads=threads)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from kernels.metrics import METRICS
+from kernels.squeal.metrics import METRICS
 from services import cli
 from services import store as st
 from sweeps import case_key, load_spec, parse_spec
@@ -57,7 +57,7 @@ def test_demo_end_to_end_equals_direct_kernel_calls(demo):
     assert ds.sizes["case"] == len(spec.cases()) == 16
     assert sorted(_str(ds.case_key.values)) == sorted(case_key(c) for c in spec.cases())
     assert (ds.status.values == st.DONE).all(), _str(ds.reason.values)
-    import kernels.batch as kb
+    import kernels.batch.simulate as kb
     for model, picks in (("spoint", [(0.4, -0.01), (0.5, -0.03), (0.3, 0.0)]), ("fastsim", [(0.5, -0.01)])):
         cases = [c for c in spec.cases() if c.model == model and (c.mu, c.gy) in picks]
         res = kb.simulate_batch(cases, model, tail=spec.tail)
@@ -170,7 +170,7 @@ def test_delegated_subcommands_call_their_module(monkeypatch, argv, module, fiel
 
 
 def test_wheel_modes_subcommand(monkeypatch, tmp_path, capsys):
-    import kernels.wheel_fe as wf
+    import kernels.dynamics.wheel_fe as wf
     calls = []
     monkeypatch.setattr(wf, "write_default_modes", lambda path=None: calls.append(path) or Path(path))
     assert cli.main(["wheel-modes", "--out", str(tmp_path / "m.npz")]) == 0

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from kernels.contact import (TransientContact, contact_rolling, contact_shift, friction_curve_from_contact,
+from kernels.contact.contact import (TransientContact, contact_rolling, contact_shift, friction_curve_from_contact,
                              hertz_window, _friction_curve_cached)
-from kernels.contact_norm import Grid, NormalSolver
-from kernels.halfspace import HalfSpace
-from kernels.hertz import hertz
-from kernels.kalker import kalker_coefficients
+from kernels.contact.norm import Grid, NormalSolver
+from kernels.contact.halfspace import HalfSpace
+from kernels.contact.hertz import hertz
+from kernels.contact.kalker import kalker_coefficients
 
 # default contact of the squeal model (DESIGN.md): 780 mm wheel, 0.3 m crown, 50 kN, steel
 A, B, N, G, NU = 1 / (2 * 0.39), 1 / (2 * 0.30), 50e3, 207e9 / 2.6, 0.3

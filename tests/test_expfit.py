@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from kernels.expfit import fit_errors, fit_exponentials
-from kernels.greens import direct_convolution
-from kernels.wheel_modal import ModalWheel
+from kernels.dynamics.expfit import fit_errors, fit_exponentials
+from kernels.dynamics.greens import direct_convolution
+from kernels.dynamics.wheel_modal import ModalWheel
 
 DT = 3.6e-5
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from kernels.fastsim import fastsim, fastsim_transient, transient_grid_shape
-from kernels.friction import simplified_theory_ratio
-from kernels.hertz import hertz
-from kernels.kalker import kalker_coefficient, linear_creep_forces
+from kernels.contact.fastsim import fastsim, fastsim_transient, transient_grid_shape
+from kernels.contact.friction import simplified_theory_ratio
+from kernels.contact.hertz import hertz
+from kernels.contact.kalker import kalker_coefficient, linear_creep_forces
 
 H = hertz(1 / 0.78, 1 / 0.6, 50e3, 80e9, 0.3)  # metro wheel on a 300 mm crown: a = 5.3 mm, b = 4.4 mm
 A, B, N, G, NU = H.a, H.b, H.N, H.G, H.nu

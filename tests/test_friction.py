@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from kernels.friction import FrictionCurve, hermite_eval, simplified_theory_ratio
-from kernels.hertz import hertz
-from kernels.kalker import kalker_coefficient
+from kernels.contact.friction import FrictionCurve, hermite_eval, simplified_theory_ratio
+from kernels.contact.hertz import hertz
+from kernels.contact.kalker import kalker_coefficient
 
 V = 50 / 3.6
 

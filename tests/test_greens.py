@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from kernels.greens import ExponentialGreen, RecursiveConvolution, direct_convolution
+from kernels.dynamics.greens import ExponentialGreen, RecursiveConvolution, direct_convolution
 from kernels.params import Case, ContactGeometry, Material
-from kernels.wheel_modal import ModalWheel
+from kernels.dynamics.wheel_modal import ModalWheel
 
 
 def _sdof(fn=500.0, zeta=0.02, phi=0.25):

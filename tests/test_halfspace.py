@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import dblquad
 
-from kernels.halfspace import HalfSpace, rect_integrals
+from kernels.contact.halfspace import HalfSpace, rect_integrals
 
 G, NU = 207e9 / 2.6, 0.3
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.special import ellipe, ellipk
 
-from kernels.hertz import axis_ratio, hertz
+from kernels.contact.hertz import axis_ratio, hertz
 
 G, NU = 80e9, 0.3
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import lagrange
 
-from kernels.kalker import _asymptote, kalker_coefficient, kalker_coefficients, kalker_table, linear_creep_forces
+from kernels.contact.kalker import _asymptote, kalker_coefficient, kalker_coefficients, kalker_table, linear_creep_forces
 
 COEFFS = ("C11", "C22", "C23", "C33")
 

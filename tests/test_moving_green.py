@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import IntegrationWarning, quad
 
-from kernels.moving_green import WaveExpansion, frequency_grid, moving_green
-from kernels.rail_beam import BeamRail
-from kernels.wheel_modal import ModalWheel
+from kernels.dynamics.moving_green import WaveExpansion, frequency_grid, moving_green
+from kernels.dynamics.rail_beam import BeamRail
+from kernels.dynamics.wheel_modal import ModalWheel
 
 V0 = 50 / 3.6
 DT = 0.5e-3 / V0

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import IntegrationWarning, quad
 
-from kernels.greens import direct_convolution
-from kernels.rail_beam import BeamRail, RailPad, winkler_static_receptance
+from kernels.dynamics.greens import direct_convolution
+from kernels.dynamics.rail_beam import BeamRail, RailPad, winkler_static_receptance
 
 V0 = 50 / 3.6
 DT = 0.5e-3 / V0

@@ -4,11 +4,11 @@ the Timoshenko beam, reciprocity, passivity, symmetry, mesh convergence, moving 
 import numpy as np
 import pytest
 
-from kernels.moving_green import moving_green
+from kernels.dynamics.moving_green import moving_green
 from kernels.params import Material
-from kernels.rail_beam import RailPad
-from kernels.rail_section import RailSection, rectangle_mesh, section_properties
-from kernels.rail_wfe import WFERail, build_waveguide, decaying_root
+from kernels.dynamics.rail_beam import RailPad
+from kernels.dynamics.rail_section import RailSection, rectangle_mesh, section_properties
+from kernels.dynamics.rail_wfe import WFERail, build_waveguide, decaying_root
 
 STEEL = Material()
 #: a cheap mesh for the moving Green's function tests
@@ -216,8 +216,8 @@ def test_moving_green_tends_to_stationary_as_speed_vanishes(coarse_waves):
 
 @pytest.mark.slow
 def test_moving_exponential_is_cached_on_disk(coarse_waves, tmp_path, monkeypatch):
-    from kernels import rail_wfe
-    from kernels.expfit import fit_errors
+    from kernels.dynamics import rail_wfe
+    from kernels.dynamics.expfit import fit_errors
 
     monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))
     rail, dt, _ = coarse_waves
@@ -271,8 +271,8 @@ def test_default_rail_moving_green_decays_within_its_bound(default_rail_green):
 
 @pytest.mark.slow
 def test_default_rail_fit_reproduces_the_convolution_within_1e_3(default_rail_green):
-    from kernels.expfit import fit_errors
-    from kernels.greens import direct_convolution
+    from kernels.dynamics.expfit import fit_errors
+    from kernels.dynamics.greens import direct_convolution
 
     rail, V, dt, n, g, green = default_rail_green
     assert fit_errors(g[:n], green).max() <= 1e-3
@@ -286,8 +286,8 @@ def test_default_rail_fit_reproduces_the_convolution_within_1e_3(default_rail_gr
 def test_every_shipped_green_function_is_current_and_within_its_tolerance(monkeypatch, tmp_path):
     """Each shipped file matches today's model key (a CACHE_VERSION bump or a changed default rail without
     regenerating fails here), is what a case at that (speed, dx) reads, and met the fit tolerance."""
-    from kernels import rail_wfe
-    from kernels.dynamics import _case_dynamics
+    from kernels.dynamics import rail_wfe
+    from kernels.dynamics.case import _case_dynamics
     from kernels.params import default_case
 
     monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))  # nothing may come from (or go to) the cache
@@ -306,9 +306,9 @@ def test_every_shipped_green_function_is_current_and_within_its_tolerance(monkey
 
 def test_case_rail_contact_offset_reaches_the_waveguide_mirrored(monkeypatch):
     """The rail's directions are those of the force on the rail: its lateral axis points to the field side."""
-    from kernels import dynamics
+    from kernels.dynamics import case as dynamics
     from kernels.params import default_case
-    from kernels.rail_beam import BeamRail
+    from kernels.dynamics.rail_beam import BeamRail
 
     seen = []
 

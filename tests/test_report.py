@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from kernels.metrics import METRICS
+from kernels.squeal.metrics import METRICS
 from services import figures as fg
 from services import report
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from kernels.metrics import METRICS
+from kernels.squeal.metrics import METRICS
 from services import runner
 from services import store as st
 from sweeps import case_key, parse_spec
@@ -86,7 +86,7 @@ def _stop(procs):
 
 def _direct(cases, tail):
     """The kernels called directly, model by model: what the store must hold."""
-    import kernels.batch as kb
+    import kernels.batch.simulate as kb
     out = {}
     for model in sorted({c.model for c in cases}):
         idx = [i for i, c in enumerate(cases) if c.model == model]
@@ -255,7 +255,7 @@ def test_kill_9_then_resume_loses_nothing_and_redoes_nothing(tmp_path):
     for name in METRICS:
         np.testing.assert_array_equal(after[name].values[done], before[name].values[done])
     # a few cases against the kernels directly, among them ones done before the kill
-    import kernels.batch as kb
+    import kernels.batch.simulate as kb
     pick = [int(done[0]), int(done[-1]), n - 1]
     res = kb.simulate_batch([st.case_of(after, k) for k in pick], "spoint")
     for name in METRICS:
@@ -335,9 +335,9 @@ def _fake_kernel(fail_model=None, status_fail_mu=None, nan_mu=None):
 
 def _patch(monkeypatch, fake):
     import kernels
-    import kernels.batch
+    import kernels.batch.simulate
     monkeypatch.setattr(kernels, "simulate_batch", fake, raising=False)
-    monkeypatch.setattr(kernels.batch, "simulate_batch", fake)
+    monkeypatch.setattr(kernels.batch.simulate, "simulate_batch", fake)
 
 
 def test_run_cases_marks_failures_never_silent_nan(monkeypatch, spec):

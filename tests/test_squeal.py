@@ -1,12 +1,12 @@
-"""Time-domain squeal model, SPOINT reference path (kernels.squeal)."""
+"""Time-domain squeal model, SPOINT reference path (kernels.squeal.simulate)."""
 
 import numpy as np
 import pytest
 
 from kernels import default_case
-from kernels.dynamics import Dynamics
-from kernels.metrics import lateral_force_level, spectrum_peak
-from kernels.squeal import simulate
+from kernels.dynamics.case import Dynamics
+from kernels.squeal.metrics import lateral_force_level, spectrum_peak
+from kernels.squeal.simulate import simulate
 
 from conftest import kalker_curve, one_mode_dynamics
 

@@ -1,14 +1,14 @@
-"""FASTSIM and CONTACT inside the squeal model (kernels.squeal_multipoint)."""
+"""FASTSIM and CONTACT inside the squeal model (kernels.squeal.multipoint)."""
 
 import numpy as np
 import pytest
 
 from kernels import default_case
-from kernels.contact import TransientContact, hertz_window
-from kernels.dynamics import Dynamics
-from kernels.fastsim import fastsim
-from kernels.squeal import simulate
-from kernels.squeal_multipoint import CONTACT_DY_FACTOR, FASTSIM_NY, fastsim_grid
+from kernels.contact.contact import TransientContact, hertz_window
+from kernels.dynamics.case import Dynamics
+from kernels.contact.fastsim import fastsim
+from kernels.squeal.simulate import simulate
+from kernels.squeal.multipoint import CONTACT_DY_FACTOR, FASTSIM_NY, fastsim_grid
 
 from conftest import one_mode_dynamics
 

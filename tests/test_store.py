@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from kernels.metrics import METRICS
+from kernels.squeal.metrics import METRICS
 from services import store as st
 from sweeps import case_key, parse_spec
 

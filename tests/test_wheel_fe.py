@@ -1,5 +1,5 @@
 """Axisymmetric FE wheel: element formulation against analytic 3D and thin-plate references, the
-eigensolver, and the default 780 mm wheel (kernels.wheel_profile, kernels.wheel_fe)."""
+eigensolver, and the default 780 mm wheel (kernels.dynamics.wheel_profile, kernels.dynamics.wheel_fe)."""
 
 import json
 import math
@@ -12,9 +12,9 @@ from scipy.optimize import brentq
 from scipy.special import iv, ivp, jv, jvp, kv, kvp, yv, yvp
 
 from kernels.params import Material
-from kernels.wheel_fe import (DEFAULT_DAMPING, DEFAULT_MODES_PATH, KINDS, assemble, default_wheel, free_dofs,
+from kernels.dynamics.wheel_fe import (DEFAULT_DAMPING, DEFAULT_MODES_PATH, KINDS, assemble, default_wheel, free_dofs,
                               solve_modes, wheel_fe, wheel_modes)
-from kernels.wheel_profile import WheelProfile, rectangle_mesh
+from kernels.dynamics.wheel_profile import WheelProfile, rectangle_mesh
 
 STEEL = Material()
 

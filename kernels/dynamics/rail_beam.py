@@ -40,11 +40,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate as v
+from .. import _validate as v
 from .expfit import fit_exponentials
 from .greens import ExponentialGreen
 from .moving_green import WaveExpansion, frequency_grid, moving_green
-from .params import Material
+from ..params import Material
 
 THEORIES = ("timoshenko", "euler-bernoulli")
 DAMPING = ("viscous", "hysteretic")
@@ -299,9 +299,9 @@ class BeamRail:
         return np.einsum("wr,wrij->wij", np.exp(-1j * k * x), A)
 
     def moving_green(self, V: float, dt: float, n: int, omega=None) -> np.ndarray:
-        """Moving Green's function g[m] (n, 2, 2), m/N, via :func:`kernels.moving_green.moving_green`.
+        """Moving Green's function g[m] (n, 2, 2), m/N, via :func:`kernels.dynamics.moving_green.moving_green`.
 
-        ``omega`` (rad/s) defaults to :func:`kernels.moving_green.frequency_grid` (dt).
+        ``omega`` (rad/s) defaults to :func:`kernels.dynamics.moving_green.frequency_grid` (dt).
         """
         w = frequency_grid(dt) if omega is None else omega
         return moving_green(self.waves(w), V, dt, n)
@@ -327,15 +327,17 @@ class BeamRail:
     def moving_exponential(self, V: float, dt: float, tol: float = 1e-3) -> ExponentialGreen:
         """The moving Green's function fitted by damped exponentials to ``tol`` (cached by its arguments).
 
-        See :func:`kernels.expfit.fit_exponentials` for the error measure.
+        See :func:`kernels.dynamics.expfit.fit_exponentials` for the error measure.
         """
         return _moving_exponential(self, float(V), float(dt), float(tol))
 
 
 @functools.lru_cache(maxsize=32)
 def _moving_exponential(rail: BeamRail, V: float, dt: float, tol: float) -> ExponentialGreen:
-    from . import expfit, moving_green as mg, rail_beam
-    from .cache import npz_cached
+    from . import expfit
+    from . import moving_green as mg
+    from . import rail_beam
+    from ..cache import npz_cached
 
     def build():
         n = rail.decay_steps(dt, tol)

@@ -21,8 +21,8 @@ displacement at the material point that was one element ahead, i.e. :math:`C\,\S
 (:math:`\Delta_{1,2}` = extra rigid shifts, the squeal model's dynamics
 :math:`\Delta\chi_2^R - \Delta\chi_2^W`). Steady rolling is :math:`\tau' = \tau`; the shift problem
 (Cattaneo-Mindlin) is one step from rest without rolling, :math:`u' = 0`. Coulomb's law with bound
-:math:`\mu p` is solved by :func:`kernels.contact_tang.solve_tang`, the pressure by
-:class:`kernels.contact_norm.NormalSolver`.
+:math:`\mu p` is solved by :func:`kernels.contact.tang.solve_tang`, the pressure by
+:class:`kernels.contact.norm.NormalSolver`.
 """
 
 from __future__ import annotations
@@ -33,9 +33,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import _validate as v
-from .contact_norm import DENSE_MAX, Grid, NormalSolver
-from .contact_tang import solve_tang
+from .. import _validate as v
+from ..errors import TangentialSolveError
+from .norm import DENSE_MAX, Grid, NormalSolver
+from .tang import solve_tang
 from .halfspace import HalfSpace
 from .hertz import hertz
 
@@ -270,7 +271,7 @@ class TransientContact:
         stick0 = self.stick.ravel()[idx]
         try:
             sol = solve_tang(M, b, self.mu * self.p.ravel()[idx], tau0=tau0, stick0=stick0)
-        except RuntimeError:
+        except TangentialSolveError:
             # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
             # double precision is slower but converges where the warm start did not
             sol = solve_tang(M, b, self.mu * self.p.ravel()[idx], max_newton=1000, single=False)
@@ -436,8 +437,11 @@ def friction_curve_from_contact(mu, A, B, N, G, nu, V, *, gy_lim=-0.05, t_end=2.
 def _friction_curve_cached(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points):
     from .friction import FrictionCurve
 
-    from . import contact as _self, contact_norm, contact_tang, halfspace
-    from .cache import npz_cached
+    from . import contact as _self
+    from . import norm as contact_norm
+    from . import tang as contact_tang
+    from . import halfspace
+    from ..cache import npz_cached
 
     data = npz_cached("friction_curve", (mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points),
                       lambda: dict(zip(("s", "mu"), _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points))),

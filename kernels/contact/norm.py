@@ -1,7 +1,7 @@
 r"""Contact grid and Kalker's NORM: non-Hertzian frictionless normal contact on the half-space.
 
 With the undeformed gap :math:`h_i` (e.g. :math:`A x_i^2 + B y_i^2`), the approach :math:`\delta` and the
-normal influence matrix :math:`C` (:mod:`kernels.halfspace`), the deformed gap of element i is
+normal influence matrix :math:`C` (:mod:`kernels.contact.halfspace`), the deformed gap of element i is
 :math:`e_i = h_i - \delta + \sum_j C_{ij} p_j`, and NORM solves the linear complementarity problem
 (Kalker 1990, §5.2)
 
@@ -24,7 +24,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
-from . import _validate as v
+from .. import _validate as v
+from ..errors import NormalSolveError
 from .halfspace import HalfSpace
 
 #: grids with more elements than this use FFT products and CG instead of dense matrices
@@ -232,6 +233,6 @@ class NormalSolver:
                 break
             inset |= pen
         else:
-            raise RuntimeError(f"NORM did not converge in {max_iter} active-set iterations")
+            raise NormalSolveError(f"NORM did not converge in {max_iter} active-set iterations")
         p = np.maximum(p, 0.0).reshape(self.hs.nx, self.hs.ny)
         return NormalSolution(p, float(delta), float(p.sum() * self.area), p > 0, it)

@@ -2,7 +2,7 @@ r"""Waveguide finite element (SAFE) rail on a pad: wavenumbers, receptances, mov
 
 Semi-analytical finite elements (Gavric, J. Sound Vib. 185, 1995; Nilsson et al., J. Sound Vib. 321,
 2009): the rail is uniform along x, so the displacement is :math:`u = N(y,z)\,q\,e^{i(\omega t-\kappa x)}`
-with 9-node elements over the cross-section (:mod:`kernels.rail_section`). With the strain
+with 9-node elements over the cross-section (:mod:`kernels.dynamics.rail_section`). With the strain
 :math:`\varepsilon = (B_{yz} - i\kappa B_x) q` (Voigt order xx, yy, zz, yz, xz, xy) the dynamic stiffness
 per unit length is
 
@@ -53,7 +53,7 @@ torsion, web bending: :math:`u_x = u_z = 0` on the plane), each solved on the ha
 cheaper); the full response is :math:`\frac12(Y_s + Y_a)` for half-mesh receptances with the force on
 one side. ``symmetric=False`` solves the full mesh (the test's independent check).
 
-Sign convention (as :class:`kernels.rail_beam.BeamRail`): the receptance is the rail displacement at the
+Sign convention (as :class:`kernels.dynamics.rail_beam.BeamRail`): the receptance is the rail displacement at the
 contact point in the direction of a unit force applied to the rail there, directions (2, 3) =
 (lateral y, vertical *downwards*), time convention :math:`e^{i\omega t}`; ``contact_offset`` is the
 lateral position of the contact point from the head centre line, positive along +y. Then
@@ -64,12 +64,12 @@ towards +y.
 Moving Green's function (:meth:`WFERail.moving_exponential`): the wave expansion on a frequency grid
 refined where the point receptance is sharp (:meth:`WFERail.green_waves`; the lateral rail-on-pad
 resonance of the seed's soft pad is 5 Hz wide at 80 Hz), the Filon quadrature of
-:func:`kernels.moving_green.moving_green` over as many steps as the slowest resonance needs
-(:meth:`WFERail.decay_steps`), then the vector fit of :func:`kernels.expfit.fit_exponentials`.
+:func:`kernels.dynamics.moving_green.moving_green` over as many steps as the slowest resonance needs
+(:meth:`WFERail.decay_steps`), then the vector fit of :func:`kernels.dynamics.expfit.fit_exponentials`.
 
 Damping (assumptions): rail steel with a constant (hysteretic) loss factor ``rail_loss_factor`` (0.02,
 the value TWINS-type rail models use); the pad with the damping law and loss factor of its
-:class:`kernels.rail_beam.RailPad` applied to its modulus (viscous by default:
+:class:`kernels.dynamics.rail_beam.RailPad` applied to its modulus (viscous by default:
 :math:`E_p(1 + i\eta\omega/\omega_{ref})`).
 """
 
@@ -84,10 +84,10 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-from . import _validate as v
+from .. import _validate as v
 from .greens import ExponentialGreen
 from .moving_green import WaveExpansion, frequency_grid, moving_green
-from .params import Material
+from ..params import Material
 from .rail_beam import BeamRail, RailPad
 from .rail_section import RailSection, SectionMesh, section_properties
 
@@ -98,7 +98,7 @@ CACHE_VERSION = 2
 #: check); regenerate with :func:`write_shipped_greens` when the model changes (``tests/test_rail_wfe.py``
 #: fails on a stale key and recomputes the seed's one)
 SHIPPED_GREENS = ((50.0 / 3.6, 0.5e-3), (50.0 / 3.6, 0.25e-3))
-SHIPPED_DIR = Path(__file__).parent / "data"
+SHIPPED_DIR = Path(__file__).parents[1] / "data"
 
 
 # ---------------------------------------------------------------------------------------- matrices
@@ -307,7 +307,7 @@ def track_waves(omega, kappa, *others):
     Between consecutive frequencies the roots are matched to the linear extrapolation of the two
     previous ones by minimum total distance (``scipy.optimize.linear_sum_assignment``), so that a
     column's wavenumber and amplitude vary smoothly (what the Filon quadrature of
-    :func:`kernels.moving_green.moving_green` interpolates). ``others`` (n_w, n_r, ...) are permuted alike.
+    :func:`kernels.dynamics.moving_green.moving_green` interpolates). ``others`` (n_w, n_r, ...) are permuted alike.
     """
     kappa = np.array(kappa)
     others = [np.array(o) for o in others]
@@ -366,7 +366,7 @@ class WFERail:
     f_max : float
         Highest frequency of the wave expansion used for the moving Green's function, Hz (default 6 kHz,
         the squeal range); above it the response is extrapolated by
-        :func:`kernels.moving_green.moving_green`'s power-law tail beyond the last node up to 10/dt.
+        :func:`kernels.dynamics.moving_green.moving_green`'s power-law tail beyond the last node up to 10/dt.
     symmetric : bool
         Solve symmetric and antisymmetric waves on the half mesh (default) or the full mesh.
     near_field_cutoff : float
@@ -409,13 +409,13 @@ class WFERail:
         return _mesh(self.section, self.pad.thickness)
 
     def section_properties(self):
-        """Beam properties (:class:`kernels.rail_section.SectionProperties`) of the rail part of the mesh."""
+        """Beam properties (:class:`kernels.dynamics.rail_section.SectionProperties`) of the rail part of the mesh."""
         return _properties(self.section)
 
     def pad_reference_omega(self) -> float:
         r"""Angular frequency at which a viscous pad has its loss factor, rad/s.
 
-        ``pad.reference_frequency`` if set, else (as :class:`kernels.rail_beam.RailPad`) the vertical
+        ``pad.reference_frequency`` if set, else (as :class:`kernels.dynamics.rail_beam.RailPad`) the vertical
         rail-on-pad resonance, here :math:`\sqrt{s_3/m'}` with this mesh's pad stiffness and rail mass.
         """
         if self.pad.reference_frequency is not None:
@@ -549,7 +549,7 @@ class WFERail:
                           rel_high: float = 0.03) -> np.ndarray:
         """Frequency nodes (rad/s) of the moving Green's function.
 
-        :func:`kernels.moving_green.frequency_grid` (``f_fine`` Hz, relative spacing ``rel``) up to
+        :func:`kernels.dynamics.moving_green.frequency_grid` (``f_fine`` Hz, relative spacing ``rel``) up to
         ``f_max``, continued geometrically with ratio ``1 + rel_high`` up to 10/dt (the quadrature's
         minimum top node) where that lies higher. Above ``f_max`` the mesh is coarse for the waves, so that
         band only completes the first few samples of g.
@@ -564,7 +564,7 @@ class WFERail:
         return w
 
     def moving_green(self, V: float, dt: float, n: int, omega=None) -> np.ndarray:
-        """Moving Green's function g[m] (n, 2, 2), m/N, via :func:`kernels.moving_green.moving_green`.
+        """Moving Green's function g[m] (n, 2, 2), m/N, via :func:`kernels.dynamics.moving_green.moving_green`.
 
         On the grid ``omega`` (rad/s) if given, else on the refined grid of :meth:`green_waves` (dt).
         """
@@ -606,7 +606,7 @@ class WFERail:
     def moving_exponential(self, V: float, dt: float, tol: float = 1e-3, *,
                            disk_cache: bool = True) -> ExponentialGreen:
         """The moving Green's function (on the refined grid of :meth:`green_waves`) fitted by damped
-        exponentials to ``tol`` (:func:`kernels.expfit.fit_exponentials`; measured for the default rail at
+        exponentials to ``tol`` (:func:`kernels.dynamics.expfit.fit_exponentials`; measured for the default rail at
         the seed's dt = 36 us: see ``tests/test_rail_wfe.py``).
 
         Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as ``.npz`` in the folder
@@ -704,7 +704,7 @@ def _shipped_key(rail: WFERail, V: float, dt: float, tol: float) -> str:
 
 def shipped_green_inputs():
     """(rail, V, dt, tol, path) of each :data:`SHIPPED_GREENS` entry: the default rail, the cases' dt."""
-    from .params import default_case
+    from ..params import default_case
 
     out = []
     for speed, dx in SHIPPED_GREENS:
@@ -746,9 +746,11 @@ def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cac
     from .expfit import fit_exponentials
 
     if disk_cache:
-        from . import expfit, rail_section, rail_wfe
+        from . import expfit
+        from . import rail_section
+        from . import rail_wfe
         from . import moving_green as moving_green_module
-        from .cache import npz_cached
+        from ..cache import npz_cached
 
         shipped = _shipped_green(rail, V, dt, tol)
         if shipped is not None:

@@ -33,7 +33,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from . import _validate as v
+from .. import _validate as v
 
 #: node order of the 8-node element in (xi, eta) in [-1, 1]^2: corners counter-clockwise, then midsides
 Q8_NODES = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [0, -1], [1, 0], [0, 1], [-1, 0]], dtype=float)

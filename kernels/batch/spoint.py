@@ -2,24 +2,24 @@ r"""Taichi batch kernel: many independent SPOINT time histories at once.
 
 Loop structure: the outermost loop runs over cases (parallel over CPU threads); the time loop and the
 Newton iteration of each case run serially inside, in f64, with the recursive-convolution state of the
-case in its own row of ``q``. The step is the same as :func:`kernels.spoint.spoint_step` (which is the
+case in its own row of ``q``. The step is the same as :func:`kernels.contact.spoint.spoint_step` (which is the
 ground truth this kernel is tested against), the friction curve is evaluated from its PCHIP Hermite
-table, and the Green's functions of wheel + rail enter as one :class:`~kernels.greens.ExponentialGreen`
+table, and the Green's functions of wheel + rail enter as one :class:`~kernels.dynamics.greens.ExponentialGreen`
 per dynamics group.
 """
 
 
 import taichi as ti
 
-from .batch_common import advance_state, record, reset_state
+from .common import advance_state, record, reset_state
 
-from .spoint import LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS
+from ..contact.spoint import LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS
 
 #: column layout of the per-case parameter array
 PRM = ("V", "dt", "g1", "g2", "K", "N0", "delta0", "C_H", "Fs1", "Fs2", "Fs3",
        "g00", "g01", "g10", "g11", "mu_max", "seed")
 NPRM = len(PRM)
-#: SPOINT full slip: mu(s) within this fraction of the plateau (kernels.squeal.full_slip_flag)
+#: SPOINT full slip: mu(s) within this fraction of the plateau (kernels.squeal.simulate.full_slip_flag)
 FULL_SLIP_FRACTION = 1.0 - 1e-3
 
 
@@ -99,7 +99,7 @@ def spoint_residual(F, Fp, h0: ti.f64, h1: ti.f64, xp0: ti.f64, V: ti.f64, dt: t
                     g2: ti.f64, a: ti.f64, delta0: ti.f64, C_H: ti.f64, Fs1: ti.f64, Fs2: ti.f64,
                     G00: ti.f64, G01: ti.f64, G10: ti.f64, G11: ti.f64, cs: ti.template(), cm: ti.template(),
                     cd: ti.template(), cn: ti.template(), ic: ti.i32):
-    """[J | r | x | s] (3 x 6) of the SPOINT equations at F, as kernels.spoint._residual."""
+    """[J | r | x | s] (3 x 6) of the SPOINT equations at F, as kernels.contact.spoint._residual."""
     d2 = F[1] - Fs1
     d3 = F[2] - Fs2
     x0 = h0 + G00 * d2 + G01 * d3

@@ -1,6 +1,6 @@
 r"""Moving Green's functions of a rail from its wave expansion.
 
-A rail model (Timoshenko beams in :mod:`kernels.rail_beam`, or a waveguide FE model) gives the transfer
+A rail model (Timoshenko beams in :mod:`kernels.dynamics.rail_beam`, or a waveguide FE model) gives the transfer
 receptance as a sum of waves, time convention :math:`e^{i\omega t}`,
 
 .. math::
@@ -8,7 +8,7 @@ receptance as a sum of waves, time convention :math:`e^{i\omega t}`,
 
 and the contact point moves with speed V, so the moving impulse response is :math:`h(Vs, s)` with
 :math:`h(x, t) = \frac{1}{\pi}\mathrm{Re}\int_0^\infty Y(x, \omega) e^{i\omega t}\,\mathrm{d}\omega`.
-In the sampling convention of :mod:`kernels.greens` (force constant over a step)
+In the sampling convention of :mod:`kernels.dynamics.greens` (force constant over a step)
 
 .. math::
     g[m] = \int_{m\Delta t}^{(m+1)\Delta t} h(Vs, s)\,\mathrm{d}s
@@ -31,7 +31,7 @@ law (its non-oscillating part, the only one that is not :math:`O(1/(\omega_N^2 t
 oscillating part to first order in :math:`1/(\omega_N t)`).
 
 Measured errors (``tests/test_moving_green.py``): exact single-mode cases 2e-5 of max |g| on a fine grid;
-the default :class:`kernels.rail_beam.BeamRail` on :func:`frequency_grid` (1056 nodes at the default dt)
+the default :class:`kernels.dynamics.rail_beam.BeamRail` on :func:`frequency_grid` (1056 nodes at the default dt)
 agrees with adaptive QUADPACK (QAWO) to 2e-5 of max |g| at early samples, and its relative L2 error over
 2250 samples is 3e-4 (against a 4x finer grid); the error falls as h^2.
 
@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate as v
+from .. import _validate as v
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +236,7 @@ def moving_green(waves: WaveExpansion, V: float, dt: float, n: int) -> np.ndarra
     Returns
     -------
     ndarray (n, ni, nj)
-        Discrete moving Green's function, m/N, in the convention of :mod:`kernels.greens`.
+        Discrete moving Green's function, m/N, in the convention of :mod:`kernels.dynamics.greens`.
     """
     if not isinstance(waves, WaveExpansion):
         raise ValueError(f"waves = {type(waves).__name__} is not allowed: must be a WaveExpansion")

@@ -38,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _validate as v
+from .. import _validate as v
 
-_CSV = Path(__file__).with_name("data") / "kalker_creep_coefficients.csv"
+_CSV = Path(__file__).parents[1] / "data" / "kalker_creep_coefficients.csv"
 _NUS = (0.0, 0.25, 0.5)
 _G0 = 0.1  # smallest tabulated g
 

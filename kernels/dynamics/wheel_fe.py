@@ -51,13 +51,13 @@ import scipy.sparse as sp
 from scipy.linalg import eigh
 from scipy.sparse.linalg import eigsh
 
-from . import _validate as v
-from .params import Material
+from .. import _validate as v
+from ..params import Material
 from .wheel_modal import ModalWheel
 from .wheel_profile import Mesh, WheelProfile, q8_shape
 
 #: file of the default wheel's modes (contact_offset = 0), written by :func:`write_default_modes`
-DEFAULT_MODES_PATH = Path(__file__).parent / "data" / "wheel_c20_modes.npz"
+DEFAULT_MODES_PATH = Path(__file__).parents[1] / "data" / "wheel_c20_modes.npz"
 
 #: default element size of the wheel mesh, m: frequencies below 6 kHz within 0.3 % of a mesh of half the
 #: size (convergence ~h^1.6, limited by the re-entrant corners of the section without fillets)
@@ -382,7 +382,7 @@ def write_default_modes(path=None) -> Path:
     rep = np.where(fe.n == 0, 1, 2)
     attrs = {
         "description": "780 mm C20 metro wheel, axisymmetric FE modes at the contact point (curve-squeal)",
-        "generator": "kernels.wheel_fe.write_default_modes",
+        "generator": "kernels.dynamics.wheel_fe.write_default_modes",
         "profile": repr(fe.profile),
         "material": repr(fe.material),
         "boundary_condition": "hub bore clamped",

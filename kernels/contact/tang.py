@@ -33,6 +33,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
+from ..errors import TangentialSolveError
+
 
 @dataclass(frozen=True)
 class TangSolution:
@@ -177,6 +179,6 @@ def solve_tang(M: np.ndarray | Callable, b: np.ndarray, g: np.ndarray, *, tau0: 
         stick[wrong] = True
         tau[:, wrong] *= 1.0 - 1e-12  # inside the bound
     if it >= max_newton:
-        raise RuntimeError(f"TANG did not converge in {max_newton} Newton iterations")
+        raise TangentialSolveError(f"TANG did not converge in {max_newton} Newton iterations")
     S[:, stick] = 0.0
     return TangSolution(tau, S, stick, it)

@@ -37,7 +37,7 @@ from functools import cached_property
 import numpy as np
 import scipy.fft as sfft
 
-from . import _validate as v
+from .. import _validate as v
 
 
 def _x_asinh_y_over_x(X, Y):

@@ -1,9 +1,9 @@
 r"""Taichi batch kernel: many independent transient-FASTSIM squeal time histories at once.
 
-Loop for loop the algorithm of :func:`kernels.fastsim.fastsim_transient` (uniform grid, three
+Loop for loop the algorithm of :func:`kernels.contact.fastsim.fastsim_transient` (uniform grid, three
 flexibilities, parabolic bound, radial return; module docstring there) inside the squeal loop of
-:mod:`kernels.squeal_multipoint` (dynamics one step behind, Hertz ellipse following the load). The
-numpy reference :func:`kernels.squeal.simulate` with ``model="fastsim"`` is the ground truth.
+:mod:`kernels.squeal.multipoint` (dynamics one step behind, Hertz ellipse following the load). The
+numpy reference :func:`kernels.squeal.simulate.simulate` with ``model="fastsim"`` is the ground truth.
 Outermost loop over cases (parallel), time loop inside; each case's displacement field lives in its
 row of ``u``. Elements are updated from the trailing edge forward so that the shift by one element
 (the contact rolls dx per step) can be done in place.
@@ -11,7 +11,7 @@ row of ``u``. Elements are updated from the trailing edge forward so that the sh
 
 import taichi as ti
 
-from .batch_common import advance_state, record, reset_state
+from .common import advance_state, record, reset_state
 
 #: column layout of the per-case parameter array
 PRM = ("V", "dt", "gx", "gy", "gw", "mu", "N0", "delta0", "C_H", "a0", "b0", "G", "C11", "C22", "C23",

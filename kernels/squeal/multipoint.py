@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import Dynamics
-from .greens import RecursiveConvolution
-from .params import Case
-from .spoint import ContactSolveError
+from ..dynamics.case import Dynamics
+from ..dynamics.greens import RecursiveConvolution
+from ..params import Case
+from ..errors import ContactSolveError
 
 #: FASTSIM strips across the contact in the squeal loop
 FASTSIM_NY = 20
@@ -38,9 +38,9 @@ CONTACT_DY_FACTOR = 1.0
 
 def fastsim_grid(case: Case):
     """(Hertz contact at the preload, (C11, C22, C23), xmax, ymax, nx) of the case's fixed FASTSIM grid."""
-    from .fastsim import transient_grid_shape
-    from .hertz import hertz
-    from .kalker import kalker_coefficients
+    from ..contact.fastsim import transient_grid_shape
+    from ..contact.hertz import hertz
+    from ..contact.kalker import kalker_coefficients
 
     g, m = case.geometry, case.material
     hz = hertz(g.A, g.B, case.preload, m.G, m.nu)
@@ -60,7 +60,7 @@ class _Fastsim:
         self.u = None
 
     def _solve(self, N, gx, gy, gw):
-        from .fastsim import fastsim, fastsim_transient
+        from ..contact.fastsim import fastsim, fastsim_transient
 
         c, m = self.case, self.case.material
         scale = (N / c.preload) ** (1.0 / 3.0)
@@ -104,7 +104,7 @@ class _Contact:
     """Per-step transient CONTACT (NORM with prescribed approach + TANG) on a grid with dx = rolling step."""
 
     def __init__(self, case: Case):
-        from .contact import TransientContact, hertz_window
+        from ..contact.contact import TransientContact, hertz_window
 
         g, m = case.geometry, case.material
         self.case = case
@@ -131,7 +131,7 @@ class _Contact:
 
 def simulate_multipoint(case: Case, dyn: Dynamics):
     """Time history of ``case`` with ``case.model`` in ``("fastsim", "fastsim-steady", "contact")``."""
-    from .squeal import TimeHistory
+    from .simulate import TimeHistory
 
     if case.model == "contact":
         model = _Contact(case)
@@ -152,7 +152,8 @@ def simulate_multipoint(case: Case, dyn: Dynamics):
         dx2 = x[0] - x_prev[0]
         try:
             Fk, full_slip[k], pmax[k] = model.step(x[1], dx2)
-        except (ContactSolveError, RuntimeError, ValueError) as exc:
+        # a non-finite input refused by the contact solver means the dynamics diverged: a failed case
+        except (ContactSolveError, ValueError) as exc:
             raise ContactSolveError(f"{case.model} step {k} (t = {k * case.dt:.6g} s): {exc}") from exc
         dF = Fk[1:] - F_static[1:]
         if k == 0:

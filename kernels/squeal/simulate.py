@@ -23,11 +23,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import Dynamics, case_dynamics
-from .greens import RecursiveConvolution
+from ..dynamics.case import Dynamics, case_dynamics
+from ..dynamics.greens import RecursiveConvolution
 from .metrics import N_WINDOW, count_openings, window_metrics
-from .params import MODELS, Case
-from . import spoint as _sp
+from ..errors import ContactSolveError
+from ..params import MODELS, Case
+from ..contact import spoint as _sp
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,14 +65,14 @@ class TimeHistory:
         return self.F1 * self.s1 + self.F2 * self.s2
 
     def metrics(self, n: int = N_WINDOW) -> dict:
-        """The metrics of :mod:`kernels.metrics` over the last ``n`` samples."""
+        """The metrics of :mod:`kernels.squeal.metrics` over the last ``n`` samples."""
         return window_metrics(self.F2, self.F3, self.case.dt, self.full_slip, self.contact_open,
                               count_openings(self.contact_open), n)
 
 
 @functools.lru_cache(maxsize=64)
 def _friction_curve(mu, A, B, N, G, nu, V, dx):
-    from .contact import friction_curve_from_contact
+    from ..contact.contact import friction_curve_from_contact
     return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx)
 
 
@@ -82,7 +83,7 @@ def friction_curve_for(case: Case):
 
 
 def _hertz(case: Case):
-    from .hertz import hertz
+    from ..contact.hertz import hertz
     return hertz(case.geometry.A, case.geometry.B, case.preload, case.material.G, case.material.nu)
 
 
@@ -122,8 +123,8 @@ def _simulate_spoint(case: Case, dyn: Dynamics, friction) -> TimeHistory:
         h = conv_w.history() + conv_r.history()
         try:
             Fk, xk, sk, _ = _sp.spoint_step(c, friction, F_prev, x_prev, h)
-        except _sp.ContactSolveError as exc:
-            raise _sp.ContactSolveError(f"step {k} (t = {k * case.dt:.6g} s): {exc}") from exc
+        except ContactSolveError as exc:
+            raise ContactSolveError(f"step {k} (t = {k * case.dt:.6g} s): {exc}") from exc
         dF = Fk[1:] - c.F_static[1:]
         if k == 0:
             dF = dF + np.array([case.seed_force, 0.0])
@@ -166,7 +167,7 @@ def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None 
         friction = friction_curve_for(case) if friction is None else friction
         _check_friction(case, friction)
         return _simulate_spoint(case, dyn, friction)
-    from .squeal_multipoint import simulate_multipoint
+    from .multipoint import simulate_multipoint
     return simulate_multipoint(case, dyn)
 
 

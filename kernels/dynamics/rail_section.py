@@ -25,7 +25,7 @@ import numpy as np
 from scipy import linalg as sla
 from scipy.special import roots_legendre
 
-from . import _validate as v
+from .. import _validate as v
 
 # ---------------------------------------------------------------------------------------- Q9 element
 

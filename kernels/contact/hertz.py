@@ -28,7 +28,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import elliprd, elliprf
 
-from . import _validate as v
+from .. import _validate as v
 
 
 def _elliptic_kd(g: float) -> tuple[float, float]:
@@ -148,7 +148,7 @@ class HertzContact:
 
     @property
     def a_over_b(self) -> float:
-        """a/b, the argument of :func:`kernels.kalker.kalker_coefficients`."""
+        """a/b, the argument of :func:`kernels.contact.kalker.kalker_coefficients`."""
         return self._a / self._b
 
     @property

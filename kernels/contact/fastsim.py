@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate as v
+from .. import _validate as v
 from .kalker import kalker_coefficient
 
 FLEXIBILITIES = ("three", "weighted")

@@ -1,6 +1,6 @@
 """Wheel and rail dynamics of a case, as discrete Green's functions on the case's time grid.
 
-The squeal model only ever sees two :class:`~kernels.greens.ExponentialGreen` objects (wheel and rail,
+The squeal model only ever sees two :class:`~kernels.dynamics.greens.ExponentialGreen` objects (wheel and rail,
 directions (2, 3)); where they come from (FE modes, beam or waveguide rail, a test's single mode) is
 decided here, once per (speed, dx, contact position, rail model) and cached.
 """
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .greens import ExponentialGreen
-from .params import Case
+from ..params import Case
 
 
 @dataclass(frozen=True, eq=False)
@@ -21,7 +21,7 @@ class Dynamics:
     """Discrete Green's functions of wheel and rail at the contact point, directions (2, 3).
 
     Both are receptance-like: displacement of the body in the direction of the force applied *to that
-    body* (so the rail's function is positive definite too); see :mod:`kernels.squeal` for how they enter.
+    body* (so the rail's function is positive definite too); see :mod:`kernels.squeal.simulate` for how they enter.
     """
 
     wheel: ExponentialGreen

@@ -1,5 +1,5 @@
 """Pieces shared by the Taichi batch kernels: the recursive-convolution state update and the output
-records. Layouts are set by :mod:`kernels.batch` (the packer) and documented here once.
+records. Layouts are set by :mod:`kernels.batch.simulate` (the packer) and documented here once.
 
 * ``terms[group, TERM_COLUMNS * p + ...]``: per Green's-function term ``p`` of wheel + rail,
   ``z`` (re, im), then ``z R`` row by row (re, im) for (0,0), (0,1), (1,0), (1,1) — flat rows keep the

@@ -9,7 +9,7 @@ shape components :math:`\phi_{n,i}` at the contact point (directions i = 1, 2, 3
     h_{ij}(t) = \sum_n \phi_{n,i}\phi_{n,j}\,\frac{e^{-\zeta_n\omega_n t}\sin\omega_{d,n} t}{\omega_{d,n}},
 
 with time convention :math:`e^{i\omega t}` and :math:`\omega_d = \omega_n\sqrt{1-\zeta^2}`. The discrete
-Green's function follows the convention of :mod:`kernels.greens` (force piecewise constant over a step).
+Green's function follows the convention of :mod:`kernels.dynamics.greens` (force piecewise constant over a step).
 
 Modal data file format (what any FE tool can write):
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _validate as v
+from .. import _validate as v
 from .greens import ExponentialGreen
 
 CSV_COLUMNS = ("frequency_hz", "damping_ratio", "phi_x", "phi_y", "phi_z")

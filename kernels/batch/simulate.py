@@ -3,7 +3,7 @@
 ``simulate_batch`` groups the cases by dynamics (speed, dx, contact position, rail model: one set of
 Green's functions per group) and by friction curve, packs per-case parameters into arrays and runs one
 Taichi kernel over all cases (SPOINT, transient FASTSIM); CONTACT and steady FASTSIM run case by case
-through the numpy reference :func:`kernels.squeal.simulate`. Every path returns the same metrics.
+through the numpy reference :func:`kernels.squeal.simulate.simulate`. Every path returns the same metrics.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .dynamics import Dynamics, case_dynamics
-from .metrics import METRIC_NAMES, N_WINDOW, window_metrics
-from .params import MODELS, Case
-from .spoint import ContactSolveError
+from ..dynamics.case import Dynamics, case_dynamics
+from ..squeal.metrics import METRIC_NAMES, N_WINDOW, window_metrics
+from ..params import MODELS, Case
+from ..errors import ContactSolveError
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
 TAICHI_MODELS = ("spoint", "fastsim")
@@ -75,7 +75,7 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
         array of F1, F2, F3, s1, s2).
     dynamics : Dynamics or callable, optional
         Green's functions for all cases, or a function case -> Dynamics; default
-        :func:`kernels.dynamics.case_dynamics`.
+        :func:`kernels.dynamics.case.case_dynamics`.
     friction : FrictionCurve or callable, optional
         SPOINT friction curve for all cases, or a function case -> curve; default the CONTACT-derived
         curve of each case.
@@ -83,7 +83,7 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
     Returns
     -------
     dict
-        Arrays over cases: every metric of ``kernels.metrics.METRICS``, ``status`` (int8: 1 done,
+        Arrays over cases: every metric of ``kernels.squeal.metrics.METRICS``, ``status`` (int8: 1 done,
         2 failed), ``reason`` (str, '' when done), ``kernel_seconds`` (float, whole call), optional tails.
     """
     cases = _as_cases(cases)
@@ -112,7 +112,7 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
 
 
 def _run_reference(cases, tail, n_window, hist_ids, dyn_of, friction) -> dict:
-    from .squeal import simulate
+    from ..squeal.simulate import simulate
 
     out = _empty_result(len(cases), tail)
     out["histories"] = {}
@@ -142,7 +142,7 @@ def _pack_dynamics(cases, dyn_of):
             dyn_index[id(d)] = len(dyn_list)
             dyn_list.append(d)
         group[i] = dyn_index[id(d)]
-    from .batch_common import TERM_COLUMNS
+    from .common import TERM_COLUMNS
 
     totals = [d.total for d in dyn_list]
     P = max(1, max(g.n_terms for g in totals))
@@ -159,8 +159,8 @@ def _pack_dynamics(cases, dyn_of):
 
 
 def _spoint_inputs(cases, dyn_list, group, friction):
-    from .batch_spoint import NPRM
-    from .squeal import _check_friction, friction_curve_for, spoint_constants
+    from .spoint import NPRM
+    from ..squeal.simulate import _check_friction, friction_curve_for, spoint_constants
 
     n = len(cases)
     cur_list, cur_index, curve = [], {}, np.empty(n, np.int32)
@@ -192,8 +192,8 @@ def _spoint_inputs(cases, dyn_list, group, friction):
 
 
 def _fastsim_inputs(cases):
-    from .batch_fastsim import NPRM
-    from .squeal_multipoint import FASTSIM_NY, fastsim_grid
+    from .fastsim import NPRM
+    from ..squeal.multipoint import FASTSIM_NY, fastsim_grid
 
     n = len(cases)
     prm = np.zeros((n, NPRM))
@@ -208,7 +208,7 @@ def _fastsim_inputs(cases):
 
 
 def _run_taichi(cases, model, threads, tail, n_window, hist_ids, dyn_of, friction) -> dict:
-    from .taichi_runtime import ensure_taichi
+    from .runtime import ensure_taichi
 
     n = len(cases)
     dyn_list, group, dyn_arrays, P = _pack_dynamics(cases, dyn_of)
@@ -228,14 +228,14 @@ def _run_taichi(cases, model, threads, tail, n_window, hist_ids, dyn_of, frictio
     if model == "spoint":
         prm, curve, tables = _spoint_inputs(cases, dyn_list, group, friction)
         ensure_taichi(threads)
-        from .batch_spoint import spoint_batch
+        from .spoint import spoint_batch
         spoint_batch(n_steps, prm, group, curve, *dyn_arrays, *tables, q, *outputs)
         why = "SPOINT Newton iteration did not converge"
     else:
         prm, grid_n = _fastsim_inputs(cases)
         u = np.zeros((n, int(grid_n[:, 0].max()), int(grid_n[:, 1].max()), 2))
         ensure_taichi(threads)
-        from .batch_fastsim import fastsim_batch
+        from .fastsim import fastsim_batch
         fastsim_batch(n_steps, prm, grid_n, group, *dyn_arrays, q, u, *outputs)
         why = "FASTSIM: the normal load grew the contact beyond its grid"
 

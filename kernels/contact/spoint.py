@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ContactSolveError
+
 #: Newton tolerance on the force correction, relative to the preload
 NEWTON_RTOL = 1e-12
 NEWTON_MAX_ITER = 60
@@ -32,10 +34,6 @@ NEWTON_MAX_ITER = 60
 LINE_SEARCH_HALVINGS = 30
 #: below this slip speed (m/s) mu(s)/s is replaced by its limit mu'(0)
 S_EPS = 1e-14
-
-
-class ContactSolveError(RuntimeError):
-    """The contact equations of a step could not be solved (the case is recorded as failed)."""
 
 
 @dataclass(frozen=True)

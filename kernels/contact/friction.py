@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from . import _validate as v
+from .. import _validate as v
 
 SOURCES = ("coulomb", "kalker-simplified", "contact", "table")
 
@@ -214,7 +214,7 @@ class FrictionCurve:
 
         Parameters
         ----------
-        hertz_contact : kernels.hertz.HertzContact
+        hertz_contact : kernels.contact.hertz.HertzContact
             Contact (a, b, N, G; and nu unless given).
         V : float
             Rolling speed, m/s.

@@ -1,6 +1,6 @@
 r"""Fit a sampled Green's function by damped complex exponentials with shared poles (time-domain vector fitting).
 
-Model (the representation of :class:`kernels.greens.ExponentialGreen`):
+Model (the representation of :class:`kernels.dynamics.greens.ExponentialGreen`):
 
 .. math::
     g_{ij}[m] \approx \mathrm{Re}\sum_{p=1}^{P} R_{p,ij}\, z_p^m + D_{ij}\,\delta_{m0}, \qquad |z_p| < 1,
@@ -41,7 +41,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.signal import lfilter
 
-from . import _validate as v
+from .. import _validate as v
 from .greens import ExponentialGreen
 
 #: relative imaginary part below which a pole is taken as real

@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 import threading
 
-from .cache import cache_dir
+from ..cache import cache_dir
 
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 
