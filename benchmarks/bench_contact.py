@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from kernels.contact.contact import TransientContact, _friction_curve_cached, friction_curve_from_contact, hertz_window
+from kernels.contact.contact import TransientContact, hertz_window
+from kernels.contact.global_friction import _cached as _friction_curve_cached, friction_curve_from_contact
 from kernels.contact.hertz import hertz
 
 A, B, N, G, NU, MU = 1 / (2 * 0.39), 1 / (2 * 0.30), 50e3, 207e9 / 2.6, 0.3, 0.4

@@ -16,13 +16,14 @@ from .contact.kalker import kalker_coefficients, linear_creep_forces  # noqa: E4
 from .contact.friction import FrictionCurve  # noqa: E402
 from .contact.fastsim import FastsimResult, fastsim, fastsim_transient  # noqa: E402
 from .contact.contact import (ContactResult, TransientContact, contact_rolling, contact_shift,  # noqa: E402
-                      friction_curve_from_contact, hertz_window)
+                              hertz_window)
+from .contact.global_friction import friction_curve_for, friction_curve_from_contact  # noqa: E402
 from .dynamics.moving_green import WaveExpansion, frequency_grid, moving_green  # noqa: E402
 from .dynamics.expfit import fit_exponentials  # noqa: E402
 from .dynamics.rail_beam import BeamRail, RailPad  # noqa: E402
 from .dynamics.case import Dynamics, case_dynamics  # noqa: E402
 from .squeal.metrics import METRICS, lateral_force_level  # noqa: E402
-from .squeal.simulate import TimeHistory, friction_curve_for, simulate  # noqa: E402
+from .squeal.simulate import TimeHistory, simulate  # noqa: E402
 from .batch.simulate import simulate_batch  # noqa: E402
 
 __all__ = [

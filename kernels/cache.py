@@ -1,15 +1,19 @@
 """On-disk cache of derived data (friction curves, fitted Green's functions, Taichi's offline cache).
 
 Folder: ``$CURVE_SQUEAL_CACHE`` or ``~/.cache/curve-squeal``. Entries are ``.npz`` files named by a hash
-of their inputs *and of the source of the modules that compute them*, so a code change never serves a
-stale result; writes go through a temporary file and an atomic rename, so concurrent workers computing
-the same entry are safe. The cache is an optimisation only: an unreadable or unwritable folder costs
-the recomputation, never a wrong answer.
+of their inputs *and of the source of the code that computes them* -- the module of the function that
+builds the entry and every ``kernels`` module it imports, transitively (:func:`code_hash`) -- so a code
+change never serves a stale result. Writes go through a temporary file and an atomic rename, so
+concurrent workers computing the same entry are safe. The cache is an optimisation only: an unreadable
+or unwritable folder costs the recomputation, never a wrong answer.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
+import importlib.util
 import inspect
 import json
 import os
@@ -18,26 +22,71 @@ from pathlib import Path
 
 import numpy as np
 
+#: the package whose modules count as code of a cache entry
+PACKAGE = "kernels"
+
 
 def cache_dir() -> Path:
     """Root folder of the on-disk caches."""
     return Path(os.environ.get("CURVE_SQUEAL_CACHE") or Path.home() / ".cache" / "curve-squeal")
 
 
-def source_hash(*modules) -> str:
-    """Hash of the source text of ``modules`` (part of every cache key)."""
+def _is_module(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def _source(name: str) -> str:
+    """Source text of module ``name`` (read from its file: the code that would run)."""
+    return Path(importlib.util.find_spec(name).origin).read_text(encoding="utf-8")
+
+
+@functools.lru_cache(maxsize=None)
+def _imports(name: str) -> tuple[str, ...]:
+    """The ``kernels`` modules that module ``name`` imports anywhere in its source (static, by ast)."""
+    spec = importlib.util.find_spec(name)
+    package = name if spec.submodule_search_locations else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(_source(name))):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) \
+                if node.level else node.module
+            subs = [f"{base}.{a.name}" for a in node.names if _is_module(f"{base}.{a.name}")]
+            found.update(subs or [base])
+    return tuple(sorted(m for m in found if m == PACKAGE or m.startswith(PACKAGE + ".")))
+
+
+def module_closure(name: str) -> tuple[str, ...]:
+    """Module ``name`` and every ``kernels`` module it imports, transitively, sorted."""
+    seen, todo = set(), [name]
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo.extend(_imports(m))
+    return tuple(sorted(seen))
+
+
+def code_hash(fn: Callable) -> str:
+    """Hash of the source of the module defining ``fn`` and of its transitive ``kernels`` imports."""
     h = hashlib.sha256()
-    for m in modules:
-        h.update(inspect.getsource(m).encode())
+    for m in module_closure(inspect.getmodule(fn).__name__):
+        h.update(m.encode())
+        h.update(_source(m).encode())
     return h.hexdigest()[:16]
 
 
-def npz_cached(kind: str, key, build: Callable[[], dict], *modules) -> dict:
-    """Arrays ``build()`` returns, read from the cache when an entry for ``(kind, key, modules)`` exists.
+def npz_cached(kind: str, key, build: Callable[[], dict], code: Callable) -> dict:
+    """Arrays ``build()`` returns, read from the cache when an entry for ``(kind, key, code)`` exists.
 
-    ``key`` must have a deterministic ``repr``/JSON form (numbers, strings, frozen dataclasses).
+    ``key`` must have a deterministic ``repr`` (numbers, strings, frozen dataclasses); ``code`` is the
+    function that computes the entry (its module's import closure is part of the key, :func:`code_hash`).
     """
-    text = json.dumps([kind, repr(key), source_hash(*modules)])
+    text = json.dumps([kind, repr(key), code_hash(code)])
     path = cache_dir() / f"{kind}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
     if path.is_file():
         try:

@@ -200,6 +200,14 @@ class Case:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    # -- identity: what a derived quantity depends on ------------------------------------------------
+    @property
+    def friction_key(self) -> tuple:
+        """(mu, A, B, preload, G, nu, speed, dx): the inputs of the case's global friction curve
+        (:mod:`kernels.contact.global_friction`); cases with equal keys share one curve."""
+        g, m = self.geometry, self.material
+        return (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
+
 
 def default_case(**overrides) -> Case:
     """The seed's default case: V = 50 km/h, dx = 0.5 mm, case 5 (gy = -0.01, mu = 0.4).

@@ -265,12 +265,6 @@ def _units(todo, n, chunk, cases):
     return units
 
 
-def _curve_key(c):
-    g, m = c.geometry, c.material
-    return (c.mu, c.speed, c.preload, c.dx, g.wheel_radius, g.rail_crown_radius,
-            g.wheel_profile_radius, m.E, m.nu, m.rho)
-
-
 def _threads_here(threads):
     """``threads``, unless Taichi already runs in this process with another count (library use, e.g.
     several sweeps in one Python session): Taichi cannot be re-initialised, so keep its count."""
@@ -311,7 +305,7 @@ def _friction_curves(cases, client, tm):
     keys, first, case_curve = [], [], np.full(len(cases), -1, np.int32)
     for i, c in enumerate(cases):
         if c.model == "spoint":
-            k = _curve_key(c)
+            k = c.friction_key
             if k not in keys:
                 keys.append(k)
                 first.append(i)

@@ -160,7 +160,8 @@ def _pack_dynamics(cases, dyn_of):
 
 def _spoint_inputs(cases, dyn_list, group, friction):
     from .spoint import NPRM
-    from ..squeal.simulate import _check_friction, friction_curve_for, spoint_constants
+    from ..contact.global_friction import check_friction, friction_curve_for
+    from ..squeal.simulate import spoint_constants
 
     n = len(cases)
     cur_list, cur_index, curve = [], {}, np.empty(n, np.int32)
@@ -171,7 +172,7 @@ def _spoint_inputs(cases, dyn_list, group, friction):
             fr = friction
         else:
             fr = friction(c)
-        _check_friction(c, fr)
+        check_friction(c, fr)
         if id(fr) not in cur_index:
             cur_index[id(fr)] = len(cur_list)
             cur_list.append(fr)

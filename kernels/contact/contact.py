@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -42,7 +41,6 @@ from .hertz import hertz
 
 #: default window around the Hertz ellipse: semi-axes times this factor
 MARGIN = 1.15
-_CURVE_VERSION = "contact-curve-1"
 
 
 @dataclass(frozen=True, eq=False)
@@ -376,76 +374,3 @@ def contact_shift(A, B, N, G, nu, mu, shift1=0.0, shift2=0.0, nx=40, ny=40, wind
     N = v.positive("N", N)
     s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense)
     return s.step(load=N, shift1=shift1, shift2=shift2, rolling=False)
-
-
-# -- global friction curve (paper §3.3) -------------------------------------------------------------
-
-def _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points):
-    s = TransientContact(A, B, G, nu, mu, dx, dx, hertz_window(A, B, N, G, nu))
-    # quadratic spacing: dense where the curve bends (|gy| up to ~3 mu N/(G c^2 C22)), sparse in full slip
-    q = np.linspace(0.0, 1.0, n_points) ** 2
-    gys = gy_lim * q
-    mus = np.zeros(n_points)
-    for k, gy in enumerate(gys[1:], start=1):
-        r = s.steady(load=N, gy=gy)
-        mus[k] = abs(r.F2) / r.F3
-    return np.abs(gys) * V, mus
-
-
-def friction_curve_from_contact(mu, A, B, N, G, nu, V, *, gy_lim=-0.05, t_end=2.0, dx=0.5e-3, n_points=48):
-    r"""Global friction curve :math:`\mu(s) = |F_2|/F_3` at :math:`s = |\gamma_2| V` from CONTACT.
-
-    The paper's procedure (§3.3): no dynamics, :math:`\gamma_2 = \gamma_{lim} t / t_{end}` ramped over
-    ``t_end`` of rolling at speed V on a grid of ``dx x dx`` elements over the Hertz ellipse. The ramp
-    is so slow (:math:`|\gamma_{lim}| \Delta x / (V t_{end})` per step) that every step is steady
-    rolling (``tests/test_contact.py`` checks this against the transient ramp), so the curve is
-    evaluated as steady rolling at ``n_points`` creepages between 0 and ``gy_lim``.
-    Cached in memory and on disk (``$CURVE_SQUEAL_CACHE`` or ``~/.cache/curve-squeal``).
-
-    Parameters
-    ----------
-    mu : float
-        Coulomb friction coefficient, -.
-    A, B, N, G, nu : float
-        Half-curvatures (1/m), load (N), shear modulus (Pa), Poisson's ratio.
-    V : float
-        Rolling speed, m/s.
-    gy_lim : float
-        Final lateral creepage of the ramp, -, nonzero.
-    t_end : float
-        Ramp duration, s (only defines the ramp rate; the curve is its steady limit).
-    dx : float
-        Element size, m.
-    n_points : int
-        Number of curve nodes (>= 3).
-
-    Returns
-    -------
-    FrictionCurve
-        ``source="contact"``, ``coulomb_mu=mu``.
-    """
-    args = (v.positive("mu", mu), v.positive("A", A), v.positive("B", B), v.positive("N", N),
-            v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True), v.positive("V", V),
-            v.real("gy_lim", gy_lim, lo=-1.0, hi=1.0), v.positive("t_end", t_end), v.positive("dx", dx),
-            v.integer("n_points", n_points, lo=3, hi=1000))
-    if gy_lim == 0.0:
-        raise ValueError("gy_lim = 0.0 is not allowed: must be nonzero")
-    return _friction_curve_cached(*args)
-
-
-@lru_cache(maxsize=64)
-def _friction_curve_cached(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points):
-    from .friction import FrictionCurve
-
-    from . import contact as _self
-    from . import norm as contact_norm
-    from . import tang as contact_tang
-    from . import halfspace
-    from ..cache import npz_cached
-
-    data = npz_cached("friction_curve", (mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points),
-                      lambda: dict(zip(("s", "mu"), _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points))),
-                      _self, contact_norm, contact_tang, halfspace)
-    s, m = data["s"], data["mu"]
-    # round-off wiggles (~1e-12) of a flat plateau must not break the type's monotonicity check
-    return FrictionCurve.from_table(s, np.maximum.accumulate(m), coulomb_mu=mu, source="contact")

@@ -334,9 +334,6 @@ class BeamRail:
 
 @functools.lru_cache(maxsize=32)
 def _moving_exponential(rail: BeamRail, V: float, dt: float, tol: float) -> ExponentialGreen:
-    from . import expfit
-    from . import moving_green as mg
-    from . import rail_beam
     from ..cache import npz_cached
 
     def build():
@@ -344,5 +341,5 @@ def _moving_exponential(rail: BeamRail, V: float, dt: float, tol: float) -> Expo
         green = fit_exponentials(rail.moving_green(V, dt, n), dt, tol=tol, directions=rail.directions)
         return dict(z=green.z, R=green.R, D=green.D)
 
-    d = npz_cached("beam_moving_green", (rail, V, dt, tol), build, rail_beam, mg, expfit)
+    d = npz_cached("beam_moving_green", (rail, V, dt, tol), build, _moving_exponential)
     return ExponentialGreen(d["z"], d["R"], d["D"], dt, rail.directions)

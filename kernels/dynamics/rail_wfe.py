@@ -746,10 +746,6 @@ def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cac
     from .expfit import fit_exponentials
 
     if disk_cache:
-        from . import expfit
-        from . import rail_section
-        from . import rail_wfe
-        from . import moving_green as moving_green_module
         from ..cache import npz_cached
 
         shipped = _shipped_green(rail, V, dt, tol)
@@ -757,7 +753,7 @@ def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cac
             return shipped
         d = npz_cached("wfe_moving_green", (CACHE_VERSION, rail, V, dt, tol),
                        lambda: _green_arrays(_moving_exponential(rail, V, dt, tol, False)),
-                       rail_wfe, rail_section, moving_green_module, expfit)
+                       _moving_exponential)
         return _from_arrays(d)
     waves = rail.green_waves(dt)
     n = rail.decay_steps(dt, tol, waves)

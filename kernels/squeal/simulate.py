@@ -18,7 +18,6 @@ Conventions (one place for all models):
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +25,7 @@ import numpy as np
 from ..dynamics.case import Dynamics, case_dynamics
 from ..dynamics.greens import RecursiveConvolution
 from .metrics import N_WINDOW, count_openings, window_metrics
+from ..contact.global_friction import check_friction, friction_curve_for
 from ..errors import ContactSolveError
 from ..params import MODELS, Case
 from ..contact import spoint as _sp
@@ -70,32 +70,11 @@ class TimeHistory:
                               count_openings(self.contact_open), n)
 
 
-@functools.lru_cache(maxsize=64)
-def _friction_curve(mu, A, B, N, G, nu, V, dx):
-    from ..contact.contact import friction_curve_from_contact
-    return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx)
-
-
-def friction_curve_for(case: Case):
-    """The global friction curve SPOINT uses for ``case``: derived from CONTACT (paper §3.3.1), cached."""
-    g, m = case.geometry, case.material
-    return _friction_curve(case.mu, g.A, g.B, case.preload, m.G, m.nu, case.speed, case.dx)
-
-
-def _hertz(case: Case):
-    from ..contact.hertz import hertz
-    return hertz(case.geometry.A, case.geometry.B, case.preload, case.material.G, case.material.nu)
-
-
-def _check_friction(case: Case, friction):
-    if not np.isclose(friction.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
-        raise ValueError(f"friction curve is for Coulomb mu = {friction.coulomb_mu:g} but Case.mu = "
-                         f"{case.mu:g}: derive the curve for the case's mu (friction_curve_for(case))")
-
-
 def spoint_constants(case: Case, dynamics: Dynamics, friction) -> _sp.SpointConstants:
     """The per-case constants of the SPOINT step (also what the batch kernel is fed)."""
-    hz = _hertz(case)
+    from ..contact.hertz import hertz
+    g, m = case.geometry, case.material
+    hz = hertz(g.A, g.B, case.preload, m.G, m.nu)
     gamma = np.array([case.gx, case.gy])
     Ft = _sp.steady_creep_force(friction, case.speed, gamma, case.preload)
     return _sp.SpointConstants(
@@ -165,7 +144,7 @@ def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None 
     dyn.check_case(case)
     if case.model == "spoint":
         friction = friction_curve_for(case) if friction is None else friction
-        _check_friction(case, friction)
+        check_friction(case, friction)
         return _simulate_spoint(case, dyn, friction)
     from .multipoint import simulate_multipoint
     return simulate_multipoint(case, dyn)

@@ -1,0 +1,101 @@
+r"""SPOINT's global friction curve, derived from CONTACT (paper §3.3.1): one key, one cache.
+
+No dynamics, the default contact rolling at speed V, the lateral creepage ramped slowly,
+:math:`\gamma_2 = \gamma_{lim}\,t/t_{end}` (:math:`\gamma_{lim} = -0.05`, :math:`t_{end} = 2` s); the
+curve is :math:`\mu(s) = |F_2|/F_3` at :math:`s = |\gamma_2| V`, one per Coulomb coefficient. A curve is
+identified by :attr:`kernels.params.Case.friction_key` (mu, A, B, preload, G, nu, speed, dx), held in
+memory per process and on disk (:mod:`kernels.cache`), so a sweep derives each curve once and hands it
+on to the kernels (``simulate_batch(..., friction=...)``).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .. import _validate as v
+from .contact import TransientContact, hertz_window
+from .friction import FrictionCurve
+
+
+def _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points):
+    s = TransientContact(A, B, G, nu, mu, dx, dx, hertz_window(A, B, N, G, nu))
+    # quadratic spacing: dense where the curve bends (|gy| up to ~3 mu N/(G c^2 C22)), sparse in full slip
+    q = np.linspace(0.0, 1.0, n_points) ** 2
+    gys = gy_lim * q
+    mus = np.zeros(n_points)
+    for k, gy in enumerate(gys[1:], start=1):
+        r = s.steady(load=N, gy=gy)
+        mus[k] = abs(r.F2) / r.F3
+    return np.abs(gys) * V, mus
+
+
+def friction_curve_from_contact(mu, A, B, N, G, nu, V, *, gy_lim=-0.05, t_end=2.0, dx=0.5e-3,
+                                n_points=48) -> FrictionCurve:
+    r"""Global friction curve :math:`\mu(s) = |F_2|/F_3` at :math:`s = |\gamma_2| V` from CONTACT.
+
+    The paper's procedure (§3.3): no dynamics, :math:`\gamma_2 = \gamma_{lim} t / t_{end}` ramped over
+    ``t_end`` of rolling at speed V on a grid of ``dx x dx`` elements over the Hertz ellipse. The ramp
+    is so slow (:math:`|\gamma_{lim}| \Delta x / (V t_{end})` per step) that every step is steady
+    rolling (``tests/test_contact.py`` checks this against the transient ramp), so the curve is
+    evaluated as steady rolling at ``n_points`` creepages between 0 and ``gy_lim``.
+    Cached in memory and on disk (``$CURVE_SQUEAL_CACHE`` or ``~/.cache/curve-squeal``).
+
+    Parameters
+    ----------
+    mu : float
+        Coulomb friction coefficient, -.
+    A, B, N, G, nu : float
+        Half-curvatures (1/m), load (N), shear modulus (Pa), Poisson's ratio.
+    V : float
+        Rolling speed, m/s.
+    gy_lim : float
+        Final lateral creepage of the ramp, -, nonzero.
+    t_end : float
+        Ramp duration, s (only defines the ramp rate; the curve is its steady limit).
+    dx : float
+        Element size, m.
+    n_points : int
+        Number of curve nodes (>= 3).
+
+    Returns
+    -------
+    FrictionCurve
+        ``source="contact"``, ``coulomb_mu=mu``.
+    """
+    args = (v.positive("mu", mu), v.positive("A", A), v.positive("B", B), v.positive("N", N),
+            v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True), v.positive("V", V),
+            v.real("gy_lim", gy_lim, lo=-1.0, hi=1.0), v.positive("t_end", t_end), v.positive("dx", dx),
+            v.integer("n_points", n_points, lo=3, hi=1000))
+    if gy_lim == 0.0:
+        raise ValueError("gy_lim = 0.0 is not allowed: must be nonzero")
+    return _cached(*args)
+
+
+@lru_cache(maxsize=64)
+def _cached(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points):
+    from ..cache import npz_cached
+
+    data = npz_cached("friction_curve", (mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points),
+                      lambda: dict(zip(("s", "mu"), _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points))),
+                      _curve_points)
+    s, m = data["s"], data["mu"]
+    # round-off wiggles (~1e-12) of a flat plateau must not break the type's monotonicity check
+    return FrictionCurve.from_table(s, np.maximum.accumulate(m), coulomb_mu=mu, source="contact")
+
+
+def friction_curve_for(case) -> FrictionCurve:
+    """The global friction curve SPOINT uses for ``case`` (a :class:`kernels.params.Case`), cached."""
+    mu, A, B, N, G, nu, V, dx = case.friction_key
+    return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx)
+
+
+def check_friction(case, friction: FrictionCurve):
+    """Refuse a friction curve derived for another Coulomb coefficient than the case's."""
+    if not np.isclose(friction.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
+        raise ValueError(f"friction curve is for Coulomb mu = {friction.coulomb_mu:g} but Case.mu = "
+                         f"{case.mu:g}: derive the curve for the case's mu (friction_curve_for(case))")
+
+
+__all__ = ["friction_curve_from_contact", "friction_curve_for", "check_friction"]

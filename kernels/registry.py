@@ -1,0 +1,86 @@
+"""The registries of contact models and rail models: one entry per model, looked up by name.
+
+A new contact model or rail is one new module plus one entry here; everything else (``Case``
+validation, the squeal loop, the batch runner, sweeps, the store, reports) finds it through these
+tables. Entries name their implementation as ``"module:attribute"`` and are imported on first use, so
+this module imports nothing heavy (``kernels.params`` reads it).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+
+def load(path: str):
+    """The object named by ``"package.module:attribute"``."""
+    module, _, attr = path.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """A contact model of the squeal loop.
+
+    Parameters
+    ----------
+    name : str
+        What ``Case.model`` and sweep specs call it.
+    description : str
+        One line for listings and reports.
+    stepper : str
+        ``"module:Class"`` of its numpy reference step in the squeal loop (:mod:`kernels.squeal.steppers`),
+        the ground truth of any batch kernel.
+    batch : str or None
+        ``"module:function"`` of its Taichi batch runner (:mod:`kernels.batch`), None: run case by case.
+    friction_curve : bool
+        Whether it uses the CONTACT-derived global friction curve (:mod:`kernels.contact.global_friction`).
+    """
+
+    name: str
+    description: str
+    stepper: str
+    batch: str | None = None
+    friction_curve: bool = False
+
+
+@dataclass(frozen=True)
+class RailModel:
+    """A rail model: where the rail's moving Green's function of a case comes from.
+
+    Parameters
+    ----------
+    name : str
+        What ``Case.rail_model`` calls it.
+    description : str
+        One line for listings and reports.
+    rail : str
+        ``"module:Class"`` of a :class:`kernels.dynamics.rails.Rail` with a ``for_case(case)`` constructor.
+    resolves_contact_offset : bool
+        Whether its Green's function depends on ``Case.rail_contact_offset`` (a rail with torsion);
+        otherwise cases differing only in that offset share one set of Green's functions.
+    """
+
+    name: str
+    description: str
+    rail: str
+    resolves_contact_offset: bool
+
+
+CONTACT_MODELS = {m.name: m for m in (
+    ContactModel("spoint", "single-point contact, Hertz normal + CONTACT-derived global friction curve",
+                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.simulate:run_spoint", True),
+    ContactModel("fastsim", "Kalker's FASTSIM on the Hertz ellipse, transient (with memory)",
+                 "kernels.squeal.steppers:FastsimStepper", "kernels.batch.simulate:run_fastsim"),
+    ContactModel("fastsim-steady", "Kalker's steady FASTSIM called every step (no memory)",
+                 "kernels.squeal.steppers:FastsimStepper"),
+    ContactModel("contact", "Kalker's CONTACT: non-Hertzian NORM + transient TANG on the half-space",
+                 "kernels.squeal.steppers:ContactStepper"),
+)}
+
+RAIL_MODELS = {r.name: r for r in (
+    RailModel("beam", "Timoshenko beams on a pad (fast; no torsion)", "kernels.dynamics.rail_beam:BeamRail",
+              False),
+    RailModel("wfe", "waveguide finite element rail on a pad (the seed's)", "kernels.dynamics.rail_wfe:WFERail",
+              True),
+)}
