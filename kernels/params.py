@@ -15,13 +15,14 @@ import math
 from dataclasses import dataclass, field
 
 from . import _validate as v
+from . import registry
 
 KMH = 1.0 / 3.6  # m/s per km/h
 
-#: contact models understood by the time-domain squeal model
-MODELS = ("spoint", "fastsim", "fastsim-steady", "contact")
-#: rail models
-RAIL_MODELS = ("beam", "wfe")
+#: contact models of the time-domain squeal model (:data:`kernels.registry.CONTACT_MODELS`)
+MODELS = tuple(registry.CONTACT_MODELS)
+#: rail models (:data:`kernels.registry.RAIL_MODELS`)
+RAIL_MODELS = tuple(registry.RAIL_MODELS)
 
 
 @dataclass(frozen=True)

@@ -69,9 +69,9 @@ class RailModel:
 
 CONTACT_MODELS = {m.name: m for m in (
     ContactModel("spoint", "single-point contact, Hertz normal + CONTACT-derived global friction curve",
-                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.simulate:run_spoint", True),
+                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True),
     ContactModel("fastsim", "Kalker's FASTSIM on the Hertz ellipse, transient (with memory)",
-                 "kernels.squeal.steppers:FastsimStepper", "kernels.batch.simulate:run_fastsim"),
+                 "kernels.squeal.steppers:FastsimStepper", "kernels.batch.fastsim:run_batch"),
     ContactModel("fastsim-steady", "Kalker's steady FASTSIM called every step (no memory)",
                  "kernels.squeal.steppers:FastsimStepper"),
     ContactModel("contact", "Kalker's CONTACT: non-Hertzian NORM + transient TANG on the half-space",

@@ -68,3 +68,69 @@ def record(tail: ti.template(), hist: ti.template(), hist_index: ti.template(), 
         hist[hi, k, 2] = F[2]
         hist[hi, k, 3] = s1
         hist[hi, k, 4] = s2
+
+
+# -- numpy side: packing the inputs, allocating and reading the outputs --------------------------------
+
+def pack_dynamics(dynamics):
+    """Group index per case and the padded term arrays ``(n_terms, terms)`` of the distinct dynamics.
+
+    ``dynamics``: one :class:`kernels.dynamics.case.Dynamics` per case; cases holding the same object
+    share a group (one ExponentialGreen of wheel + rail each).
+    """
+    import numpy as np
+
+    dyn_list, dyn_index, group = [], {}, np.empty(len(dynamics), np.int32)
+    for i, d in enumerate(dynamics):
+        if id(d) not in dyn_index:
+            dyn_index[id(d)] = len(dyn_list)
+            dyn_list.append(d)
+        group[i] = dyn_index[id(d)]
+    totals = [d.total for d in dyn_list]
+    P = max(1, max(g.n_terms for g in totals))
+    n_terms = np.array([g.n_terms for g in totals], np.int32)
+    # flat rows (one per group) keep the kernel's inner loop to unit-stride loads
+    terms = np.zeros((len(totals), TERM_COLUMNS * P))
+    for gi, g in enumerate(totals):
+        zR = (g.z[:, None, None] * g.R).reshape(g.n_terms, 4)  # the history at step k uses z R q_{k-1}
+        block = np.zeros((g.n_terms, TERM_COLUMNS))
+        block[:, 0], block[:, 1] = g.z.real, g.z.imag
+        block[:, 2::2], block[:, 3::2] = zR.real, zR.imag
+        terms[gi, :block.size] = block.ravel()
+    return group, (n_terms, terms), P
+
+
+class KernelOutputs:
+    """The output arrays every batch kernel fills (layout in the module docstring), and their reading."""
+
+    def __init__(self, cases, n_tail: int, hist_ids, n_state: int):
+        import numpy as np
+
+        n = len(cases)
+        self.n_steps = np.array([c.n_steps for c in cases], np.int32)
+        self.hist_ids = list(hist_ids)
+        self.hist_index = np.full(n, -1, np.int32)
+        for j, h in enumerate(self.hist_ids):
+            self.hist_index[h] = j
+        self.hist = np.zeros((max(1, len(self.hist_ids)), int(self.n_steps.max()) if self.hist_ids else 1, 5))
+        self.tail = np.zeros((n, n_tail, 7))
+        self.q = np.zeros((n, n_state))
+        self.n_open = np.zeros(n, np.int32)
+        self.status = np.zeros(n, np.int32)
+        self.fail_step = np.full(n, -1, np.int32)
+
+    @property
+    def arrays(self) -> tuple:
+        """(tail, hist_index, hist, n_open, status, fail_step): the kernels' trailing arguments."""
+        return self.tail, self.hist_index, self.hist, self.n_open, self.status, self.fail_step
+
+    def result(self, cases, why: str):
+        """The :class:`kernels.batch.simulate.BatchRun`; a failed case's reason is ``why`` at its step."""
+        from .simulate import BatchRun
+
+        reason = ["" if self.status[i] == 1 else
+                  f"{why} at step {self.fail_step[i]} (t = {self.fail_step[i] * c.dt:.6g} s)"
+                  for i, c in enumerate(cases)]
+        hist = {h: self.hist[j, :self.n_steps[h]].copy() for j, h in enumerate(self.hist_ids)
+                if self.status[h] == 1}
+        return BatchRun(self.status, reason, self.tail, self.n_open, hist)

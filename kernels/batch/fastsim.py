@@ -175,3 +175,39 @@ def fastsim_batch(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
             xp0 = x0
         n_open[c] = opened
         status[c] = st
+
+
+# -- packer ------------------------------------------------------------------------------------------
+
+def pack_parameters(cases):
+    """The per-case parameter array (columns :data:`PRM`) and the grid sizes (nx, ny) per case."""
+    import numpy as np
+
+    from ..squeal.multipoint import FASTSIM_NY, fastsim_grid
+
+    prm = np.zeros((len(cases), NPRM))
+    grid_n = np.zeros((len(cases), 2), np.int32)
+    for i, c in enumerate(cases):
+        hz, (C11, C22, C23), xmax, ymax, nx = fastsim_grid(c)
+        row = {"V": c.speed, "dt": c.dt, "gx": c.gx, "gy": c.gy, "gw": c.gw, "mu": c.mu, "N0": c.preload,
+               "delta0": hz.delta, "C_H": hz.C_H, "a0": hz.a, "b0": hz.b, "G": c.material.G, "C11": C11,
+               "C22": C22, "C23": C23, "xmax": xmax, "ymax": ymax, "seed": c.seed_force, "dx": c.dx}
+        prm[i] = [row[name] for name in PRM]
+        grid_n[i] = nx, FASTSIM_NY
+    return prm, grid_n
+
+
+def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads):
+    """Run transient-FASTSIM ``cases`` (with their dynamics; no friction curve) as one Taichi kernel call."""
+    import numpy as np
+
+    from .runtime import ensure_taichi
+    from .common import KernelOutputs, pack_dynamics
+
+    group, dyn_arrays, P = pack_dynamics(dynamics)
+    prm, grid_n = pack_parameters(cases)
+    out = KernelOutputs(cases, n_tail, hist_ids, 4 * P)
+    u = np.zeros((len(cases), int(grid_n[:, 0].max()), int(grid_n[:, 1].max()), 2))
+    ensure_taichi(threads)
+    fastsim_batch(out.n_steps, prm, grid_n, group, *dyn_arrays, out.q, u, *out.arrays)
+    return out.result(cases, "FASTSIM: the normal load grew the contact beyond its grid")

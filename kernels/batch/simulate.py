@@ -1,25 +1,61 @@
 """Batch simulation: many cases at once, the production path of every sweep.
 
-``simulate_batch`` groups the cases by dynamics (speed, dx, contact position, rail model: one set of
-Green's functions per group) and by friction curve, packs per-case parameters into arrays and runs one
-Taichi kernel over all cases (SPOINT, transient FASTSIM); CONTACT and steady FASTSIM run case by case
-through the numpy reference :func:`kernels.squeal.simulate.simulate`. Every path returns the same metrics.
+``simulate_batch`` resolves each case's dynamics (one set of Green's functions per group of cases that
+share them) and, for models that use one, its friction curve, then hands all cases of a model with a
+Taichi batch kernel (:data:`kernels.registry.CONTACT_MODELS` ``batch``) to that kernel's runner in one
+call; the other models (CONTACT, steady FASTSIM) run case by case through the numpy reference
+:func:`kernels.squeal.simulate.simulate`. Every path returns the same metrics, computed here.
+
+A batch runner is ``run_batch(cases, dynamics, friction, n_tail, hist_ids, threads) -> BatchRun``
+(``dynamics``/``friction``: one entry per case), see :class:`BatchRun`.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from ..contact.global_friction import check_friction, friction_curve_for
 from ..dynamics.case import Dynamics, case_dynamics
-from ..squeal.metrics import METRIC_NAMES, N_WINDOW, window_metrics
-from ..params import MODELS, Case
-from ..errors import ContactSolveError
+from ..errors import SolveError
+from ..params import Case
+from ..registry import CONTACT_MODELS, load
+from ..squeal.metrics import METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB, window_metrics
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
-TAICHI_MODELS = ("spoint", "fastsim")
+TAICHI_MODELS = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
+#: columns of a batch run's per-step records (``BatchRun.tail``)
+TAIL_COLUMNS = ("F1", "F2", "F3", "s1", "s2", "full_slip", "open")
+#: columns of a kept full history (``BatchRun.histories``, ``simulate_batch(...)["histories"]``)
+HISTORY_COLUMNS = TAIL_COLUMNS[:5]
+
+
+@dataclass
+class BatchRun:
+    """What a batch runner returns, per case (``n`` cases).
+
+    Attributes
+    ----------
+    status : (n,) int
+        1 done, 2 failed.
+    reason : list of str
+        Why a case failed ('' when done).
+    tail : (n, n_tail, 7) float
+        The last ``n_tail`` steps of :data:`TAIL_COLUMNS` (N, m/s, flags as 0/1).
+    n_open : (n,) int
+        Contact openings over the whole run.
+    histories : dict
+        Case index -> (n_steps, 5) array of :data:`HISTORY_COLUMNS`, for the done cases asked for.
+    """
+
+    status: np.ndarray
+    reason: list
+    tail: np.ndarray
+    n_open: np.ndarray
+    histories: dict
 
 
 def _as_cases(cases) -> list[Case]:
@@ -51,10 +87,19 @@ def _store(out: dict, i: int, metrics: dict):
     out["reason"][i] = ""
 
 
+def _friction_of(friction) -> Callable:
+    if friction is None:
+        return friction_curve_for
+    if hasattr(friction, "value"):  # one curve for all cases
+        return lambda c: friction
+    return friction
+
+
 def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int | None = None,
                    tail: int = 0, n_window: int = N_WINDOW, histories: Sequence[int] = (),
                    dynamics: Dynamics | Callable[[Case], Dynamics] | None = None,
-                   friction=None) -> dict:
+                   friction=None, squeal_level_db: float = SQUEAL_LEVEL_DB,
+                   squeal_tonality_db: float = SQUEAL_TONALITY_DB) -> dict:
     """Simulate many independent cases with one contact model and return their metrics.
 
     Parameters
@@ -77,8 +122,10 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
         Green's functions for all cases, or a function case -> Dynamics; default
         :func:`kernels.dynamics.case.case_dynamics`.
     friction : FrictionCurve or callable, optional
-        SPOINT friction curve for all cases, or a function case -> curve; default the CONTACT-derived
-        curve of each case.
+        Friction curve for all cases, or a function case -> curve (for the models that use one);
+        default the CONTACT-derived curve of each case (:func:`kernels.contact.global_friction.friction_curve_for`).
+    squeal_level_db, squeal_tonality_db : float
+        Squeal verdict thresholds (:func:`kernels.squeal.metrics.window_metrics`).
 
     Returns
     -------
@@ -87,8 +134,8 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
         2 failed), ``reason`` (str, '' when done), ``kernel_seconds`` (float, whole call), optional tails.
     """
     cases = _as_cases(cases)
-    if model not in MODELS:
-        raise ValueError(f"model = {model!r} is not allowed: must be one of {list(MODELS)}")
+    if model not in CONTACT_MODELS:
+        raise ValueError(f"model = {model!r} is not allowed: must be one of {list(CONTACT_MODELS)}")
     tail = int(tail)
     if tail < 0:
         raise ValueError(f"tail = {tail!r} is not allowed: must be >= 0")
@@ -102,28 +149,31 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
         if not 0 <= h < len(cases):
             raise ValueError(f"histories contains {h}: must index cases (0..{len(cases) - 1})")
     dyn_of = (lambda c: dynamics) if isinstance(dynamics, Dynamics) else (dynamics or case_dynamics)
+    entry = CONTACT_MODELS[model]
+    fr_of = _friction_of(friction) if entry.friction_curve else (lambda c: None)
+    thresholds = dict(level_db=squeal_level_db, tonality_db=squeal_tonality_db)
     t0 = time.perf_counter()
-    if model in TAICHI_MODELS:
-        out = _run_taichi(cases, model, threads, tail, n_window, hist_ids, dyn_of, friction)
+    if entry.batch:
+        out = _run_batch(load(entry.batch), cases, threads, tail, n_window, hist_ids, dyn_of, fr_of,
+                         thresholds)
     else:
-        out = _run_reference(cases, tail, n_window, hist_ids, dyn_of, friction)
+        out = _run_reference(cases, tail, n_window, hist_ids, dyn_of, fr_of, thresholds)
     out["kernel_seconds"] = time.perf_counter() - t0
     return out
 
 
-def _run_reference(cases, tail, n_window, hist_ids, dyn_of, friction) -> dict:
+def _run_reference(cases, tail, n_window, hist_ids, dyn_of, fr_of, thresholds) -> dict:
     from ..squeal.simulate import simulate
 
     out = _empty_result(len(cases), tail)
     out["histories"] = {}
     for i, c in enumerate(cases):
-        fr = friction(c) if callable(friction) and not hasattr(friction, "value") else friction
         try:
-            th = simulate(c, dynamics=dyn_of(c), friction=fr)
-        except ContactSolveError as exc:
+            th = simulate(c, dynamics=dyn_of(c), friction=fr_of(c))
+        except SolveError as exc:
             out["reason"][i] = str(exc)
             continue
-        _store(out, i, th.metrics(n_window))
+        _store(out, i, th.metrics(n_window, **thresholds))
         if tail:
             out["F2_tail"][i] = th.F2[-tail:]
             out["F3_tail"][i] = th.F3[-tail:]
@@ -132,123 +182,30 @@ def _run_reference(cases, tail, n_window, hist_ids, dyn_of, friction) -> dict:
     return out
 
 
-def _pack_dynamics(cases, dyn_of):
-    """Dynamics groups (one ExponentialGreen of wheel + rail each) and the padded term arrays."""
-    dyn_list, dyn_index, group = [], {}, np.empty(len(cases), np.int32)
-    for i, c in enumerate(cases):
+def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, thresholds) -> dict:
+    n = len(cases)
+    dyns = []
+    for c in cases:
         d = dyn_of(c)
         d.check_case(c)
-        if id(d) not in dyn_index:
-            dyn_index[id(d)] = len(dyn_list)
-            dyn_list.append(d)
-        group[i] = dyn_index[id(d)]
-    from .common import TERM_COLUMNS
-
-    totals = [d.total for d in dyn_list]
-    P = max(1, max(g.n_terms for g in totals))
-    n_terms = np.array([g.n_terms for g in totals], np.int32)
-    # flat rows (one per group) keep the kernel's inner loop to unit-stride loads
-    terms = np.zeros((len(totals), TERM_COLUMNS * P))
-    for gi, g in enumerate(totals):
-        zR = (g.z[:, None, None] * g.R).reshape(g.n_terms, 4)  # the history at step k uses z R q_{k-1}
-        block = np.zeros((g.n_terms, TERM_COLUMNS))
-        block[:, 0], block[:, 1] = g.z.real, g.z.imag
-        block[:, 2::2], block[:, 3::2] = zR.real, zR.imag
-        terms[gi, :block.size] = block.ravel()
-    return dyn_list, group, (n_terms, terms), P
-
-
-def _spoint_inputs(cases, dyn_list, group, friction):
-    from .spoint import NPRM
-    from ..contact.global_friction import check_friction, friction_curve_for
-    from ..squeal.simulate import spoint_constants
-
-    n = len(cases)
-    cur_list, cur_index, curve = [], {}, np.empty(n, np.int32)
-    for i, c in enumerate(cases):
-        if friction is None:
-            fr = friction_curve_for(c)
-        elif hasattr(friction, "value"):
-            fr = friction
-        else:
-            fr = friction(c)
-        check_friction(c, fr)
-        if id(fr) not in cur_index:
-            cur_index[id(fr)] = len(cur_list)
-            cur_list.append(fr)
-        curve[i] = cur_index[id(fr)]
-    tables = [fr.pchip_table() for fr in cur_list]
-    M = max(len(t[0]) for t in tables)
-    cs, cm, cd = (np.zeros((len(tables), M)) for _ in range(3))
-    cn = np.array([len(t[0]) for t in tables], np.int32)
-    for k, (s, mu, d) in enumerate(tables):
-        cs[k, :len(s)], cm[k, :len(s)], cd[k, :len(s)] = s, mu, d
-    prm = np.zeros((n, NPRM))
-    for i, c in enumerate(cases):
-        fr = cur_list[curve[i]]
-        k = spoint_constants(c, dyn_list[group[i]], fr)
-        prm[i] = [k.V, k.dt, k.gamma[0], k.gamma[1], k.K, k.N0, k.delta0, k.C_H, *k.F_static,
-                  k.g0[0, 0], k.g0[0, 1], k.g0[1, 0], k.g0[1, 1], fr.mu_max, c.seed_force]
-    return prm, curve, (cs, cm, cd, cn)
-
-
-def _fastsim_inputs(cases):
-    from .fastsim import NPRM
-    from ..squeal.multipoint import FASTSIM_NY, fastsim_grid
-
-    n = len(cases)
-    prm = np.zeros((n, NPRM))
-    grid_n = np.zeros((n, 2), np.int32)
-    for i, c in enumerate(cases):
-        hz, coeffs, xmax, ymax, nx = fastsim_grid(c)
-        m = c.material
-        prm[i] = [c.speed, c.dt, c.gx, c.gy, c.gw, c.mu, c.preload, hz.delta, hz.C_H, hz.a, hz.b, m.G,
-                  *coeffs, xmax, ymax, c.seed_force, c.dx]
-        grid_n[i] = nx, FASTSIM_NY
-    return prm, grid_n
-
-
-def _run_taichi(cases, model, threads, tail, n_window, hist_ids, dyn_of, friction) -> dict:
-    from .runtime import ensure_taichi
-
-    n = len(cases)
-    dyn_list, group, dyn_arrays, P = _pack_dynamics(cases, dyn_of)
-    n_steps = np.array([c.n_steps for c in cases], np.int32)
-    n_tail = max(tail, n_window)
-    hist_index = np.full(n, -1, np.int32)
-    for j, h in enumerate(hist_ids):
-        hist_index[h] = j
-    hist = np.zeros((max(1, len(hist_ids)), int(n_steps.max()) if hist_ids else 1, 5))
-    tail_buf = np.zeros((n, n_tail, 7))
-    q = np.zeros((n, 4 * P))
-    n_open = np.zeros(n, np.int32)
-    status = np.zeros(n, np.int32)
-    fail_step = np.full(n, -1, np.int32)
-    outputs = (tail_buf, hist_index, hist, n_open, status, fail_step)
-
-    if model == "spoint":
-        prm, curve, tables = _spoint_inputs(cases, dyn_list, group, friction)
-        ensure_taichi(threads)
-        from .spoint import spoint_batch
-        spoint_batch(n_steps, prm, group, curve, *dyn_arrays, *tables, q, *outputs)
-        why = "SPOINT Newton iteration did not converge"
-    else:
-        prm, grid_n = _fastsim_inputs(cases)
-        u = np.zeros((n, int(grid_n[:, 0].max()), int(grid_n[:, 1].max()), 2))
-        ensure_taichi(threads)
-        from .fastsim import fastsim_batch
-        fastsim_batch(n_steps, prm, grid_n, group, *dyn_arrays, q, u, *outputs)
-        why = "FASTSIM: the normal load grew the contact beyond its grid"
-
+        dyns.append(d)
+    frictions = []
+    for c in cases:
+        fr = fr_of(c)
+        if fr is not None:
+            check_friction(c, fr)
+        frictions.append(fr)
+    run = runner(cases, dyns, frictions, max(tail, n_window), hist_ids, threads)
     out = _empty_result(n, tail)
     for i, c in enumerate(cases):
-        if status[i] != 1:
-            out["reason"][i] = f"{why} at step {fail_step[i]} (t = {fail_step[i] * c.dt:.6g} s)"
+        if run.status[i] != 1:
+            out["reason"][i] = run.reason[i]
             continue
-        tb = tail_buf[i]
-        _store(out, i, window_metrics(tb[:, 1], tb[:, 2], c.dt, tb[:, 5], tb[:, 6], int(n_open[i]), n_window))
+        tb = run.tail[i]
+        _store(out, i, window_metrics(tb[:, 1], tb[:, 2], c.dt, tb[:, 5], tb[:, 6], int(run.n_open[i]),
+                                      n_window, **thresholds))
         if tail:
             out["F2_tail"][i] = tb[-tail:, 1]
             out["F3_tail"][i] = tb[-tail:, 2]
-    out["histories"] = {h: hist[j, :n_steps[h]].copy() for j, h in enumerate(hist_ids) if status[h] == 1}
+    out["histories"] = run.histories
     return out

@@ -251,3 +251,55 @@ def spoint_batch(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
             xp0 = x0
         n_open[c] = opened
         status[c] = st
+
+
+# -- packer ------------------------------------------------------------------------------------------
+
+def _pack_curves(friction):
+    """Curve index per case and the PCHIP node tables (s, mu, d, n) of the distinct curves."""
+    import numpy as np
+
+    cur_list, cur_index, curve = [], {}, np.empty(len(friction), np.int32)
+    for i, fr in enumerate(friction):
+        if id(fr) not in cur_index:
+            cur_index[id(fr)] = len(cur_list)
+            cur_list.append(fr)
+        curve[i] = cur_index[id(fr)]
+    tables = [fr.pchip_table() for fr in cur_list]
+    M = max(len(t[0]) for t in tables)
+    cs, cm, cd = (np.zeros((len(tables), M)) for _ in range(3))
+    cn = np.array([len(t[0]) for t in tables], np.int32)
+    for k, (s, mu, d) in enumerate(tables):
+        cs[k, :len(s)], cm[k, :len(s)], cd[k, :len(s)] = s, mu, d
+    return curve, (cs, cm, cd, cn)
+
+
+def pack_parameters(cases, dynamics, friction):
+    """The per-case parameter array, columns :data:`PRM` (from :func:`kernels.squeal.simulate.spoint_constants`)."""
+    import numpy as np
+
+    from ..squeal.simulate import spoint_constants
+
+    prm = np.zeros((len(cases), NPRM))
+    for i, (c, d, fr) in enumerate(zip(cases, dynamics, friction)):
+        k = spoint_constants(c, d, fr)
+        row = {"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
+               "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
+               "Fs3": k.F_static[2], "g00": k.g0[0, 0], "g01": k.g0[0, 1], "g10": k.g0[1, 0],
+               "g11": k.g0[1, 1], "mu_max": fr.mu_max, "seed": c.seed_force}
+        prm[i] = [row[name] for name in PRM]
+    return prm
+
+
+def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads):
+    """Run SPOINT ``cases`` (with their dynamics and friction curves) as one Taichi kernel call."""
+    from .runtime import ensure_taichi
+    from .common import KernelOutputs, pack_dynamics
+
+    group, dyn_arrays, P = pack_dynamics(dynamics)
+    curve, tables = _pack_curves(friction)
+    prm = pack_parameters(cases, dynamics, friction)
+    out = KernelOutputs(cases, n_tail, hist_ids, 4 * P)
+    ensure_taichi(threads)
+    spoint_batch(out.n_steps, prm, group, curve, *dyn_arrays, *tables, out.q, *out.arrays)
+    return out.result(cases, "SPOINT Newton iteration did not converge")

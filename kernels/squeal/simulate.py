@@ -64,10 +64,11 @@ class TimeHistory:
         """Friction power of the tangential forces on the wheel, :math:`F_1 s_1 + F_2 s_2`, W."""
         return self.F1 * self.s1 + self.F2 * self.s2
 
-    def metrics(self, n: int = N_WINDOW) -> dict:
-        """The metrics of :mod:`kernels.squeal.metrics` over the last ``n`` samples."""
+    def metrics(self, n: int = N_WINDOW, **thresholds) -> dict:
+        """The metrics of :mod:`kernels.squeal.metrics` over the last ``n`` samples (``thresholds``: the
+        squeal verdict's ``level_db`` and ``tonality_db``, default the module's)."""
         return window_metrics(self.F2, self.F3, self.case.dt, self.full_slip, self.contact_open,
-                              count_openings(self.contact_open), n)
+                              count_openings(self.contact_open), n, **thresholds)
 
 
 def spoint_constants(case: Case, dynamics: Dynamics, friction) -> _sp.SpointConstants:
