@@ -21,6 +21,8 @@ def real(name: str, value, *, lo: float | None = None, hi: float | None = None,
 
     ``lo_open``/``hi_open`` make the corresponding bound strict.
     """
+    if isinstance(value, (str, bytes)):
+        _fail(name, value, "must be a real number, not a string")
     try:
         x = float(value)
     except (TypeError, ValueError):

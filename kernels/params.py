@@ -11,6 +11,8 @@ squeal") where it gives them; the others are assumptions, marked ``(assumption)`
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -23,6 +25,19 @@ KMH = 1.0 / 3.6  # m/s per km/h
 MODELS = tuple(registry.CONTACT_MODELS)
 #: rail models (:data:`kernels.registry.RAIL_MODELS`)
 RAIL_MODELS = tuple(registry.RAIL_MODELS)
+
+
+def _field(default, units: str, long_name: str):
+    """A dataclass field with its ``units`` and ``long_name`` (what the store writes on the variable)."""
+    return field(default=default, metadata={"units": units, "long_name": long_name})
+
+
+def _floats(obj):
+    """Store every float field of a frozen dataclass as a Python float (an int or numpy scalar otherwise
+    makes another case key); strings and bools in float fields were refused by the checks before."""
+    for f in dataclasses.fields(obj):
+        if f.type in ("float", float):
+            object.__setattr__(obj, f.name, float(getattr(obj, f.name)))
 
 
 @dataclass(frozen=True)
@@ -39,14 +54,15 @@ class Material:
         Density, kg/m^3.
     """
 
-    E: float = 207e9
-    nu: float = 0.3
-    rho: float = 7860.0
+    E: float = _field(207e9, "Pa", "Young's modulus of wheel and rail")
+    nu: float = _field(0.3, "1", "Poisson's ratio of wheel and rail")
+    rho: float = _field(7860.0, "kg/m3", "density of wheel and rail")
 
     def __post_init__(self):
         v.positive("Material.E", self.E)
         v.real("Material.nu", self.nu, lo=0.0, hi=0.5, hi_open=True)
         v.positive("Material.rho", self.rho)
+        _floats(self)
 
     @property
     def G(self) -> float:
@@ -72,9 +88,9 @@ class ContactGeometry:
         Transverse radius of the wheel tread, positive convex; ``inf`` for a conical tread (assumption).
     """
 
-    wheel_radius: float = 0.39
-    rail_crown_radius: float = 0.30
-    wheel_profile_radius: float = math.inf
+    wheel_radius: float = _field(0.39, "m", "wheel rolling radius")
+    rail_crown_radius: float = _field(0.30, "m", "rail head transverse radius")
+    wheel_profile_radius: float = _field(math.inf, "m", "wheel tread transverse radius")
 
     def __post_init__(self):
         v.positive("ContactGeometry.wheel_radius", self.wheel_radius)
@@ -83,6 +99,7 @@ class ContactGeometry:
             v.real("ContactGeometry.wheel_profile_radius", self.wheel_profile_radius, lo=0.0, lo_open=True)
         if self.B <= 0:
             raise ValueError("ContactGeometry: lateral half-curvature B must be > 0")
+        _floats(self)
 
     @property
     def A(self) -> float:
@@ -145,20 +162,21 @@ class Case:
         Radii at the contact.
     """
 
-    speed: float = 50.0 * KMH
-    dx: float = 0.5e-3
-    preload: float = 50e3
-    gx: float = 0.0
-    gy: float = -0.01
-    gw: float = 0.0
-    mu: float = 0.4
-    duration: float = 0.5
-    model: str = "spoint"
-    contact_offset: float = 0.0
-    rail_contact_offset: float = 0.0
-    rail_model: str = "wfe"
-    tangential_stiffness_factor: float = 1.2
-    seed_force: float = 100.0
+    speed: float = _field(50.0 * KMH, "m/s", "rolling speed V")
+    dx: float = _field(0.5e-3, "m", "rolling step length (time step dx / V)")
+    preload: float = _field(50e3, "N", "static normal load")
+    gx: float = _field(0.0, "1", "longitudinal creepage")
+    gy: float = _field(-0.01, "1", "lateral creepage")
+    gw: float = _field(0.0, "1/m", "spin creepage")
+    mu: float = _field(0.4, "1", "Coulomb friction coefficient")
+    duration: float = _field(0.5, "s", "simulated time")
+    model: str = _field("spoint", "1", "contact model")
+    contact_offset: float = _field(0.0, "m", "lateral contact position on the tread from the rolling circle")
+    rail_contact_offset: float = _field(0.0, "m", "lateral contact position on the rail head from its centre "
+                                        "line, positive towards the gauge side")
+    rail_model: str = _field("wfe", "1", "rail model")
+    tangential_stiffness_factor: float = _field(1.2, "1", "SPOINT tangential over normal contact stiffness")
+    seed_force: float = _field(100.0, "N", "initial lateral force perturbation")
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
 
@@ -183,6 +201,7 @@ class Case:
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
             raise ValueError(f"Case.geometry = {self.geometry!r} is not allowed: must be a ContactGeometry")
+        _floats(self)
         if self.duration < 2 * self.dt:
             raise ValueError(f"Case.duration = {self.duration!r} is not allowed: must cover at least two "
                              f"time steps (dt = dx / speed = {self.dt:g} s)")
@@ -201,13 +220,83 @@ class Case:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    @property
+    def hertz(self):
+        """The Hertz contact at the preload (:func:`kernels.contact.hertz.hertz` of the case's radii,
+        load and material): the static state every contact model starts from."""
+        from .contact.hertz import hertz
+
+        g, m = self.geometry, self.material
+        return hertz(g.A, g.B, self.preload, m.G, m.nu)
+
     # -- identity: what a derived quantity depends on ------------------------------------------------
+    @property
+    def dynamics_key(self) -> tuple:
+        """(rail_model, dx, speed, contact_offset, rail_contact_offset): the inputs of the case's wheel and
+        rail Green's functions (:func:`kernels.dynamics.case.case_dynamics`); ``rail_contact_offset`` is
+        0.0 for a rail that does not resolve it (:data:`kernels.registry.RAIL_MODELS`), so such cases share
+        one set. Cases with equal keys share their dynamics."""
+        resolves = registry.RAIL_MODELS[self.rail_model].resolves_contact_offset
+        return (self.rail_model, self.dx, self.speed, self.contact_offset,
+                self.rail_contact_offset if resolves else 0.0)
+
     @property
     def friction_key(self) -> tuple:
         """(mu, A, B, preload, G, nu, speed, dx): the inputs of the case's global friction curve
         (:mod:`kernels.contact.global_friction`); cases with equal keys share one curve."""
         g, m = self.geometry, self.material
         return (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
+
+
+# -- case identity: the flat record the store and the specs use, and the case key -----------------------
+
+def _sub_tables() -> dict:
+    """Case fields holding a parameter dataclass: name -> class (``material``, ``geometry``)."""
+    return {"material": Material, "geometry": ContactGeometry}
+
+
+def case_record(case: Case) -> dict:
+    """All parameters of ``case`` as one flat mapping: Case fields, ``material_*`` and ``geometry_*``."""
+    rec = {}
+    for f in dataclasses.fields(case):
+        val = getattr(case, f.name)
+        if dataclasses.is_dataclass(val):
+            for g in dataclasses.fields(val):
+                rec[f"{f.name}_{g.name}"] = getattr(val, g.name)
+        else:
+            rec[f.name] = val
+    return rec
+
+
+def case_from_record(rec: dict) -> Case:
+    """Inverse of :func:`case_record` (extra keys are ignored; numpy scalars become Python scalars)."""
+    def plain(x):
+        return x.item() if hasattr(x, "item") and not isinstance(x, (str, bytes)) else x
+
+    subs = _sub_tables()
+    kw = {f.name: plain(rec[f.name]) for f in dataclasses.fields(Case) if f.name not in subs}
+    for name, cls in subs.items():
+        kw[name] = cls(**{g.name: plain(rec[f"{name}_{g.name}"]) for g in dataclasses.fields(cls)})
+    return Case(**kw)
+
+
+def case_key(case: Case) -> str:
+    """A stable 16-hex-digit hash of all parameters of ``case`` (the store's ``case_key``)."""
+    text = json.dumps(case_record(case), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def parameter_attrs() -> dict:
+    """Flat parameter name (as :func:`case_record`) -> (units, long_name), from the fields' metadata."""
+    out = {}
+    for f in dataclasses.fields(Case):
+        cls = _sub_tables().get(f.name)
+        if cls is None:
+            out[f.name] = (f.metadata["units"], f.metadata["long_name"])
+        else:
+            for g in dataclasses.fields(cls):
+                out[f"{f.name}_{g.name}"] = (g.metadata["units"], g.metadata["long_name"])
+    return out
 
 
 def default_case(**overrides) -> Case:

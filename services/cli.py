@@ -126,11 +126,12 @@ def _status(args):
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store)
-    status = np.asarray(ds.status.values)
-    models = np.asarray(ds.model.values, dtype=object).astype(str)
+    status = st.case_status(ds)
+    models = st.values(ds, "model")
     print(f"store      {args.store}")
-    print(f"sweep      {ds.attrs.get('spec_name')} (spec {ds.attrs.get('spec_hash', '')[:12]}), "
-          f"created {ds.attrs.get('created')}, code {ds.attrs.get('code_version')}")
+    info = st.sweep_info(ds)
+    print(f"sweep      {info.spec_name} (spec {info.spec_hash[:12]}), created {info.created}, "
+          f"code {info.code_version}")
     print(f"cases      {status.size}: {np.count_nonzero(status == st.DONE)} done, "
           f"{np.count_nonzero(status == st.FAILED)} failed, {np.count_nonzero(status == st.PENDING)} "
           "pending")
@@ -144,7 +145,7 @@ def _status(args):
     runtime = np.asarray(ds.runtime.values)
     if np.isfinite(runtime).any():
         print(f"kernel     {np.nansum(runtime):.1f} s in total")
-    reasons = np.asarray(ds.reason.values, dtype=object).astype(str)[status == st.FAILED]
+    reasons = st.values(ds, "reason")[status == st.FAILED]
     for r in sorted(set(reasons))[:5]:
         print(f"failed     {np.count_nonzero(reasons == r)} x {r}")
     return 0
@@ -158,12 +159,12 @@ def _show(args):
     if not 0 <= k < ds.sizes["case"]:
         raise ValueError(f"--case {k} is not allowed: the store has cases 0..{ds.sizes['case'] - 1}")
     row = ds.isel(case=k).compute()
-    print(f"case {k} of {ds.attrs.get('spec_name')} ({args.store})")
+    print(f"case {k} of {st.sweep_info(ds).spec_name} ({args.store})")
     for name in row.coords:
         if row[name].ndim == 0 and name != "case":
             print(f"  {name:30s} {row[name].values.item()!s:>22s} {row[name].attrs.get('units', '')}")
     flag = int(row.status.values)
-    print(f"  {'status':30s} {['pending', 'done', 'failed'][flag]:>22s}")
+    print(f"  {'status':30s} {st.STATUS_NAMES[flag]:>22s}")
     if flag == st.FAILED:
         print(f"  {'reason':30s} {row.reason.values.item()}")
     for name in list(METRICS) + ["runtime"]:

@@ -42,3 +42,11 @@ def dask_client(scheduler: str | None = None, workers: int | None = None):
                           dashboard_address=None, env=env, silence_logs=50) as cluster, \
                 Client(cluster) as client:
             yield client
+
+
+def lost_worker_errors() -> tuple:
+    """Exceptions of a task whose worker died or whose connection was lost (not of the task's code):
+    the runner records its cases as failed with the reason; any other task exception propagates."""
+    from distributed import CancelledError, KilledWorker  # noqa: PLC0415
+    from distributed.comm.core import CommClosedError  # noqa: PLC0415
+    return (KilledWorker, CommClosedError, CancelledError)

@@ -7,35 +7,25 @@ never overwritten unless asked (``overwrite=True``); the source is only read.
 
 from __future__ import annotations
 
-import contextlib
-import warnings
+import sys
 
 import fsspec
 import numpy as np
 
-PENDING = 0  # store status code of a case not run yet
+from . import store as st
 
 
 def _fs_path(url, storage_options):
     return fsspec.core.url_to_fs(str(url), **(storage_options or {}))
 
 
-def exists(url, storage_options: dict | None = None) -> bool:
+def _occupied(url, storage_options: dict | None = None) -> bool:
     """Whether anything is stored at ``url`` (a non-empty directory or prefix, or a file)."""
     fs, path = _fs_path(url, storage_options)
     try:
         return bool(fs.exists(path)) and (not fs.isdir(path) or bool(fs.ls(path)))
     except FileNotFoundError:
         return False
-
-
-@contextlib.contextmanager
-def _quiet():
-    """Silence zarr's notes on consolidated metadata and fixed-width strings: both are intended."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*[Cc]onsolidated metadata.*")
-        warnings.filterwarnings("ignore", message=".*does not have a Zarr V3 specification.*")
-        yield
 
 
 def export(src_url, dst_url, *, overwrite: bool = False, allow_partial: bool = False,
@@ -62,24 +52,22 @@ def export(src_url, dst_url, *, overwrite: bool = False, allow_partial: bool = F
         Source and destination are the same, or the source has pending cases and ``allow_partial``
         is False.
     """
-    from .report import open_results  # noqa: PLC0415
-
     sfs, spath = _fs_path(src_url, src_storage_options)
     dfs, dpath = _fs_path(dst_url, dst_storage_options)
     if type(sfs) is type(dfs) and sfs.unstrip_protocol(spath).rstrip("/") == dfs.unstrip_protocol(
             dpath).rstrip("/"):
         raise ValueError(f"dst_url {str(dst_url)!r} is the source itself: give another destination")
-    ds = open_results(src_url, storage_options=src_storage_options)
-    n_pending = int(np.count_nonzero(np.asarray(ds["status"].values) == PENDING)) if "status" in ds else 0
+    ds = st.open_dataset(src_url, src_storage_options)
+    n_pending = int(np.count_nonzero(st.case_status(ds) == st.PENDING))
     if n_pending and not allow_partial:
         raise ValueError(f"store {str(src_url)!r} has {n_pending} pending cases: finish the sweep "
                          "(`squeal sweep`) before sharing it, or pass allow_partial=True")
-    if exists(dst_url, dst_storage_options):
+    if _occupied(dst_url, dst_storage_options):
         if not overwrite:
             raise FileExistsError(f"dst_url {str(dst_url)!r} already exists: choose a new URL or pass "
                                   "overwrite=True (`--overwrite`) to replace it")
         dfs.rm(dpath, recursive=True)  # a clean group: no stale arrays of an older dataset survive
-    with _quiet():
+    with st.quiet():
         ds.to_zarr(str(dst_url), mode="w-", zarr_format=3, consolidated=True,
                    storage_options=dst_storage_options)
 
@@ -94,7 +82,7 @@ def main(args) -> int:
         export(args.store, args.url, overwrite=bool(getattr(args, "overwrite", False)),
                allow_partial=bool(getattr(args, "allow_partial", False)))
     except (FileExistsError, FileNotFoundError, ValueError) as err:
-        print(f"squeal export: error: {err}")
+        print(f"squeal export: error: {err}", file=sys.stderr)
         return 2
     print(f"exported {args.store} -> {args.url}\nopen it with:  import xarray as xr; "
           f"ds = xr.open_zarr({str(args.url)!r})")

@@ -5,8 +5,8 @@ dimension ``case``, parameters as per-case coordinates, metrics and ``status`` a
 PNG to ``path`` and returns plain numpy data describing what is in the picture, so tests assert on the
 cells, boundaries and curves rather than on pixels.
 
-Status codes follow the store: 0 = pending, 1 = done, 2 = failed. In map grids ``-1`` marks a cell for
-which the dataset has no case at all (an irregular sweep).
+Status codes are the store's (:data:`services.store.PENDING` ...); in map grids :data:`ABSENT` marks a
+cell for which the dataset has no case at all (an irregular sweep).
 """
 
 from __future__ import annotations
@@ -23,7 +23,11 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-PENDING, DONE, FAILED, ABSENT = 0, 1, 2, -1
+from .store import DONE, FAILED, PENDING, case_status, flags  # noqa: E402
+from .store import values as _values  # noqa: E402
+
+#: map cell with no case in the dataset
+ABSENT = -1
 
 #: parameters that always make a panel of their own (the issue's speed / preload / contact position /
 #: model); any other per-case coordinate does when it takes more than one value, so no two cases
@@ -35,32 +39,6 @@ _IDENTITY = ("case", "case_key")
 MODEL_SETTINGS = ("dx", "duration", "tangential_stiffness_factor", "seed_force")
 #: cells are annotated with their values up to this many cells per panel
 _ANNOTATE_MAX_CELLS = 64
-
-
-def case_status(ds: xr.Dataset) -> np.ndarray:
-    """Status per case as an int array; a dataset without ``status`` counts as fully done."""
-    if "status" not in ds:
-        return np.full(ds.sizes["case"], DONE, dtype=np.int8)
-    return np.asarray(ds["status"].values, dtype=np.int8)
-
-
-def _values(ds: xr.Dataset, name: str) -> np.ndarray:
-    """Values of ``name`` as numpy; variable-width strings (zarr v3 StringDType, object) as ``<U``."""
-    v = np.asarray(ds[name].values)
-    if v.dtype.kind in "OT":
-        v = np.array([str(x) for x in v.ravel()], dtype=str).reshape(v.shape)
-    return v
-
-
-def flags(ds: xr.Dataset, name: str = "squeal") -> np.ndarray:
-    """A boolean variable per case; the store keeps flags as float with NaN until done -> False."""
-    if name not in ds:
-        return np.zeros(ds.sizes["case"], bool)
-    v = np.asarray(ds[name].values)
-    if v.dtype.kind == "b":
-        return v
-    v = v.astype(float)
-    return np.isfinite(v) & (v > 0.5)
 
 
 def _label(name: str, value) -> str:
@@ -149,7 +127,7 @@ def map_panels(ds: xr.Dataset, var: str = "L_F2") -> list[MapPanel]:
     """Grid the cases of ``ds`` into mu x gy panels of ``var`` (no drawing)."""
     for name in ("mu", "gy", var):
         if name not in ds.variables:
-            raise KeyError(f"dataset has no {name!r}: a stability map needs per-case 'mu', 'gy' and "
+            raise ValueError(f"dataset has no {name!r}: a stability map needs per-case 'mu', 'gy' and "
                            f"{var!r}; is this a results store of `squeal sweep`?")
     status = case_status(ds)
     mu_all, gy_all = _values(ds, "mu").astype(float), _values(ds, "gy").astype(float)
@@ -488,31 +466,17 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases) -> list[History]:
     return hist
 
 
-@dataclass
-class FrictionCurve:
-    """One stored friction curve, as drawn."""
+def friction_curves(ds: xr.Dataset, path) -> list:
+    """Draw the stored friction curves mu(s) with their Coulomb levels; [] (no file) when absent.
 
-    source: str
-    coulomb_mu: float
-    s: np.ndarray
-    mu: np.ndarray
-
-
-def friction_curves(ds: xr.Dataset, path) -> list[FrictionCurve]:
-    """Draw the stored friction curves mu(s) with their Coulomb levels; [] (no file) when absent."""
-    if "friction_s" not in ds or "friction_mu" not in ds:
+    Returns the curves drawn (:class:`kernels.contact.friction.FrictionCurve`, :func:`services.store.friction_curves`).
+    """
+    from .store import friction_curves as stored  # noqa: PLC0415
+    curves = stored(ds)
+    if not curves:
         return []
-    S, M = np.asarray(ds["friction_s"].values, float), np.asarray(ds["friction_mu"].values, float)
-    cmu = (np.asarray(ds["friction_coulomb_mu"].values, float) if "friction_coulomb_mu" in ds
-           else np.full(S.shape[0], np.nan))
-    src = (_values(ds, "friction_source") if "friction_source" in ds
-           else np.full(S.shape[0], ""))
-    curves = []
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    for k in range(S.shape[0]):
-        ok = np.isfinite(S[k]) & np.isfinite(M[k])
-        cv = FrictionCurve(str(src[k]), float(cmu[k]), S[k][ok], M[k][ok])
-        curves.append(cv)
+    for cv in curves:
         line, = ax.plot(cv.s, cv.mu, label=f"μ = {cv.coulomb_mu:.3g} ({cv.source})")
         if np.isfinite(cv.coulomb_mu):
             ax.axhline(cv.coulomb_mu, color=line.get_color(), ls="--", lw=0.8)

@@ -32,6 +32,7 @@ import numpy as np
 import xarray as xr
 
 from . import figures as fg
+from . import store as st
 
 #: defaults of the regression tolerances
 TOL_DB = 1.0            # L_F2, dB
@@ -122,7 +123,7 @@ class Comparison:
 
 def _col(ds: xr.Dataset, name: str, fill=np.nan) -> np.ndarray:
     if name in ds.variables:
-        return fg._values(ds, name)
+        return st.values(ds, name)
     return np.full(ds.sizes["case"], fill)
 
 
@@ -134,8 +135,8 @@ class _Labels:
     """Readable parameters of a case: mu, gy and the panel parameters that vary."""
 
     def __init__(self, ds: xr.Dataset):
-        keys = [k for k in fg.panel_keys(ds) if len(np.unique(fg._values(ds, k))) > 1 or k == "model"]
-        self.cols = {k: fg._values(ds, k) for k in ["model", "mu", "gy"] + keys if k in ds.variables}
+        keys = [k for k in fg.panel_keys(ds) if len(np.unique(st.values(ds, k))) > 1 or k == "model"]
+        self.cols = {k: st.values(ds, k) for k in ["model", "mu", "gy"] + keys if k in ds.variables}
 
     def __call__(self, i: int) -> str:
         return " ".join(str(v[i]) if k == "model" else f"{k}={v[i]:.4g}" if v.dtype.kind == "f"
@@ -169,16 +170,16 @@ def compare(baseline_ds: xr.Dataset, current_ds: xr.Dataset, *, tol_db: float = 
         raise ValueError(f"throughput_tol = {throughput_tol!r}: give a relative drop in [0, 1)")
     for label, ds in (("baseline", baseline_ds), ("current", current_ds)):
         if "case_key" not in ds.variables:
-            raise KeyError(f"{label} dataset has no 'case_key': cases can only be matched by it; is it "
+            raise ValueError(f"{label} dataset has no 'case_key': cases can only be matched by it; is it "
                            "a results store of `squeal sweep`?")
     base = baseline_ds.load() if hasattr(baseline_ds, "load") else baseline_ds
     cur = current_ds.load() if hasattr(current_ds, "load") else current_ds
     bkeys, ckeys = _col(base, "case_key"), _col(cur, "case_key")
     bidx = {k: i for i, k in enumerate(bkeys)}
     cidx = {k: i for i, k in enumerate(ckeys)}
-    bst, cst = fg.case_status(base), fg.case_status(cur)
+    bst, cst = st.case_status(base), st.case_status(cur)
     bL, cL = _col(base, "L_F2").astype(float), _col(cur, "L_F2").astype(float)
-    bsq, csq = fg.flags(base), fg.flags(cur)
+    bsq, csq = st.flags(base), st.flags(cur)
     bf, cf = _col(base, "dominant_frequency").astype(float), _col(cur, "dominant_frequency").astype(float)
     creason = _col(cur, "reason", "")
     findings = []
@@ -189,22 +190,22 @@ def compare(baseline_ds: xr.Dataset, current_ds: xr.Dataset, *, tol_db: float = 
         j = cidx.get(key)
         n0 = len(findings)
         if j is None:
-            if bst[i] == fg.DONE:
+            if bst[i] == st.DONE:
                 findings.append(Finding("missing", key, "case of the baseline is not in the current "
                                         "store (spec changed?)", "done", "absent"))
             continue
-        if bst[i] == fg.DONE and cst[j] == fg.FAILED:
+        if bst[i] == st.DONE and cst[j] == st.FAILED:
             findings.append(Finding("new_failure", key, f"failed: {creason[j]}", "done", "failed"))
-        elif bst[i] == fg.DONE and cst[j] != fg.DONE:
+        elif bst[i] == st.DONE and cst[j] != st.DONE:
             findings.append(Finding("missing", key, "done in the baseline, still pending now "
                                     "(sweep incomplete?)", "done", "pending"))
-        elif bst[i] == fg.FAILED and cst[j] == fg.DONE:
+        elif bst[i] == st.FAILED and cst[j] == st.DONE:
             findings.append(Finding("fixed_failure", key, "failed in the baseline, done now",
                                     "failed", "done", regression=False))
-        elif bst[i] == fg.FAILED and cst[j] == fg.FAILED:
+        elif bst[i] == st.FAILED and cst[j] == st.FAILED:
             findings.append(Finding("still_failed", key, f"failed in both: {creason[j]}",
                                     "failed", "failed", regression=False))
-        if not (bst[i] == fg.DONE and cst[j] == fg.DONE):
+        if not (bst[i] == st.DONE and cst[j] == st.DONE):
             findings[n0:] = [_at(f, blabel(i)) for f in findings[n0:]]
             continue
         both_done.append((i, j))
@@ -295,7 +296,7 @@ def main(args) -> int:
     if not baseline:
         print("squeal nightly: error: --baseline URL is required (the store to compare with)")
         return 2
-    have_baseline = ex.exists(baseline)
+    have_baseline = st.exists(baseline)
     if not have_baseline and not update:
         print(f"squeal nightly: error: baseline {baseline!r} does not exist; create it with "
               f"`squeal nightly --baseline {baseline} --update-baseline`")
@@ -309,7 +310,7 @@ def main(args) -> int:
         return 2
     comparison = None
     if have_baseline:
-        comparison = compare(rp.open_results(baseline), rp.open_results(store))
+        comparison = compare(st.open_dataset(baseline), st.open_dataset(store))
         comparison.baseline_url = str(baseline)
         (out / "nightly.json").write_text(json.dumps(comparison.to_dict(), indent=1, default=str),
                                           encoding="utf-8")

@@ -9,8 +9,8 @@ report works on a sweep that is still running (pending cases are shown as such) 
 from __future__ import annotations
 
 import json
+import sys
 import math
-import warnings
 from pathlib import Path
 
 import jinja2
@@ -20,36 +20,12 @@ import xarray as xr
 from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 
 from . import figures as fg
+from . import store as st
 
 #: the seed's "case 5" (paper Figs. 3-4): gy = -0.01, mu = 0.4; default choice for time histories
 SEED_CASE = {"gy": -0.01, "mu": 0.4}
 _TAIL_VARS = ("F2_tail", "F3_tail")
 _MAX_TABLE_ROWS = 200
-_STATUS_NAMES = {fg.PENDING: "pending", fg.DONE: "done", fg.FAILED: "failed"}
-
-
-def open_results(url, *, storage_options: dict | None = None) -> xr.Dataset:
-    """Open a results store read-only (lazy, dask-backed).
-
-    Parameters
-    ----------
-    url : str or Path
-        Local path or any fsspec URL (``s3://bucket/run.zarr`` ...).
-    storage_options : dict, optional
-        Passed to fsspec, e.g. ``{"endpoint_url": ..., "anon": True}`` for S3.
-    """
-    kw = {"storage_options": storage_options} if storage_options else {}
-    try:
-        with warnings.catch_warnings():  # zarr's note that consolidated metadata is not in the v3 spec
-            warnings.filterwarnings("ignore", message=".*[Cc]onsolidated metadata.*")
-            ds = xr.open_zarr(str(url), consolidated=None, **kw)
-    except FileNotFoundError as err:
-        raise FileNotFoundError(f"store {str(url)!r} not found: give the path or URL of a results store "
-                                "written by `squeal sweep`") from err
-    if "case" not in ds.dims:
-        raise ValueError(f"store {str(url)!r} has no 'case' dimension (dims: {dict(ds.sizes)}): it is "
-                         "not a results store of `squeal sweep`")
-    return ds
 
 
 def default_cases(ds: xr.Dataset) -> list[int]:
@@ -81,7 +57,7 @@ def _parameters(ds: xr.Dataset) -> list[dict]:
     for name, v in ds.coords.items():
         if v.dims != ("case",) or name in ("case", "case_key"):
             continue
-        u = np.unique(fg._values(ds, name))
+        u = np.unique(st.values(ds, name))
         shown = ", ".join(_fmt(x) for x in u[:12]) + (f", … ({len(u)} values)" if len(u) > 12 else "")
         rows.append({"name": name, "units": v.attrs.get("units", ""),
                      "long_name": v.attrs.get("long_name", ""), "n": len(u), "values": shown})
@@ -89,25 +65,25 @@ def _parameters(ds: xr.Dataset) -> list[dict]:
 
 
 def _status_summary(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
-    models = fg._values(ds, "model") if "model" in ds.variables else np.full(len(status), "all")
-    sq = fg.flags(ds)
+    models = st.values(ds, "model") if "model" in ds.variables else np.full(len(status), "all")
+    sq = st.flags(ds)
     rt = ds["runtime"].values.astype(float) if "runtime" in ds else np.full(len(status), np.nan)
     rows = []
     for m in np.unique(models):
         sel = models == m
-        done = sel & (status == fg.DONE)
+        done = sel & (status == st.DONE)
         kernel = float(np.nansum(rt[done]))
         rows.append({"model": m, "cases": int(sel.sum()), "done": int(done.sum()),
-                     "pending": int((sel & (status == fg.PENDING)).sum()),
-                     "failed": int((sel & (status == fg.FAILED)).sum()),
+                     "pending": int((sel & (status == st.PENDING)).sum()),
+                     "failed": int((sel & (status == st.FAILED)).sum()),
                      "squeal": int((done & sq).sum()), "runtime": _fmt(kernel),
                      "rate": _fmt(done.sum() / kernel) if kernel > 0 else "—"})
     return rows
 
 
 def _failed(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
-    idx = np.nonzero(status == fg.FAILED)[0][:_MAX_TABLE_ROWS]
-    col = {n: fg._values(ds, n) for n in ("case_key", "model", "mu", "gy", "reason") if n in ds.variables}
+    idx = np.nonzero(status == st.FAILED)[0][:_MAX_TABLE_ROWS]
+    col = {n: st.values(ds, n) for n in ("case_key", "model", "mu", "gy", "reason") if n in ds.variables}
     return [{"case": int(c), **{n: _fmt(v[c]) for n, v in col.items()}} for c in idx]
 
 
@@ -115,7 +91,7 @@ def _reasons(ds: xr.Dataset, status: np.ndarray) -> list[tuple[str, int]]:
     """Distinct failure reasons with their case counts, most frequent first."""
     if "reason" not in ds.variables:
         return []
-    r = fg._values(ds, "reason")[status == fg.FAILED]
+    r = st.values(ds, "reason")[status == st.FAILED]
     u, n = np.unique(r, return_counts=True)
     return [(str(a), int(b)) for a, b in sorted(zip(u, n), key=lambda t: -t[1])]
 
@@ -138,9 +114,9 @@ def _panel_manifest(panels: list[fg.MapPanel]) -> list[dict]:
         out.append({"key": {k: _fmt(v) if isinstance(v, (float, np.floating)) else str(v)
                             for k, v in p.key.items()},
                     "shape": list(p.status.shape), "n_cells": int(p.status.size),
-                    **{name: int((p.status == code).sum()) for code, name in _STATUS_NAMES.items()},
+                    **{name: int((p.status == code).sum()) for code, name in st.STATUS_NAMES.items()},
                     "absent": int((p.status == fg.ABSENT).sum()),
-                    "squeal_cells": int((p.squeal & (p.status == fg.DONE)).sum()),
+                    "squeal_cells": int((p.squeal & (p.status == st.DONE)).sum()),
                     "cases": p.case.tolist(),
                     "boundary": [[int(p.case[a]), int(p.case[b])] for a, b in p.boundary]})
     return out
@@ -177,20 +153,20 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     Path
         The written ``index.html``.
     """
-    ds = open_results(store_url, storage_options=storage_options)
+    ds = st.open_dataset(store_url, storage_options)
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
     # metrics in memory; the (large) tails stay lazy and are read for the shown cases only
     # status first: a writer commits a chunk's status after its data, so every case read as done
     # here has its data in place by the time the rest is read (a sweep may be running)
-    status = fg.case_status(ds)
+    status = st.case_status(ds)
     small = ds.drop_vars([v for v in _TAIL_VARS + ("status",) if v in ds]).load()
     if "status" in ds:
         small["status"] = ("case", status, ds["status"].attrs)
     n = int(status.size)
     manifest = {"store": str(store_url), "n_cases": n,
-                **{name: int((status == code).sum()) for code, name in _STATUS_NAMES.items()}}
+                **{name: int((status == code).sum()) for code, name in st.STATUS_NAMES.items()}}
     figs = {}
 
     panels = fg.stability_maps(small, figdir / "stability_L_F2.png", "L_F2")
@@ -243,7 +219,7 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
                   "t1": _fmt(h.detail[1] * 1e3)} for h in hist],
         asked_cases=chosen, status_rows=_status_summary(small, status),
         failed=_failed(small, status), reasons=_reasons(small, status),
-        n_failed_total=int((status == fg.FAILED).sum()), parameters=_parameters(small),
+        n_failed_total=int((status == st.FAILED).sum()), parameters=_parameters(small),
         metrics=[{"name": k, "units": u, "long_name": ln} for k, (u, ln) in METRICS.items()],
         level_db=SQUEAL_LEVEL_DB, tonality_db=SQUEAL_TONALITY_DB,
         friction=[{"source": c.source, "mu": _fmt(c.coulomb_mu), "n": len(c.s)} for c in curves],
@@ -271,8 +247,8 @@ def main(args) -> int:
     out = getattr(args, "out", None) or "report"
     try:
         index = write_report(args.store, out, cases=getattr(args, "cases", None))
-    except (FileNotFoundError, KeyError, ValueError) as err:
-        print(f"squeal report: error: {err}")
+    except ValueError as err:
+        print(f"squeal report: error: {err}", file=sys.stderr)
         return 2
     print(f"report written: {index}")
     return 0

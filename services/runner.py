@@ -6,9 +6,10 @@ store's ``case`` chunks of that order are the units of work. A chunk holding onl
 (SPOINT, transient FASTSIM) is one ``kernels.simulate_batch`` call per model; a case of a case-by-case
 model (CONTACT, steady FASTSIM) is one dask task.
 
-Execution. The SPOINT friction curves are derived first (once per distinct mu, speed, preload, ...;
+Execution. The SPOINT friction curves are derived first (once per distinct ``Case.friction_key``;
 as tasks when there is a cluster) and stored with the metadata, so a partial store is complete but
-for results. Locally, the Taichi chunks run in this process (Taichi's own threads) while the CONTACT
+for results; the kernels are handed these curves (read back from the store on resume) and never
+derive them again. Locally, the Taichi chunks run in this process (Taichi's own threads) while the CONTACT
 tasks run on a LocalCluster of spawned worker processes, started only when there are such cases; this
 process' store writes (creation included) go through one background thread, so I/O overlaps the
 kernels. With ``scheduler``, everything runs as tasks on that cluster and a Taichi chunk task writes
@@ -32,9 +33,6 @@ import numpy as np
 
 from . import store as st
 from .progress import Progress
-
-# dynamics-sharing fields, in the order cases are grouped by
-_GROUP_FIELDS = ("rail_model", "dx", "speed", "contact_offset", "rail_contact_offset")
 
 
 @dataclass
@@ -86,31 +84,38 @@ def plan(cases) -> list:
     batch = batch_models()
 
     def key(c):
-        return (c.model not in batch, c.model) + tuple(getattr(c, f) for f in _GROUP_FIELDS)
+        return (c.model not in batch, c.model) + c.dynamics_key
     return sorted(cases, key=key)
 
 
 def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
-              settings: dict | None = None) -> dict:
-    """``kernels.simulate_batch`` for one model, as store-ready arrays; never raises for a case.
+              settings: dict | None = None, friction: dict | None = None) -> dict:
+    """``kernels.simulate_batch`` for one model, as store-ready arrays.
 
-    An exception of the kernel marks every case of the call failed with the exception text; a case
-    reported done with a NaN metric is marked failed (never a silent NaN). With ``settings`` (the
-    spec's ``window`` and squeal thresholds) the window is passed to the kernel and the squeal flag
-    re-evaluated with the spec's thresholds.
+    A case whose equations cannot be solved comes back failed with the reason (the kernels' own
+    per-case failures, and a :class:`kernels.errors.SolveError` of the whole call marks every case of
+    the call failed with its text); a case reported done with a NaN metric is marked failed (never a
+    silent NaN). Any other exception is a programming error and propagates. ``settings`` (the spec's
+    ``window`` and squeal thresholds) go to the kernel; ``friction`` maps ``Case.friction_key`` to the
+    friction curves the sweep derived, so the kernels do not derive them again.
     """
-    from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB  # noqa: PLC0415
+    from kernels.errors import SolveError  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     settings = settings or {}
     n = len(cases)
     t0 = time.perf_counter()
     kw = {"threads": _threads_here(threads), "tail": tail}
-    if "window" in settings:
-        kw["n_window"] = settings["window"]
+    for name, arg in (("window", "n_window"), ("squeal_level_db", "squeal_level_db"),
+                      ("squeal_tonality_db", "squeal_tonality_db")):
+        if name in settings:
+            kw[arg] = settings[name]
+    if friction:
+        kw["friction"] = lambda c: friction[c.friction_key]
     try:
         out = _simulate_batch_fn()(list(cases), model, **kw)
         reason = np.array([str(r) for r in out["reason"]], dtype=object)
         status = np.asarray(out["status"], np.int8).copy()
-    except Exception as e:  # noqa: BLE001  (any kernel error becomes the cases' failure reason)
+    except SolveError as e:
         out = {}
         status = np.full(n, st.FAILED, np.int8)
         reason = np.array([f"{type(e).__name__}: {e}"] * n, dtype=object)
@@ -127,11 +132,6 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
     for i in np.flatnonzero(bad):
         names = [m for m in METRICS if np.isnan(res[m][i])]
         status[i], reason[i] = st.FAILED, f"kernel reported done but returned NaN for {', '.join(names)}"
-    level = settings.get("squeal_level_db", SQUEAL_LEVEL_DB)
-    tonal = settings.get("squeal_tonality_db", SQUEAL_TONALITY_DB)
-    if (level, tonal) != (SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB):
-        ok = status == st.DONE
-        res["squeal"][ok] = ((res["L_F2"][ok] > level) & (res["tonality"][ok] > tonal)).astype(float)
     return res
 
 
@@ -168,7 +168,8 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
         Bad spec, or a store that belongs to another spec (without ``extend``) -- before anything is
         written.
     """
-    from sweeps.spec import Spec, case_key, load_spec  # noqa: PLC0415
+    from kernels.params import case_key  # noqa: PLC0415
+    from sweeps.spec import Spec, load_spec  # noqa: PLC0415
     t_all = time.perf_counter()
     tm = defaultdict(float)
     spec = spec if isinstance(spec, Spec) else load_spec(spec)
@@ -200,11 +201,12 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                 t = time.perf_counter()
                 extended = _adopt(url, spec, cases, extend, so)
                 ds = st.open_dataset(url, so)
-                n, chunk = ds.sizes["case"], int(ds.attrs["chunk_size"])
+                n, chunk = ds.sizes["case"], st.sweep_info(ds).chunk_size
                 by_key = {case_key(c): c for c in cases}
                 keys = [str(k) for k in np.asarray(ds.case_key.values, dtype=object).tolist()]
                 store_cases = [by_key.get(k) or st.case_of(ds, i) for i, k in enumerate(keys)]
                 status = np.asarray(ds.status.values).copy()
+                friction = (st.friction_curves(ds), np.asarray(ds.friction_curve.values))
                 tm["store_open"] = time.perf_counter() - t
                 if extended:
                     friction = _friction_curves(store_cases, client, tm)
@@ -217,7 +219,8 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                 int(np.count_nonzero(status == st.FAILED)) if retry_failed else 0), stream=progress)
             if todo.size:
                 # the job keeps ``status`` up to date: no store reads needed at the end
-                job = _Job(url, store_cases, threads, spec.settings(), so, prog, tm, writer, status)
+                job = _Job(url, store_cases, threads, spec.settings(), so, prog, tm, writer, status,
+                           _curve_map(store_cases, *friction))
                 units = _units(todo, n, chunk, store_cases)
                 if client is not None:
                     job.distributed(client, units, batch_models())
@@ -239,13 +242,13 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
 
 def _adopt(url, spec, cases, extend, so) -> bool:
     """Check an existing store against ``spec``: resume it, extend it (True), or refuse."""
-    ds = st.open_dataset(url, so)
-    have = ds.attrs.get("spec_hash")
+    info = st.sweep_info(st.open_dataset(url, so))
+    have = info.spec_hash
     if have == spec.hash:
         return False
     if not extend:
         raise ValueError(
-            f"{spec.source}: store {url!r} holds sweep {ds.attrs.get('spec_name')!r} made from a "
+            f"{spec.source}: store {url!r} holds sweep {info.spec_name!r} made from a "
             f"different spec (spec_hash {str(have)[:12]}..., this spec {spec.hash[:12]}...); rerun with "
             f"--extend to add this spec's new cases to it, or choose another --store")
     st.extend(url, plan(cases), spec, storage_options=so)
@@ -284,55 +287,55 @@ def _simulate_batch_fn():
     return simulate_batch
 
 
-def _friction_curve_fn():
-    from kernels import friction_curve_for  # noqa: PLC0415
-    return friction_curve_for
-
-
 def task_friction_curve(case):
-    """Dask task: the SPOINT friction curve of ``case`` (as a dict)."""
-    return _friction_curve_fn()(case).to_dict()
+    """Dask task: the global friction curve of ``case`` as a dict, or the reason it cannot be derived."""
+    from kernels import friction_curve_for  # noqa: PLC0415
+    from kernels.errors import SolveError  # noqa: PLC0415
+    try:
+        return friction_curve_for(case).to_dict()
+    except SolveError as e:
+        return f"{type(e).__name__}: {e}"
 
 
 def _friction_curves(cases, client, tm):
-    """The friction curves of the SPOINT ``cases`` and each case's index into them (-1: none).
+    """The friction curves of the ``cases`` whose model uses one, and each case's index into them (-1: none).
 
-    Derived once per distinct (mu, speed, preload, dx, geometry, material) -- on the cluster when
-    there is one, else here (where the kernels find them in their cache afterwards). A curve that
-    cannot be derived is left out with a warning; its cases then fail in the kernel, with the reason.
+    Derived once per distinct :attr:`kernels.params.Case.friction_key` -- as tasks on the cluster when
+    there is one, else here. A curve whose derivation fails (a :class:`kernels.errors.SolveError`) is left
+    out with a warning; its cases then fail in the kernel, with the reason.
     """
-    t = time.perf_counter()
-    keys, first, case_curve = [], [], np.full(len(cases), -1, np.int32)
-    for i, c in enumerate(cases):
-        if c.model == "spoint":
-            k = c.friction_key
-            if k not in keys:
-                keys.append(k)
-                first.append(i)
-            case_curve[i] = keys.index(k)
-    if not keys:
-        return [], case_curve
     from kernels.contact.friction import FrictionCurve  # noqa: PLC0415
+    from kernels.registry import CONTACT_MODELS  # noqa: PLC0415
+    t = time.perf_counter()
+    keys, first, case_curve = {}, [], np.full(len(cases), -1, np.int32)
+    for i, c in enumerate(cases):
+        if CONTACT_MODELS[c.model].friction_curve:
+            if c.friction_key not in keys:
+                keys[c.friction_key] = len(first)
+                first.append(i)
+            case_curve[i] = keys[c.friction_key]
     reps = [cases[i] for i in first]
     if client is not None:
-        futures = client.map(task_friction_curve, reps, pure=False)
-        results = client.gather(futures, errors="skip")
-        got = [f.status == "finished" for f in futures]
-        results = iter(results)
-        curves = [FrictionCurve.from_dict(next(results)) if ok else None for ok in got]
+        results = client.gather(client.map(task_friction_curve, reps, pure=False))
     else:
-        curves = []
-        for c in reps:
-            try:
-                curves.append(_friction_curve_fn()(c))
-            except Exception as e:  # noqa: BLE001  (reported, and the kernel fails those cases)
-                print(f"warning: no friction curve for mu={c.mu:g}: {type(e).__name__}: {e}", file=sys.stderr)
-                curves.append(None)
+        results = [task_friction_curve(c) for c in reps]
+    curves = []
+    for c, r in zip(reps, results):
+        if isinstance(r, str):
+            print(f"warning: no friction curve for mu={c.mu:g}: {r}", file=sys.stderr)
+            curves.append(None)
+        else:
+            curves.append(FrictionCurve.from_dict(r))
     keep = [j for j, cv in enumerate(curves) if cv is not None]
     remap = np.full(len(curves) + 1, -1, np.int32)  # the extra last entry maps -1 to -1
     remap[keep] = np.arange(len(keep))
     tm["friction_curves"] += time.perf_counter() - t
     return [curves[j] for j in keep], remap[case_curve]
+
+
+def _curve_map(cases, curves, case_curve) -> dict:
+    """friction_key -> FrictionCurve of the store's cases (what the kernels are handed)."""
+    return {cases[i].friction_key: curves[k] for i, k in enumerate(np.asarray(case_curve)) if k >= 0}
 
 
 def _failed(n, tail, why):
@@ -355,17 +358,17 @@ def _concat(parts):
     return idx[order], res
 
 
-def task_run_cases(cases, model, threads, tail, settings):
+def task_run_cases(cases, model, threads, tail, settings, friction):
     """Dask task: run ``cases`` with ``model`` and return their results (the caller writes them)."""
-    return run_cases(cases, model, threads=threads, tail=tail, settings=settings)
+    return run_cases(cases, model, threads=threads, tail=tail, settings=settings, friction=friction)
 
 
-def task_run_chunk(url, region, jobs, threads, tail, settings, storage_options):
+def task_run_chunk(url, region, jobs, threads, tail, settings, storage_options, friction):
     """Dask task owning one chunk: run its pending cases (``jobs``: [(model, indices, cases)]),
     write them, and return a small summary (statuses, seconds)."""
     parts, kernel_s = [], 0.0
     for model, idx, cases in jobs:
-        res = run_cases(cases, model, threads=threads, tail=tail, settings=settings)
+        res = run_cases(cases, model, threads=threads, tail=tail, settings=settings, friction=friction)
         kernel_s += float(np.nansum(res["runtime"]))
         parts.append((np.asarray(idx), res))
     idx, res = _concat(parts)
@@ -425,10 +428,14 @@ class _Writer:
 class _Job:
     """The execution of one run: shared state of the local and the distributed paths."""
 
-    def __init__(self, url, cases, threads, settings, so, prog, tm, writer, status):
+    def __init__(self, url, cases, threads, settings, so, prog, tm, writer, status, curves):
         self.url, self.cases, self.threads, self.tail = url, cases, threads, settings["tail"]
         self.settings, self.so, self.prog, self.tm = settings, so, prog, tm
-        self.writer, self.status = writer, status
+        self.writer, self.status, self.curves = writer, status, curves
+
+    def friction(self, cases) -> dict:
+        """The sweep's friction curves that ``cases`` use (friction_key -> curve): handed to the kernels."""
+        return {c.friction_key: self.curves[c.friction_key] for c in cases if c.friction_key in self.curves}
 
     def _write(self, region, idx, res):
         self.status[idx] = res["status"]
@@ -442,8 +449,9 @@ class _Job:
         t = time.perf_counter()
         for model, idx in models.items():
             if model in batch:
-                res = run_cases([self.cases[i] for i in idx], model, threads=self.threads,
-                                tail=self.tail, settings=self.settings)
+                cases = [self.cases[i] for i in idx]
+                res = run_cases(cases, model, threads=self.threads, tail=self.tail, settings=self.settings,
+                                friction=self.friction(cases))
                 self.tm["batch_kernel"] += float(np.nansum(res["runtime"]))
                 parts.append((idx, res))
         self.tm["batch_wall"] += time.perf_counter() - t
@@ -458,14 +466,16 @@ class _Job:
                     continue
                 for i in idx:
                     f = client.submit(task_run_cases, [self.cases[i]], model, 1, self.tail,
-                                      self.settings, pure=False, priority=priority)
+                                      self.settings, self.friction([self.cases[i]]), pure=False,
+                                      priority=priority)
                     futures[f] = (region, np.array([i]))
         return futures
 
     def _collect_case(self, f, region, idx):
+        from .cluster import lost_worker_errors  # noqa: PLC0415
         try:
             res = f.result()
-        except Exception as e:  # noqa: BLE001  (a lost worker fails the case, with the reason)
+        except lost_worker_errors() as e:  # the worker died: the case failed, with the reason
             res = _failed(idx.size, self.tail, f"{type(e).__name__}: {e}")
         self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
         self._write(region, idx, res)
@@ -494,6 +504,8 @@ class _Job:
     def distributed(self, client, units, batch):
         """Everything as tasks; a chunk with only batch models is written by its own task."""
         from distributed import as_completed  # noqa: PLC0415
+
+        from .cluster import lost_worker_errors  # noqa: PLC0415
         t0 = time.perf_counter()
         futures = self._submit_cases(client, units, batch, priority=1)
         kinds = dict.fromkeys(futures, "case")
@@ -503,12 +515,13 @@ class _Job:
                 continue
             if all(m in batch for m in models):
                 f = client.submit(task_run_chunk, self.url, region, jobs, self.threads, self.tail,
-                                  self.settings, self.so, pure=False)
+                                  self.settings, self.so, self.friction([c for j in jobs for c in j[2]]),
+                                  pure=False)
                 futures[f], kinds[f] = (region, np.concatenate([j[1] for j in jobs])), "chunk"
             else:  # shares its chunk with case-by-case models: this process writes it
                 for m, idx, cs in jobs:
                     f = client.submit(task_run_cases, cs, m, self.threads, self.tail, self.settings,
-                                      pure=False)
+                                      self.friction(cs), pure=False)
                     futures[f], kinds[f] = (region, idx), "case"
         for f in as_completed(list(futures)):
             region, idx = futures.pop(f)
@@ -517,7 +530,7 @@ class _Job:
                 continue
             try:
                 out = f.result()
-            except Exception as e:  # noqa: BLE001  (the task died: its chunk is ours to write now)
+            except lost_worker_errors() as e:  # the task's worker died: its chunk is ours to write now
                 self._write(region, idx, _failed(idx.size, self.tail, f"{type(e).__name__}: {e}"))
                 continue
             self.status[idx] = out["status"]

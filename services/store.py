@@ -32,38 +32,17 @@ import platform
 import subprocess
 import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+#: case status codes (variable ``status``); every reader and writer of a store uses these names
 PENDING, DONE, FAILED = 0, 1, 2
+STATUS_NAMES = {PENDING: "pending", DONE: "done", FAILED: "failed"}
 STATUS_ATTRS = {"units": "1", "long_name": "case status", "flag_values": [PENDING, DONE, FAILED],
                 "flag_meanings": "pending done failed"}
 
-#: units and long_name of the per-case parameter coordinates (Case fields, flattened)
-PARAMETER_ATTRS = {
-    "speed": ("m/s", "rolling speed V"),
-    "dx": ("m", "rolling step length (time step dx / V)"),
-    "preload": ("N", "static normal load"),
-    "gx": ("1", "longitudinal creepage"),
-    "gy": ("1", "lateral creepage"),
-    "gw": ("1/m", "spin creepage"),
-    "mu": ("1", "Coulomb friction coefficient"),
-    "duration": ("s", "simulated time"),
-    "model": ("1", "contact model"),
-    "contact_offset": ("m", "lateral contact position on the tread from the rolling circle"),
-    "rail_contact_offset": ("m", "lateral contact position on the rail head from its centre line, "
-                                 "positive towards the gauge side"),
-    "rail_model": ("1", "rail model"),
-    "tangential_stiffness_factor": ("1", "SPOINT tangential over normal contact stiffness"),
-    "seed_force": ("N", "initial lateral force perturbation"),
-    "material_E": ("Pa", "Young's modulus of wheel and rail"),
-    "material_nu": ("1", "Poisson's ratio of wheel and rail"),
-    "material_rho": ("kg/m3", "density of wheel and rail"),
-    "geometry_wheel_radius": ("m", "wheel rolling radius"),
-    "geometry_rail_crown_radius": ("m", "rail head transverse radius"),
-    "geometry_wheel_profile_radius": ("m", "wheel tread transverse radius"),
-}
 #: the other per-case data variables besides the metrics
 RESULT_ATTRS = {
     "reason": ("1", "why the case failed ('' when done)"),
@@ -110,7 +89,7 @@ def create(url: str, cases, spec, *, friction=None, storage_options: dict | None
     ds.attrs.update(_provenance(spec))
     ds.attrs["chunk_size"] = int(spec.chunk)
     enc = _encoding(ds, spec.chunk)
-    with _quiet():
+    with quiet():
         ds.to_zarr(url, mode="w-", zarr_format=3, consolidated=True, encoding=enc, compute=False,
                    storage_options=storage_options)
 
@@ -122,9 +101,9 @@ def extend(url: str, cases, spec, *, storage_options: dict | None = None) -> int
     results computed with different settings do not belong in one dataset.
     """
     import zarr  # noqa: PLC0415
-    from sweeps.spec import case_key  # noqa: PLC0415
+    from kernels.params import case_key  # noqa: PLC0415
     ds = open_dataset(url, storage_options)
-    settings = json.loads(ds.attrs["settings"])
+    settings = sweep_info(ds).settings
     if settings != spec.settings():
         diff = {k: (settings.get(k), v) for k, v in spec.settings().items() if settings.get(k) != v}
         raise ValueError(f"{spec.source}: cannot extend store {url!r}: settings differ (store, spec): "
@@ -135,7 +114,7 @@ def extend(url: str, cases, spec, *, storage_options: dict | None = None) -> int
     if new:
         block = _case_block(new, spec, start=n_old).compute()  # one writer: no dask chunks
         block.attrs = dict(ds.attrs)  # append rewrites the group's attributes from the dataset's
-        with _quiet():
+        with quiet():
             block.to_zarr(url, append_dim="case", consolidated=False, storage_options=storage_options)
     group = zarr.open_group(_zarr_store(url, storage_options), mode="r+")
     prov = _provenance(spec)
@@ -151,7 +130,7 @@ def extend(url: str, cases, spec, *, storage_options: dict | None = None) -> int
 def consolidate(url: str, storage_options: dict | None = None) -> None:
     """Consolidate the store's metadata (coordinator only; chunk writes do not change metadata)."""
     import zarr  # noqa: PLC0415
-    with _quiet():
+    with quiet():
         zarr.consolidate_metadata(_zarr_store(url, storage_options))
 
 
@@ -169,7 +148,7 @@ def write_friction_curves(url: str, curves: list, case_curve: np.ndarray, *,
             del group[name]
     ds = _friction_dataset(curves)
     ds.attrs = dict(group.attrs)  # mode "a" rewrites the group's attributes from the dataset's
-    with _quiet():
+    with quiet():
         ds.to_zarr(url, mode="a", consolidated=False, storage_options=storage_options)
     group["friction_curve"][:] = np.asarray(case_curve, np.int32)
 
@@ -177,16 +156,102 @@ def write_friction_curves(url: str, curves: list, case_curve: np.ndarray, *,
 # --------------------------------------------------------------------------------------------------
 # reading
 
-def open_dataset(url: str, storage_options: dict | None = None):
-    """Open the store lazily with xarray (consolidated metadata when present)."""
+def open_dataset(url, storage_options: dict | None = None):
+    """Open a sweep store lazily with xarray (consolidated metadata when present), read-only.
+
+    Raises
+    ------
+    ValueError
+        No store at ``url``, or something there that is not a sweep store (the message says what to do).
+    """
     import xarray as xr  # noqa: PLC0415
+    url = str(url)
     if not exists(url, storage_options):
-        raise ValueError(f"no sweep store at {url!r}: run `squeal sweep SPEC --store {url}` first")
-    with _quiet():
-        return xr.open_zarr(url, consolidated=None, storage_options=storage_options, zarr_format=3)
+        raise ValueError(f"no sweep store at {url!r}: give the path or URL of a store written by "
+                         f"`squeal sweep SPEC --store {url}`")
+    with quiet():
+        ds = xr.open_zarr(url, consolidated=None, storage_options=storage_options, zarr_format=3)
+    if "case" not in ds.dims or "status" not in ds:
+        raise ValueError(f"store {url!r} has no 'case' dimension and 'status' variable (dims: "
+                         f"{dict(ds.sizes)}): it is not a sweep store of `squeal sweep`")
+    return ds
 
 
-open = open_dataset  # noqa: A001  (the store interface's name: store.open(url))
+@dataclass(frozen=True)
+class SweepInfo:
+    """The sweep-level attributes of a store (what the runner and the CLI read).
+
+    Attributes
+    ----------
+    spec_name, spec_hash : str
+        The spec the store was made from (after ``--extend``, the last one).
+    chunk_size : int
+        Cases per ``case`` chunk.
+    settings : dict
+        Tail length, analysis window and squeal thresholds shared by every case.
+    axes : list of str
+        The swept parameters, in grid order.
+    created, code_version : str
+        Provenance.
+    """
+
+    spec_name: str
+    spec_hash: str
+    chunk_size: int
+    settings: dict
+    axes: list
+    created: str
+    code_version: str
+
+
+def sweep_info(ds) -> SweepInfo:
+    """The :class:`SweepInfo` of an opened store."""
+    a = ds.attrs
+    return SweepInfo(spec_name=str(a.get("spec_name", "")), spec_hash=str(a.get("spec_hash", "")),
+                     chunk_size=int(a["chunk_size"]), settings=json.loads(a.get("settings", "{}")),
+                     axes=json.loads(a.get("axes", "[]")), created=str(a.get("created", "")),
+                     code_version=str(a.get("code_version", "")))
+
+
+def case_status(ds) -> np.ndarray:
+    """Status code per case (int8 array); a dataset without ``status`` counts as fully done."""
+    if "status" not in ds:
+        return np.full(ds.sizes["case"], DONE, dtype=np.int8)
+    return np.asarray(ds["status"].values, dtype=np.int8)
+
+
+def values(ds, name: str) -> np.ndarray:
+    """Values of variable ``name``; variable-width strings (zarr v3 StringDType, object) as ``<U``."""
+    v = np.asarray(ds[name].values)
+    if v.dtype.kind in "OT":
+        v = np.array([str(x) for x in v.ravel()], dtype=str).reshape(v.shape)
+    return v
+
+
+def flags(ds, name: str = "squeal") -> np.ndarray:
+    """A boolean metric per case; stored as float with NaN until done, read as False there."""
+    if name not in ds:
+        return np.zeros(ds.sizes["case"], bool)
+    v = np.asarray(ds[name].values)
+    if v.dtype.kind == "b":
+        return v
+    v = v.astype(float)
+    return np.isfinite(v) & (v > 0.5)
+
+
+def friction_curves(ds) -> list:
+    """The stored SPOINT friction curves as :class:`kernels.contact.friction.FrictionCurve` (along ``curve``)."""
+    from kernels.contact.friction import FrictionCurve  # noqa: PLC0415
+    if "friction_s" not in ds:
+        return []
+    S, M = np.asarray(ds["friction_s"].values, float), np.asarray(ds["friction_mu"].values, float)
+    cmu = np.asarray(ds["friction_coulomb_mu"].values, float)
+    src = values(ds, "friction_source")
+    out = []
+    for k in range(S.shape[0]):
+        ok = np.isfinite(S[k]) & np.isfinite(M[k])
+        out.append(FrictionCurve.from_table(S[k][ok], M[k][ok], coulomb_mu=float(cmu[k]), source=str(src[k])))
+    return out
 
 
 def pending(ds, *, retry_failed: bool = False) -> np.ndarray:
@@ -208,7 +273,7 @@ def chunk_slices(n: int, chunk: int) -> list[slice]:
 
 def case_of(ds, k: int):
     """Rebuild the :class:`kernels.Case` of store entry ``k``."""
-    from sweeps.spec import case_from_record  # noqa: PLC0415
+    from kernels.params import case_from_record  # noqa: PLC0415
     row = ds.isel(case=int(k))
     rec = {name: row[name].values.item() for name in row.coords if row[name].ndim == 0}
     return case_from_record(rec)
@@ -223,7 +288,8 @@ def gridded(ds):
     """
     import xarray as xr  # noqa: PLC0415
     axes = [a for a in json.loads(ds.attrs.get("axes", "[]")) if a in ds.coords]
-    params = [n for n in PARAMETER_ATTRS if n in ds.coords and ds[n].dims == ("case",)]
+    from kernels.params import parameter_attrs  # noqa: PLC0415
+    params = [n for n in parameter_attrs() if n in ds.coords and ds[n].dims == ("case",)]
     params += [n for n in ds.coords if n not in params and ds[n].dims == ("case",)
                and n not in ("case", "case_key")]
     varying = [n for n in params if len(set(_labels(ds[n].values))) > 1]
@@ -292,7 +358,7 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
         raise ValueError(f"write_chunk: case indices {idx.min()}..{idx.max()} fall outside region "
                          f"{region.start}..{region.stop - 1}")
     # plain zarr: region writes need no xarray machinery, and this is the hot path of a sweep
-    with _quiet():
+    with quiet():
         group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
     names = [n for n in results if n != "written_at"]
     for n in names:
@@ -325,8 +391,9 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
 # internals
 
 @contextlib.contextmanager
-def _quiet():
-    """Silence zarr's note that consolidated metadata is not (yet) in the v3 spec: we want it."""
+def quiet():
+    """Silence zarr's notes on consolidated metadata (not yet in the v3 spec) and on fixed-width
+    strings: both are intended (every module reading or writing a store uses this one filter)."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*[Cc]onsolidated metadata.*")
         warnings.filterwarnings("ignore", category=UserWarning, module="zarr.*")
@@ -353,8 +420,9 @@ def _case_block(cases, spec, start: int):
     import dask.array as da  # noqa: PLC0415
     import xarray as xr  # noqa: PLC0415
     from kernels.squeal.metrics import METRICS  # noqa: PLC0415
-    from sweeps.spec import case_key, case_record  # noqa: PLC0415
+    from kernels.params import case_key, case_record, parameter_attrs  # noqa: PLC0415
     n = len(cases)
+    attrs = parameter_attrs()
     recs = [case_record(c) for c in cases]
     coords = {"case": ("case", np.arange(start, start + n), {"units": "1", "long_name": "case index"}),
               "case_key": ("case", np.array([case_key(c) for c in cases], dtype=object),
@@ -362,7 +430,7 @@ def _case_block(cases, spec, start: int):
     for name in recs[0]:
         vals = [r[name] for r in recs]
         arr = np.array(vals, dtype=object) if isinstance(vals[0], str) else np.array(vals, float)
-        units, long_name = PARAMETER_ATTRS.get(name, ("1", name.replace("_", " ")))
+        units, long_name = attrs[name]
         coords[name] = ("case", arr, {"units": units, "long_name": long_name})
     data = {name: ("case", np.full(n, np.nan), {"units": u, "long_name": ln})
             for name, (u, ln) in METRICS.items()}

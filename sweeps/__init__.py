@@ -4,8 +4,6 @@
 :meth:`Spec.cases` expands it into validated :class:`kernels.Case` objects.
 """
 
-from .spec import (Reference, Spec, case_from_record, case_key, case_record, load_spec, parse_spec,
-                   shipped_specs)
+from .spec import Reference, Spec, load_spec, parse_spec, shipped_specs
 
-__all__ = ["Reference", "Spec", "case_from_record", "case_key", "case_record", "load_spec",
-           "parse_spec", "shipped_specs"]
+__all__ = ["Reference", "Spec", "load_spec", "parse_spec", "shipped_specs"]

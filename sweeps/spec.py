@@ -53,6 +53,8 @@ from pathlib import Path
 
 import numpy as np
 
+from kernels.params import case_key
+
 
 def _case_fields() -> tuple[tuple, tuple, tuple]:
     """(numeric, string, table) fields of :class:`kernels.Case`, read from its defaults.
@@ -254,38 +256,6 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
 
 
 # --------------------------------------------------------------------------------------------------
-# case identity: shared by the store (coordinates, case_key) and the runner (resume / extend)
-
-def case_record(case) -> dict:
-    """All parameters of ``case`` as one flat mapping: Case fields, ``material_*`` and ``geometry_*``."""
-    rec = {}
-    for f in dataclasses.fields(case):
-        val = getattr(case, f.name)
-        if dataclasses.is_dataclass(val):
-            for g in dataclasses.fields(val):
-                rec[f"{f.name}_{g.name}"] = getattr(val, g.name)
-        else:
-            rec[f.name] = val
-    return rec
-
-
-def case_from_record(rec: dict):
-    """Inverse of :func:`case_record` (extra keys are ignored)."""
-    from kernels.params import Case, ContactGeometry, Material  # noqa: PLC0415
-
-    def sub(cls, prefix):
-        return cls(**{g.name: _plain(rec[f"{prefix}_{g.name}"]) for g in dataclasses.fields(cls)})
-
-    kw = {f.name: _plain(rec[f.name]) for f in dataclasses.fields(Case) if f.name not in TABLE_FIELDS}
-    return Case(**kw, material=sub(Material, "material"), geometry=sub(ContactGeometry, "geometry"))
-
-
-def case_key(case) -> str:
-    """A stable 16-hex-digit hash of all parameters of ``case`` (the store's ``case_key``)."""
-    return _digest(case_record(case))[:16]
-
-
-# --------------------------------------------------------------------------------------------------
 # internals
 
 class _Errors:
@@ -310,11 +280,6 @@ class _Errors:
 
 def _digest(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=repr).encode()).hexdigest()
-
-
-def _plain(x):
-    """numpy scalar -> Python scalar (so rebuilt Cases hash like the originals)."""
-    return x.item() if isinstance(x, np.generic) else x
 
 
 def _case_default(name):

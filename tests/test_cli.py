@@ -17,7 +17,8 @@ import xarray as xr
 from kernels.squeal.metrics import METRICS
 from services import cli
 from services import store as st
-from sweeps import case_key, load_spec, parse_spec
+from kernels.params import case_key
+from sweeps import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 

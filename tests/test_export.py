@@ -40,7 +40,7 @@ def test_export_refuses_partial_and_self(tmp_path):
     src = write_store(synthetic_results(pending=[1, 2]), tmp_path / "src.zarr")
     with pytest.raises(ValueError, match="2 pending cases"):
         ex.export(src, tmp_path / "dst.zarr")
-    assert not ex.exists(tmp_path / "dst.zarr")
+    assert not (tmp_path / "dst.zarr").exists()
     ex.export(src, tmp_path / "dst.zarr", allow_partial=True)
     np.testing.assert_array_equal(_open(tmp_path / "dst.zarr").status.values[:3], [1, 0, 0])
     with pytest.raises(ValueError, match="is the source itself"):
@@ -54,9 +54,9 @@ def test_export_main_exit_codes(tmp_path, capsys):
     assert ex.main(args) == 0
     assert "xr.open_zarr" in capsys.readouterr().out
     assert ex.main(args) == 2
-    assert "already exists" in capsys.readouterr().out
+    assert "already exists" in capsys.readouterr().err
     assert ex.main(argparse.Namespace(store=str(tmp_path / "missing.zarr"), url=str(tmp_path / "x"))) == 2
-    assert "not found" in capsys.readouterr().out
+    assert "no sweep store at" in capsys.readouterr().err
     cli = pytest.importorskip("services.cli", reason="services/cli.py (sweep engineer) not there yet")
     assert cli.main(["export", src, str(tmp_path / "cli.zarr")]) == 0
     xr.testing.assert_identical(_open(tmp_path / "cli.zarr"), _open(src))

@@ -274,7 +274,7 @@ def test_report_of_partial_store_without_contact_or_tails(tmp_path):
 def test_report_cli_errors(tmp_path, capsys):
     import argparse
     assert report.main(argparse.Namespace(store=str(tmp_path / "nope.zarr"), out=str(tmp_path / "o"))) == 2
-    assert "not found" in capsys.readouterr().out
+    assert "no sweep store at" in capsys.readouterr().err
     url = write_store(synthetic_results(models=("spoint",)), tmp_path / "s.zarr")
     with pytest.raises(ValueError, match="out of range"):
         report.write_report(url, tmp_path / "o", cases=[99])

@@ -15,10 +15,12 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from kernels.errors import SolveError
 from kernels.squeal.metrics import METRICS
 from services import runner
 from services import store as st
-from sweeps import case_key, parse_spec
+from kernels.params import case_key
+from sweeps import parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 WINDOW = 200
@@ -314,10 +316,10 @@ def test_s3_store_through_moto(spec, local_run, moto):
 # ---------------------------------------------------------------- failure paths --------------
 # These replace the kernel on purpose: they test what the runner does with a failing kernel.
 
-def _fake_kernel(fail_model=None, status_fail_mu=None, nan_mu=None):
-    def fake(cases, model="spoint", *, threads=None, tail=0, n_window=1000):
+def _fake_kernel(fail_model=None, status_fail_mu=None, nan_mu=None, error=None):
+    def fake(cases, model="spoint", *, threads=None, tail=0, n_window=1000, **kw):
         if model == fail_model:
-            raise RuntimeError("kernel exploded")
+            raise (error or SolveError)("kernel exploded")
         n = len(cases)
         out = {name: np.array([10.0 * c.mu + j for c in cases]) for j, name in enumerate(METRICS)}
         out["status"] = np.array([2 if c.mu == status_fail_mu else 1 for c in cases], np.int8)
@@ -356,16 +358,33 @@ def test_run_cases_marks_failures_never_silent_nan(monkeypatch, spec):
     assert all("NaN for tonality" in r for r in res["reason"][nan])
     _patch(monkeypatch, _fake_kernel(fail_model="spoint"))
     res = runner.run_cases(cases, "spoint", tail=5)
-    assert (res["status"] == 2).all() and set(res["reason"]) == {"RuntimeError: kernel exploded"}
+    assert (res["status"] == 2).all() and set(res["reason"]) == {"SolveError: kernel exploded"}
     assert res["F2_tail"].shape == (len(cases), 5) and np.isnan(res["F2_tail"]).all()
 
 
-def test_spec_thresholds_decide_the_squeal_flag(monkeypatch, spec):
+def test_programming_error_in_a_case_is_not_stored_as_failed(monkeypatch, spec, tmp_path):
+    """Only a kernels.errors.SolveError fails a case; a TypeError is a bug and stops the run loudly."""
     cases = [c for c in spec.cases() if c.model == "spoint"]
-    _patch(monkeypatch, _fake_kernel())
-    # fake: L_F2 = 10 mu (3, 4 dB), tonality = 10 mu + 2
-    res = runner.run_cases(cases, "spoint", settings={"squeal_level_db": 3.5, "squeal_tonality_db": 0.0})
-    assert list(res["squeal"]) == [float(c.mu == 0.4) for c in cases]
+    _patch(monkeypatch, _fake_kernel(fail_model="spoint", error=TypeError))
+    with pytest.raises(TypeError, match="kernel exploded"):
+        runner.run_cases(cases, "spoint")
+    url = str(tmp_path / "bug.zarr")
+    with pytest.raises(TypeError, match="kernel exploded"):
+        runner.run_sweep(spec, url, progress=None)
+    assert not (st.case_status(st.open_dataset(url)) == st.FAILED).any()
+
+
+def test_spec_thresholds_decide_the_squeal_flag(spec):
+    """The spec's thresholds reach the kernel's one squeal verdict: level and tonality, both strict."""
+    cases = [c for c in spec.cases() if c.model == "spoint"]
+    base = runner.run_cases(cases, "spoint", settings={"window": WINDOW})
+    L, ton = base["L_F2"], base["tonality"]
+    level, tonal = float(np.median(L)), float(np.min(ton)) - 1.0  # splits the cases by level only
+    res = runner.run_cases(cases, "spoint", settings={"window": WINDOW, "squeal_level_db": level,
+                                                      "squeal_tonality_db": tonal})
+    want = (L > level) & (ton > tonal)
+    assert 0 < want.sum() < len(cases)
+    np.testing.assert_array_equal(res["squeal"].astype(bool), want)
 
 
 def test_exception_in_a_chunk_fails_its_cases_in_the_store(monkeypatch, tmp_path):
@@ -378,7 +397,7 @@ def test_exception_in_a_chunk_fails_its_cases_in_the_store(monkeypatch, tmp_path
     ds = xr.open_zarr(url).load()
     fs = _str(ds.model.values) == "fastsim"
     assert (ds.status.values[fs] == st.FAILED).all() and (ds.status.values[~fs] == st.DONE).all()
-    assert set(_str(ds.reason.values[fs])) == {"RuntimeError: kernel exploded"}
+    assert set(_str(ds.reason.values[fs])) == {"SolveError: kernel exploded"}
     assert np.isnan(ds.L_F2.values[fs]).all()
     # failed cases are finished: a rerun leaves them, --retry-failed runs them again
     assert runner.run_sweep(sub, url, progress=None).ran == 0

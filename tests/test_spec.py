@@ -6,7 +6,8 @@ import math
 import pytest
 
 from kernels import Case, default_case
-from sweeps import case_from_record, case_key, case_record, load_spec, parse_spec, shipped_specs
+from kernels.params import case_from_record, case_key, case_record
+from sweeps import load_spec, parse_spec, shipped_specs
 
 BASE = """
 [sweep]

@@ -1,4 +1,4 @@
-"""FASTSIM and CONTACT inside the squeal model (kernels.squeal.multipoint)."""
+"""FASTSIM and CONTACT inside the squeal model (kernels.squeal.steppers)."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from kernels.contact.contact import TransientContact, hertz_window
 from kernels.dynamics.case import Dynamics
 from kernels.contact.fastsim import fastsim
 from kernels.squeal.simulate import simulate
-from kernels.squeal.multipoint import CONTACT_DY_FACTOR, FASTSIM_NY, fastsim_grid
+from kernels.squeal.steppers import CONTACT_DY_FACTOR, FASTSIM_NY, fastsim_grid
 
 from conftest import one_mode_dynamics
 

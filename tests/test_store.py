@@ -13,7 +13,8 @@ import xarray as xr
 
 from kernels.squeal.metrics import METRICS
 from services import store as st
-from sweeps import case_key, parse_spec
+from kernels.params import case_key
+from sweeps import parse_spec
 
 SPEC = """
 [sweep]

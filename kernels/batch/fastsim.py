@@ -2,7 +2,7 @@ r"""Taichi batch kernel: many independent transient-FASTSIM squeal time historie
 
 Loop for loop the algorithm of :func:`kernels.contact.fastsim.fastsim_transient` (uniform grid, three
 flexibilities, parabolic bound, radial return; module docstring there) inside the squeal loop of
-:mod:`kernels.squeal.multipoint` (dynamics one step behind, Hertz ellipse following the load). The
+:mod:`kernels.squeal.steppers` (dynamics one step behind, Hertz ellipse following the load). The
 numpy reference :func:`kernels.squeal.simulate.simulate` with ``model="fastsim"`` is the ground truth.
 Outermost loop over cases (parallel), time loop inside; each case's displacement field lives in its
 row of ``u``. Elements are updated from the trailing edge forward so that the shift by one element
@@ -183,7 +183,7 @@ def pack_parameters(cases):
     """The per-case parameter array (columns :data:`PRM`) and the grid sizes (nx, ny) per case."""
     import numpy as np
 
-    from ..squeal.multipoint import FASTSIM_NY, fastsim_grid
+    from ..squeal.steppers import FASTSIM_NY, fastsim_grid
 
     prm = np.zeros((len(cases), NPRM))
     grid_n = np.zeros((len(cases), 2), np.int32)

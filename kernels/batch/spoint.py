@@ -19,7 +19,7 @@ from ..contact.spoint import LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL,
 PRM = ("V", "dt", "g1", "g2", "K", "N0", "delta0", "C_H", "Fs1", "Fs2", "Fs3",
        "g00", "g01", "g10", "g11", "mu_max", "seed")
 NPRM = len(PRM)
-#: SPOINT full slip: mu(s) within this fraction of the plateau (kernels.squeal.simulate.full_slip_flag)
+#: SPOINT full slip: mu(s) within this fraction of the plateau (kernels.squeal.steppers.FULL_SLIP_FRACTION)
 FULL_SLIP_FRACTION = 1.0 - 1e-3
 
 
@@ -275,10 +275,10 @@ def _pack_curves(friction):
 
 
 def pack_parameters(cases, dynamics, friction):
-    """The per-case parameter array, columns :data:`PRM` (from :func:`kernels.squeal.simulate.spoint_constants`)."""
+    """The per-case parameter array, columns :data:`PRM` (from :func:`kernels.squeal.steppers.spoint_constants`)."""
     import numpy as np
 
-    from ..squeal.simulate import spoint_constants
+    from ..squeal.steppers import spoint_constants
 
     prm = np.zeros((len(cases), NPRM))
     for i, (c, d, fr) in enumerate(zip(cases, dynamics, friction)):

@@ -28,7 +28,7 @@ from .metrics import N_WINDOW, count_openings, window_metrics
 from ..contact.global_friction import check_friction, friction_curve_for
 from ..errors import ContactSolveError
 from ..params import MODELS, Case
-from ..contact import spoint as _sp
+from ..registry import CONTACT_MODELS, load
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,7 +41,8 @@ class TimeHistory:
     the wheel relative to the rail; ``chi_wheel, chi_rail`` : (n, 2) m, dynamic displacements at the
     contact point (directions 2, 3, each body in the direction of the force acting on it);
     ``full_slip``, ``contact_open`` : (n,) bool; ``power`` : (n,) W, friction power ``F . s`` (<= 0);
-    ``friction`` : the friction curve used (SPOINT), else None.
+    ``friction`` : the friction curve used (SPOINT), else None; ``extra`` : the stepper's own per-step
+    records (:mod:`kernels.squeal.steppers`).
     """
 
     case: Case
@@ -71,50 +72,30 @@ class TimeHistory:
                               count_openings(self.contact_open), n, **thresholds)
 
 
-def spoint_constants(case: Case, dynamics: Dynamics, friction) -> _sp.SpointConstants:
-    """The per-case constants of the SPOINT step (also what the batch kernel is fed)."""
-    from ..contact.hertz import hertz
-    g, m = case.geometry, case.material
-    hz = hertz(g.A, g.B, case.preload, m.G, m.nu)
-    gamma = np.array([case.gx, case.gy])
-    Ft = _sp.steady_creep_force(friction, case.speed, gamma, case.preload)
-    return _sp.SpointConstants(
-        V=case.speed, dt=case.dt, gamma=gamma,
-        K=1.0 / (hz.k3 * case.tangential_stiffness_factor),
-        N0=case.preload, delta0=hz.delta, C_H=hz.C_H,
-        F_static=np.array([Ft[0], Ft[1], case.preload]), g0=dynamics.total.g0)
-
-
-def full_slip_flag(friction, s) -> np.ndarray:
-    """SPOINT 'full slip': the slip speed has reached the plateau of the friction curve (within 0.1 %)."""
-    return np.asarray(friction.value(np.asarray(s)) >= (1.0 - 1e-3) * friction.mu_max)
-
-
-def _simulate_spoint(case: Case, dyn: Dynamics, friction) -> TimeHistory:
-    c = spoint_constants(case, dyn, friction)
+def _run(case: Case, stepper, dyn: Dynamics, friction) -> TimeHistory:
+    """The squeal loop, one for every contact model: per step the stepper's forces from the history of
+    the dynamics, then the force change from the static state committed to the recursions."""
+    F_static = stepper.start()
     n = case.n_steps
     conv_w, conv_r = RecursiveConvolution(dyn.wheel), RecursiveConvolution(dyn.rail)
     F = np.empty((n, 3))
     S = np.empty((n, 2))
     chi_w = np.empty((n, 2))
     chi_r = np.empty((n, 2))
-    F_prev, x_prev = c.F_static.copy(), np.zeros(2)
+    full_slip = np.empty(n, bool)
     for k in range(n):
         h = conv_w.history() + conv_r.history()
         try:
-            Fk, xk, sk, _ = _sp.spoint_step(c, friction, F_prev, x_prev, h)
+            F[k], S[k], full_slip[k] = stepper.step(h)
         except ContactSolveError as exc:
-            raise ContactSolveError(f"step {k} (t = {k * case.dt:.6g} s): {exc}") from exc
-        dF = Fk[1:] - c.F_static[1:]
+            raise ContactSolveError(f"{case.model} step {k} (t = {k * case.dt:.6g} s): {exc}") from exc
+        dF = F[k, 1:] - F_static[1:]
         if k == 0:
             dF = dF + np.array([case.seed_force, 0.0])
         chi_w[k] = conv_w.step(dF)
         chi_r[k] = conv_r.step(dF)
-        F[k], S[k] = Fk, sk
-        F_prev, x_prev = Fk, xk
-    s_mag = np.hypot(S[:, 0], S[:, 1])
-    return TimeHistory(case, "spoint", np.arange(n) * case.dt, F[:, 0], F[:, 1], F[:, 2], S[:, 0], S[:, 1],
-                       chi_w, chi_r, full_slip_flag(friction, s_mag), F[:, 2] <= 0.0, friction)
+    return TimeHistory(case, case.model, np.arange(n) * case.dt, F[:, 0], F[:, 1], F[:, 2], S[:, 0], S[:, 1],
+                       chi_w, chi_r, full_slip, F[:, 2] <= 0.0, friction, stepper.extra())
 
 
 def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None = None,
@@ -130,7 +111,8 @@ def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None 
     dynamics : Dynamics, optional
         Wheel and rail Green's functions on the case's time grid; default :func:`case_dynamics`.
     friction : FrictionCurve, optional
-        SPOINT's global friction curve; default :func:`friction_curve_for` (derived from CONTACT).
+        The global friction curve of a model that uses one (SPOINT); default :func:`friction_curve_for`
+        (derived from CONTACT); ignored by the others.
 
     Raises
     ------
@@ -143,12 +125,13 @@ def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None 
         case = case.replace(model=model)
     dyn = case_dynamics(case) if dynamics is None else dynamics
     dyn.check_case(case)
-    if case.model == "spoint":
+    entry = CONTACT_MODELS[case.model]
+    if entry.friction_curve:
         friction = friction_curve_for(case) if friction is None else friction
         check_friction(case, friction)
-        return _simulate_spoint(case, dyn, friction)
-    from .multipoint import simulate_multipoint
-    return simulate_multipoint(case, dyn)
+    else:
+        friction = None
+    return _run(case, load(entry.stepper)(case, dyn, friction), dyn, friction)
 
 
-__all__ = ["TimeHistory", "simulate", "friction_curve_for", "spoint_constants", "MODELS"]
+__all__ = ["TimeHistory", "simulate", "MODELS"]

@@ -1,0 +1,195 @@
+r"""The contact models' steps inside the squeal loop of :func:`kernels.squeal.simulate.simulate`.
+
+A stepper is one contact model applied to one case (registered in :data:`kernels.registry.CONTACT_MODELS`):
+:meth:`start` returns its static state :math:`F^s = (F_1, F_2, F_3)` at the preload and the rigid
+creepages, then :meth:`step` is called once per time step with the history part
+:math:`h_k = \sum_{j<k} g[k-j]\,\Delta F_j` of the relative displacement of wheel and rail
+(directions 2, 3; wheel + rail) and returns the contact forces on the wheel, the slip velocity of the
+wheel relative to the rail and whether the contact is in full slip.
+
+* SPOINT (paper §3.3) is implicit: its step includes the instantaneous term :math:`g(0)` of the
+  Green's functions (:func:`kernels.contact.spoint.spoint_step`).
+* FASTSIM and CONTACT (paper §3.1-§3.2) neglect :math:`g(0)`, as the paper does, so the dynamics lag one
+  step: :math:`x_k = h_k` enters the normal problem through the approach :math:`\delta_k = \delta_0 - x_{3,k}`
+  (Hertz for FASTSIM, NORM with a prescribed approach for CONTACT) and the tangential problem through
+  the rigid slip, eq. (3.1) for CONTACT (a uniform lateral rigid shift :math:`x_{2,k} - x_{2,k-1}` per
+  step) and eq. (3.2) for FASTSIM (the same shift per rolled distance,
+  :math:`\gamma_2 + (x_{2,k} - x_{2,k-1})/\Delta x`).
+
+``"fastsim"`` is the transient variant (the previous step's displacement field, shifted by one element,
+is the memory); ``"fastsim-steady"`` is Kalker's steady FASTSIM called every step, which the paper
+found non-physical with the dynamics in its rigid slip: the steady solution responds to the
+instantaneous slip without the contact's memory, so the creep force has no phase lag to the lateral
+velocity and there is no contact relaxation; see the docs for what we measure.
+
+Each model starts from its own steady state at the preload, so there is no start-up shock.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..contact import spoint as sp
+from ..errors import ContactSolveError
+from ..params import Case
+
+#: FASTSIM strips across the contact in the squeal loop
+FASTSIM_NY = 20
+#: grid half-extents relative to the static Hertz semi-axes (room for the load to rise by ~70 %)
+GRID_MARGIN = 1.2
+#: CONTACT element width across the rolling direction, relative to dx
+CONTACT_DY_FACTOR = 1.0
+#: SPOINT full slip: mu(s) within this fraction of the friction curve's plateau
+FULL_SLIP_FRACTION = 1.0 - 1e-3
+
+
+def spoint_constants(case: Case, dynamics, friction) -> sp.SpointConstants:
+    """The per-case constants of the SPOINT step (also what the batch kernel is fed)."""
+    hz = case.hertz
+    gamma = np.array([case.gx, case.gy])
+    Ft = sp.steady_creep_force(friction, case.speed, gamma, case.preload)
+    return sp.SpointConstants(
+        V=case.speed, dt=case.dt, gamma=gamma,
+        K=1.0 / (hz.k3 * case.tangential_stiffness_factor),
+        N0=case.preload, delta0=hz.delta, C_H=hz.C_H,
+        F_static=np.array([Ft[0], Ft[1], case.preload]), g0=dynamics.total.g0)
+
+
+def full_slip_flag(friction, s) -> np.ndarray:
+    """SPOINT 'full slip': the slip speed has reached the plateau of the friction curve (within 0.1 %)."""
+    return np.asarray(friction.value(np.asarray(s)) >= FULL_SLIP_FRACTION * friction.mu_max)
+
+
+class SpointStepper:
+    """SPOINT: F1, F2, F3 solved together by Newton with the dynamics' instantaneous term (implicit)."""
+
+    def __init__(self, case: Case, dynamics, friction):
+        self.friction = friction
+        self.c = spoint_constants(case, dynamics, friction)
+        self.F_prev, self.x_prev = self.c.F_static.copy(), np.zeros(2)
+
+    def start(self) -> np.ndarray:
+        return self.c.F_static.copy()
+
+    def step(self, h):
+        F, x, s, _ = sp.spoint_step(self.c, self.friction, self.F_prev, self.x_prev, h)
+        self.F_prev, self.x_prev = F, x
+        return F, s, bool(full_slip_flag(self.friction, np.hypot(*s)))
+
+    def extra(self) -> dict:
+        return {}
+
+
+class _LaggedStepper:
+    """The multi-point models: the dynamics lag one step (g(0) neglected); per-element friction power kept."""
+
+    def __init__(self, case: Case):
+        self.case = case
+        self.x_prev = np.zeros(2)
+        self.power_max = []
+
+    def step(self, h):
+        c = self.case
+        dx2 = h[0] - self.x_prev[0]
+        self.x_prev = h
+        F, full_slip, pmax = self._step(h[1], dx2)
+        self.power_max.append(pmax)
+        return F, c.speed * np.array([c.gx, c.gy + dx2 / c.dx]), full_slip
+
+    def extra(self) -> dict:
+        """``element_power_max``: largest friction power of one element per step, W (<= 0 dissipates)."""
+        return {"element_power_max": np.array(self.power_max)}
+
+
+def fastsim_grid(case: Case):
+    """(Hertz contact at the preload, (C11, C22, C23), xmax, ymax, nx) of the case's fixed FASTSIM grid."""
+    from ..contact.fastsim import transient_grid_shape
+    from ..contact.kalker import kalker_coefficients
+
+    hz = case.hertz
+    # the ellipse shape (a/b) does not change with the load: one set of Kalker coefficients
+    coeffs = kalker_coefficients(hz.a / hz.b, case.material.nu)[:3]
+    xmax, ymax = GRID_MARGIN * hz.a, GRID_MARGIN * hz.b
+    return hz, coeffs, xmax, ymax, transient_grid_shape(case.dx, xmax, FASTSIM_NY)[1]
+
+
+class FastsimStepper(_LaggedStepper):
+    """FASTSIM per step (transient with memory for ``"fastsim"``, steady for ``"fastsim-steady"``) on a
+    Hertz ellipse that follows the normal load."""
+
+    def __init__(self, case: Case, dynamics=None, friction=None):
+        super().__init__(case)
+        self.transient = case.model == "fastsim"
+        self.hz, self.coeffs, self.xmax, self.ymax, self.nx = fastsim_grid(case)
+        self.delta0 = self.hz.delta
+        self.u = None
+
+    def _solve(self, N, gx, gy, gw):
+        from ..contact.fastsim import fastsim, fastsim_transient
+
+        c, m = self.case, self.case.material
+        scale = (N / c.preload) ** (1.0 / 3.0)
+        a, b = self.hz.a * scale, self.hz.b * scale
+        if a > self.xmax or b > self.ymax:
+            raise ContactSolveError(f"FASTSIM: normal load {N:.6g} N grew the contact beyond its grid "
+                                    f"({GRID_MARGIN:g} x the static semi-axes)")
+        if self.transient:
+            r = fastsim_transient(a, b, N, m.G, m.nu, c.mu, gx, gy, gw, c.dx, self.u, ny=FASTSIM_NY,
+                                  xmax=self.xmax, ymax=self.ymax, coeffs=self.coeffs)
+            self.u = r.u
+        else:
+            r = fastsim(a, b, N, m.G, m.nu, c.mu, gx, gy, gw, ny=FASTSIM_NY, dx=c.dx, coeffs=self.coeffs)
+        return r
+
+    def start(self) -> np.ndarray:
+        """Steady state at the preload (transient: reached by rolling over the grid once)."""
+        c = self.case
+        for _ in range(self.nx + 1 if self.transient else 1):
+            r = self._solve(c.preload, c.gx, c.gy, c.gw)
+        return np.array([r.F1, r.F2, c.preload])
+
+    def _step(self, x3, dx2):
+        c = self.case
+        delta = self.delta0 - x3
+        N = float(self.hz.load(delta)) if delta > 0 else 0.0
+        gy = c.gy + dx2 / c.dx
+        if N <= 0.0:
+            self.u = None if self.u is None else np.zeros_like(self.u)
+            return np.zeros(3), False, 0.0
+        r = self._solve(N, c.gx, gy, c.gw)
+        dA = r.dx[None, :] * r.dy
+        power = (r.px * r.sx + r.py * r.sy) * dA * c.speed  # W per element
+        return np.array([r.F1, r.F2, N]), not np.any(r.adhesion), float(power.max())
+
+
+class ContactStepper(_LaggedStepper):
+    """Transient CONTACT per step (NORM with prescribed approach + TANG) on a grid with dx = rolling step."""
+
+    def __init__(self, case: Case, dynamics=None, friction=None):
+        from ..contact.contact import TransientContact, hertz_window
+
+        super().__init__(case)
+        g, m = case.geometry, case.material
+        window = hertz_window(g.A, g.B, case.preload, m.G, m.nu)
+        self.solver = TransientContact(g.A, g.B, m.G, m.nu, case.mu, case.dx, CONTACT_DY_FACTOR * case.dx, window)
+        self.delta0 = None
+
+    def start(self) -> np.ndarray:
+        c = self.case
+        r = self.solver.steady(load=c.preload, gx=c.gx, gy=c.gy, gw=c.gw)
+        self.delta0 = r.approach  # the discretised model's own static approach
+        return np.array([r.F1, r.F2, r.F3])
+
+    def _step(self, x3, dx2):
+        c = self.case
+        delta = self.delta0 - x3
+        if delta <= 0:
+            self.solver.reset()
+            return np.zeros(3), False, 0.0
+        r = self.solver.step(approach=delta, gx=c.gx, gy=c.gy, gw=c.gw, shift2=dx2)
+        power = r.dissipation / c.dt  # W per element
+        return np.array([r.F1, r.F2, r.F3]), not np.any(r.stick), float(power.max()) if power.size else 0.0
+
+
+__all__ = ["SpointStepper", "FastsimStepper", "ContactStepper", "spoint_constants", "full_slip_flag",
+           "fastsim_grid", "FASTSIM_NY", "GRID_MARGIN", "CONTACT_DY_FACTOR", "FULL_SLIP_FRACTION"]
