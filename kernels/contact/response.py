@@ -227,28 +227,20 @@ class _PointStepper:
         self.friction = friction_curve_for(case) if friction is None else friction
         c0 = case.replace(gy=gamma0)
         if model == "spoint":
+            from ..dynamics.case import Dynamics
+            from ..squeal.simulate import spoint_constants
             from . import spoint as sp
-            from .hertz import hertz
 
-            g, m = case.geometry, case.material
-            hz = hertz(g.A, g.B, case.preload, m.G, m.nu)
-            gamma = np.array([case.gx, gamma0])
-            Ft = sp.steady_creep_force(self.friction, case.speed, gamma, case.preload)
-            self.c = sp.SpointConstants(V=case.speed, dt=case.dt, gamma=gamma,
-                                        K=1.0 / (hz.k3 * case.tangential_stiffness_factor),
-                                        N0=case.preload, delta0=hz.delta, C_H=hz.C_H,
-                                        F_static=np.array([Ft[0], Ft[1], case.preload]), g0=np.zeros((2, 2)))
-            self._step = lambda F, xp, h, st: (*sp.spoint_step(self.c, self.friction, F, xp, h)[:3], st)
-            self.state = None
+            self.c = spoint_constants(c0, Dynamics.rigid(case.dt), self.friction)  # zero dynamics: g0 = 0
+            self._step = lambda F, xp, h: sp.spoint_step(self.c, self.friction, F, xp, h)[:3]
             self.F0 = self.c.F_static.copy()
-            self.delta0 = hz.delta
+            self.delta0 = self.c.delta0
         else:
             from . import spoint_t as spt
 
             cal = spt.calibration_for(c0) if calibration is None else calibration
             self.c = spt.constants(c0, cal, np.zeros((2, 2)), friction=self.friction)
-            self._step = lambda F, xp, h, st: (*spt.step(self.c, F, xp, h)[:3], st)
-            self.state = None
+            self._step = lambda F, xp, h: spt.step(self.c, F, xp, h)[:3]
             self.F0 = self.c.F_static.copy()
             self.delta0 = self.c.delta0
         self.F, self.x2, self.x = self.F0.copy(), 0.0, np.zeros(2)
@@ -256,7 +248,7 @@ class _PointStepper:
     def step(self, dgy, delta):
         self.x2 += dgy * self.case.dx
         h = np.array([self.x2, self.delta0 - delta])
-        F, x, s, self.state = self._step(self.F, self.x, h, self.state)
+        F, x, s = self._step(self.F, self.x, h)
         self.F, self.x = F, x
         slip = float(np.hypot(*s))
         return F, bool(self.friction.value(slip) < (1.0 - 1e-3) * self.friction.mu_max)
