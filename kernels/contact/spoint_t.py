@@ -4,7 +4,7 @@ SPOINT (:mod:`kernels.contact.spoint`, paper §3.3) lets the creep force lag the
 tangential compliance, the seed's :math:`K = K_3/1.2`. Measured against CONTACT alone
 (:mod:`kernels.contact.response`, ``docs/contact_response.csv``), that compliance is too small and does not
 depend on the slip state, while CONTACT's is larger (1.26 K at zero creepage) and grows as the stick
-zone shrinks (4.1 K at 99.4 % of saturation); and a normal-load change reaches the lateral force partly at
+zone shrinks (6.1 K at a utilisation of 0.996); and a normal-load change reaches the lateral force partly at
 once in CONTACT (through the slip zone, whose traction is :math:`\mu p`), only through the lag in SPOINT.
 SPOINT-T keeps SPOINT's unknowns and equations (Newton on :math:`F_1, F_2, F_3`, instantaneous Green's
 function term included, contact may open) and changes the elastic slip term:
