@@ -45,6 +45,7 @@ def compute(models=MODELS, drives=DRIVES, frequencies=FREQUENCIES):
 
     from kernels import default_case
     from kernels.contact.response import contact_response
+    from kernels.contact.spoint_t_calibration import calibration_for
 
     case = default_case()
     rows = []
@@ -52,8 +53,9 @@ def compute(models=MODELS, drives=DRIVES, frequencies=FREQUENCIES):
         for name, g0, dg, dd in drives:
             for model in models:
                 t0 = time.process_time()
+                cal = calibration_for(case) if model == "spoint-t" else None
                 for f in frequencies:
-                    r = contact_response(case, model, f, dg, gamma0=g0, ddelta=dd)
+                    r = contact_response(case, model, f, dg, gamma0=g0, ddelta=dd, calibration=cal)
                     row = {"drive": name, **r.to_row()}
                     rows.append(row)
                 print(f"{name:14s} {model:9s} {time.process_time() - t0:6.1f} s CPU", file=sys.stderr, flush=True)

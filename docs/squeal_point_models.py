@@ -1,9 +1,9 @@
 """SPOINT and SPOINT-T in the squeal loop on the waveguide rail, implicit and with the paper's one-step lag.
 
 The paper couples CONTACT and FASTSIM to the dynamics one step late (g(0) neglected, eqs. 3.1-3.2,
-``kernels/squeal/multipoint.py``); SPOINT is implicit (g(0) included). This script runs both point models
-both ways (``kernels.contact.spoint_t.simulate_spoint_t(..., implicit=...)``; SPOINT = SPOINT-T with the
-seed's table K = K3/1.2, beta = 0), 0.5 s per case, and at dx = 0.25 mm for the two cases of issue 15, and
+``kernels/squeal/steppers.py``); SPOINT is implicit (g(0) included). This script runs both point models
+both ways (``kernels.simulate(case, model, lag_dynamics=...)``), 0.5 s per case, and at dx = 0.25 mm for
+the two cases of issue 15, and
 writes ``docs/squeal_point_models.json`` (metrics over the last 36 ms). About 3 min on one core (plus the
 dx = 0.25 mm friction curves the first time). Run from the repository root:
 
@@ -24,24 +24,13 @@ CASES = ((0.3, -0.01), (0.4, -0.01), (0.3, -0.03), (0.4, -0.03), (0.6, -0.03), (
 FINE = ((0.3, -0.01), (0.4, -0.01))
 
 
-def seed_table(case):
-    """SPOINT as a SPOINT-T table: K = K3/1.2 at every utilisation, no instantaneous load fraction."""
-    from kernels import hertz
-    from kernels.contact.spoint_t import SpointTCalibration
-
-    hz = hertz(case.geometry.A, case.geometry.B, case.preload, case.material.G, case.material.nu)
-    return SpointTCalibration(np.array([0.0]), np.array([1.0 / (case.tangential_stiffness_factor * hz.k3)]),
-                              np.array([0.0]), case.friction_key, np.zeros(1), np.zeros(1))
-
-
 def run_one(case, model, implicit):
     from scipy import signal
 
-    from kernels.contact.spoint_t import calibration_for, simulate_spoint_t
+    from kernels import simulate
 
-    cal = seed_table(case) if model == "spoint" else calibration_for(case)
     t0 = time.process_time()
-    th = simulate_spoint_t(case, calibration=cal, implicit=implicit)
+    th = simulate(case, model, lag_dynamics=not implicit)
     n = int(round(1000 * 0.5e-3 / case.dx))  # the same 36 ms window at every dx
     m = th.metrics(n)
     f, P = signal.periodogram(th.F2[-n:], fs=1.0 / case.dt, window="hann", detrend="constant")

@@ -35,6 +35,9 @@ class ContactModel:
         ``"module:function"`` of its Taichi batch runner (:mod:`kernels.batch`), None: run case by case.
     friction_curve : bool
         Whether it uses the CONTACT-derived global friction curve (:mod:`kernels.contact.global_friction`).
+    lagged : bool
+        Whether the dynamics reach it one step late (g(0) neglected, paper eqs. 3.1-3.2: CONTACT, FASTSIM)
+        rather than through an implicit step (SPOINT, SPOINT-T).
     """
 
     name: str
@@ -42,6 +45,7 @@ class ContactModel:
     stepper: str
     batch: str | None = None
     friction_curve: bool = False
+    lagged: bool = True
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,9 @@ class RailModel:
 
 CONTACT_MODELS = {m.name: m for m in (
     ContactModel("spoint", "single-point contact, Hertz normal + CONTACT-derived global friction curve",
-                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True),
+                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True, False),
+    ContactModel("spoint-t", "SPOINT with tangential dynamics calibrated from CONTACT's transfer function",
+                 "kernels.squeal.steppers:SpointTStepper", None, True, False),
     ContactModel("fastsim", "Kalker's FASTSIM on the Hertz ellipse, transient (with memory)",
                  "kernels.squeal.steppers:FastsimStepper", "kernels.batch.fastsim:run_batch"),
     ContactModel("fastsim-steady", "Kalker's steady FASTSIM called every step (no memory)",

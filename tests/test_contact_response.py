@@ -9,6 +9,7 @@ from threadpoolctl import threadpool_limits
 
 from kernels import default_case, friction_curve_for, hertz, linear_creep_forces
 from kernels.contact.contact import TransientContact
+from kernels.contact.spoint_t_calibration import calibration_for
 from kernels.contact.response import (analysis_grid, contact_response, frequency_response_from_step,
                                       step_response)
 
@@ -82,8 +83,9 @@ def test_contact_static_limit_is_the_creep_curve_slope(contact_steps):
 @pytest.mark.parametrize("model", ["spoint", "spoint-t", "fastsim"])
 def test_point_models_static_limit(model):
     curve = friction_curve_for(CASE)
+    cal = calibration_for(CASE) if model == "spoint-t" else None
     for g0 in (0.0, -0.002):
-        S = step_response(CASE, model, 1e-6, gamma0=g0)
+        S = step_response(CASE, model, 1e-6, gamma0=g0, calibration=cal)
         if model == "fastsim":  # its own creep curve: linear theory at zero creepage (FASTSIM, 0.04 %)
             if g0 == 0.0:
                 lin = linear_creep_forces(HZ.a, HZ.b, G, NU, 0.0, 1.0, 0.0)[1]
@@ -126,8 +128,9 @@ def test_contact_transient_from_rest_matches_vollebregts_contact():
 @pytest.mark.parametrize("g0, dg", [(-0.002, 1e-4), (-0.01, 0.006), (-0.005, 0.01)])
 def test_energy_per_cycle_is_negative_for_a_creepage_drive(model, g0, dg):
     """A pure creepage drive on a rising friction curve is damped: W <= 0 (here < 0)."""
+    cal = calibration_for(CASE) if model == "spoint-t" else None
     for f in (100.0, 2167.0, 5000.0):
-        assert contact_response(CASE, model, f, dg, gamma0=g0).energy < 0.0
+        assert contact_response(CASE, model, f, dg, gamma0=g0, calibration=cal).energy < 0.0
 
 
 def test_stored_contact_energy_is_negative(stored):

@@ -6,12 +6,15 @@ import math
 import numpy as np
 import pytest
 
+from kernels.squeal.simulate import simulate
+
 from kernels import default_case, hertz
 from kernels.contact import spoint as sp
 from kernels.contact import spoint_t as spt
+from kernels.contact import spoint_t_calibration as stc
 from kernels.contact.response import contact_response
 from kernels.dynamics.case import Dynamics
-from kernels.squeal.simulate import spoint_constants
+from kernels.contact.spoint import spoint_constants
 from kernels.contact.global_friction import friction_curve_for
 
 CASE = default_case()
@@ -27,7 +30,7 @@ def _db_deg(H, ref):
 
 @pytest.fixture(scope="module")
 def cal():
-    return spt.calibration_for(CASE)
+    return stc.calibration_for(CASE)
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +82,7 @@ def test_step_with_the_seed_table_is_spoints_step():
     the waveguide rail's instantaneous term, through stick and slip."""
     friction = friction_curve_for(CASE)
     g0 = np.array([[2e-10, 3e-11], [3e-11, 1e-10]])
-    dyn_c = sp.SpointConstants(**{**spoint_constants(CASE, Dynamics.rigid(CASE.dt), friction).__dict__, "g0": g0})
+    dyn_c = spoint_constants(CASE, g0, friction)
     c = spt.constants(CASE, _seed_calibration(), g0, friction)
     rng = np.random.default_rng(1)
     F_a = F_b = c.F_static.copy()
@@ -120,7 +123,7 @@ def test_small_signal_is_the_calibrated_first_order_lag(cal):
         for f in (300.0, 2167.0):
             r = contact_response(CASE, "spoint-t", f, 1e-8, gamma0=g0, calibration=cal)
             z = np.exp(2j * np.pi * r.frequency * CASE.dt)
-            db, deg = _db_deg(r.H22, -k * CASE.speed * spt.first_order_response(K * k / CASE.dt, z))
+            db, deg = _db_deg(r.H22, -k * CASE.speed * stc.first_order_response(K * k / CASE.dt, z))
             assert abs(db) < 1e-3 and abs(deg) < 0.01
 
 
@@ -134,7 +137,7 @@ def test_normal_channel_has_the_calibrated_instantaneous_fraction(cal):
     r = contact_response(CASE, "spoint-t", 3000.0, 0.0, gamma0=g0, ddelta=1e-11, calibration=cal)
     z = np.exp(2j * np.pi * r.frequency * CASE.dt)
     ratio = r.F2_1 / (curve.value(s0) * r.F3_1)
-    db, deg = _db_deg(ratio, spt.first_order_response(K * k / CASE.dt, z, beta))
+    db, deg = _db_deg(ratio, stc.first_order_response(K * k / CASE.dt, z, beta))
     assert abs(db) < 1e-3 and abs(deg) < 0.05
 
 
@@ -195,11 +198,11 @@ def test_squeal_loop_starts_in_equilibrium_and_dissipates(cal):
     """No seed force, rigid bodies: the steady state is kept exactly; with the waveguide rail and the seed,
     friction power F . s <= 0 at every step (F = -mu(s) F3 s/|s| by construction)."""
     c = CASE.replace(duration=0.01, seed_force=0.0)
-    th = spt.simulate_spoint_t(c, Dynamics.rigid(c.dt), calibration=cal)
+    th = simulate(c, "spoint-t", dynamics=Dynamics.rigid(c.dt))
     st = spt.constants(c, cal, np.zeros((2, 2))).F_static
     np.testing.assert_allclose(th.F2, st[1], rtol=1e-12)
     np.testing.assert_allclose(th.F3, st[2], rtol=1e-12)
-    th = spt.simulate_spoint_t(CASE.replace(duration=0.05), calibration=cal)
+    th = simulate(CASE.replace(duration=0.05), "spoint-t")
     assert np.all(th.power <= 1e-9 * CASE.preload * CASE.speed)
     assert np.ptp(th.F2) > 1.0
 

@@ -275,14 +275,14 @@ def _pack_curves(friction):
 
 
 def pack_parameters(cases, dynamics, friction):
-    """The per-case parameter array, columns :data:`PRM` (from :func:`kernels.squeal.steppers.spoint_constants`)."""
+    """The per-case parameter array, columns :data:`PRM` (from :func:`kernels.contact.spoint.spoint_constants`)."""
     import numpy as np
 
-    from ..squeal.steppers import spoint_constants
+    from ..contact.spoint import spoint_constants
 
     prm = np.zeros((len(cases), NPRM))
     for i, (c, d, fr) in enumerate(zip(cases, dynamics, friction)):
-        k = spoint_constants(c, d, fr)
+        k = spoint_constants(c, d.total.g0, fr)
         row = {"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
                "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
                "Fs3": k.F_static[2], "g00": k.g0[0, 0], "g01": k.g0[0, 1], "g10": k.g0[1, 0],

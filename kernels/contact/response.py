@@ -162,7 +162,7 @@ def analysis_grid(frequency: float, dt: float, min_window: int = MIN_WINDOW) -> 
 # -- the steppers: one model alone, (creepage, approach) in, (F1, F2, F3) out ----------------------------
 
 class _ContactStepper:
-    """Transient CONTACT on the squeal loop's grid (as :mod:`kernels.squeal.multipoint`)."""
+    """Transient CONTACT on the squeal loop's grid (as :class:`kernels.squeal.steppers.ContactStepper`)."""
 
     def __init__(self, case, gamma0):
         from .contact import TransientContact, hertz_window
@@ -227,18 +227,19 @@ class _PointStepper:
         self.friction = friction_curve_for(case) if friction is None else friction
         c0 = case.replace(gy=gamma0)
         if model == "spoint":
-            from ..dynamics.case import Dynamics
-            from ..squeal.simulate import spoint_constants
             from . import spoint as sp
 
-            self.c = spoint_constants(c0, Dynamics.rigid(case.dt), self.friction)  # zero dynamics: g0 = 0
+            self.c = sp.spoint_constants(c0, np.zeros((2, 2)), self.friction)  # zero dynamics: g0 = 0
             self._step = lambda F, xp, h: sp.spoint_step(self.c, self.friction, F, xp, h)[:3]
             self.F0 = self.c.F_static.copy()
             self.delta0 = self.c.delta0
         else:
             from . import spoint_t as spt
 
-            cal = spt.calibration_for(c0) if calibration is None else calibration
+            if calibration is None:
+                raise ValueError("calibration = None is not allowed for model 'spoint-t': pass its tables, "
+                                 "kernels.contact.spoint_t_calibration.calibration_for(case)")
+            cal = calibration
             self.c = spt.constants(c0, cal, np.zeros((2, 2)), friction=self.friction)
             self._step = lambda F, xp, h: spt.step(self.c, F, xp, h)[:3]
             self.F0 = self.c.F_static.copy()
@@ -310,7 +311,7 @@ def contact_response(case, model: str, frequency: float, dgamma: float = 0.0, *,
     min_window : int
         Shortest analysis window, steps.
     calibration : SpointTCalibration, optional
-        For ``"spoint-t"``; default :func:`kernels.contact.spoint_t.calibration_for`.
+        Required for ``"spoint-t"``: :func:`kernels.contact.spoint_t_calibration.calibration_for`.
     friction : FrictionCurve, optional
         For the point models; default :func:`kernels.contact.global_friction.friction_curve_for`.
     keep_history : bool

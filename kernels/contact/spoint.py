@@ -69,6 +69,19 @@ class SpointConstants:
     g0: np.ndarray
 
 
+def spoint_constants(case, g0, friction) -> SpointConstants:
+    """The per-case constants of the SPOINT step of ``case`` (a :class:`kernels.params.Case`) with the
+    instantaneous term ``g0`` (2, 2) m/N of wheel + rail Green's functions and the friction curve."""
+    hz = case.hertz
+    gamma = np.array([case.gx, case.gy])
+    Ft = steady_creep_force(friction, case.speed, gamma, case.preload)
+    return SpointConstants(
+        V=case.speed, dt=case.dt, gamma=gamma,
+        K=1.0 / (hz.k3 * case.tangential_stiffness_factor),
+        N0=case.preload, delta0=hz.delta, C_H=hz.C_H,
+        F_static=np.array([Ft[0], Ft[1], case.preload]), g0=np.asarray(g0, float))
+
+
 def steady_creep_force(curve, V: float, gamma, N: float) -> np.ndarray:
     """Steady tangential forces on the wheel, :math:`F_t = -\\mu(s) N s_t/s` at the rigid slip ``V gamma``."""
     s = V * np.asarray(gamma, float)

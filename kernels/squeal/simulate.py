@@ -99,7 +99,7 @@ def _run(case: Case, stepper, dyn: Dynamics, friction) -> TimeHistory:
 
 
 def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None = None,
-             friction=None) -> TimeHistory:
+             friction=None, lag_dynamics: bool = False) -> TimeHistory:
     """Simulate one case in the time domain.
 
     Parameters
@@ -113,6 +113,10 @@ def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None 
     friction : FrictionCurve, optional
         The global friction curve of a model that uses one (SPOINT); default :func:`friction_curve_for`
         (derived from CONTACT); ignored by the others.
+    lag_dynamics : bool
+        Step the implicit point models (SPOINT, SPOINT-T) without the dynamics' instantaneous term
+        g(0), so that the dynamics lag one step as the paper couples CONTACT and FASTSIM (which always
+        lag): a research switch comparing the two time integrations with the same contact.
 
     Raises
     ------
@@ -131,7 +135,8 @@ def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None 
         check_friction(case, friction)
     else:
         friction = None
-    return _run(case, load(entry.stepper)(case, dyn, friction), dyn, friction)
+    kw = {"lag": True} if lag_dynamics and not entry.lagged else {}
+    return _run(case, load(entry.stepper)(case, dyn, friction, **kw), dyn, friction)
 
 
 __all__ = ["TimeHistory", "simulate", "MODELS"]

@@ -43,29 +43,21 @@ CONTACT_DY_FACTOR = 1.0
 FULL_SLIP_FRACTION = 1.0 - 1e-3
 
 
-def spoint_constants(case: Case, dynamics, friction) -> sp.SpointConstants:
-    """The per-case constants of the SPOINT step (also what the batch kernel is fed)."""
-    hz = case.hertz
-    gamma = np.array([case.gx, case.gy])
-    Ft = sp.steady_creep_force(friction, case.speed, gamma, case.preload)
-    return sp.SpointConstants(
-        V=case.speed, dt=case.dt, gamma=gamma,
-        K=1.0 / (hz.k3 * case.tangential_stiffness_factor),
-        N0=case.preload, delta0=hz.delta, C_H=hz.C_H,
-        F_static=np.array([Ft[0], Ft[1], case.preload]), g0=dynamics.total.g0)
-
-
 def full_slip_flag(friction, s) -> np.ndarray:
     """SPOINT 'full slip': the slip speed has reached the plateau of the friction curve (within 0.1 %)."""
     return np.asarray(friction.value(np.asarray(s)) >= FULL_SLIP_FRACTION * friction.mu_max)
 
 
 class SpointStepper:
-    """SPOINT: F1, F2, F3 solved together by Newton with the dynamics' instantaneous term (implicit)."""
+    """SPOINT: F1, F2, F3 solved together by Newton with the dynamics' instantaneous term (implicit).
 
-    def __init__(self, case: Case, dynamics, friction):
+    ``lag=True`` drops that term, so the dynamics lag one step as in the paper's coupling of CONTACT and
+    FASTSIM: a research switch that compares the two time integrations with the same contact.
+    """
+
+    def __init__(self, case: Case, dynamics, friction, *, lag: bool = False):
         self.friction = friction
-        self.c = spoint_constants(case, dynamics, friction)
+        self.c = sp.spoint_constants(case, np.zeros((2, 2)) if lag else dynamics.total.g0, friction)
         self.F_prev, self.x_prev = self.c.F_static.copy(), np.zeros(2)
 
     def start(self) -> np.ndarray:
@@ -78,6 +70,38 @@ class SpointStepper:
 
     def extra(self) -> dict:
         return {}
+
+
+class SpointTStepper:
+    """SPOINT-T (:mod:`kernels.contact.spoint_t`): SPOINT with tangential dynamics calibrated from CONTACT.
+
+    ``calibration`` defaults to the case's own (derived from CONTACT and cached); ``lag`` as for
+    :class:`SpointStepper`. Full slip: the traction utilisation |F_t| / (mu_max F3) within 0.1 % of 1.
+    """
+
+    def __init__(self, case: Case, dynamics, friction, *, calibration=None, lag: bool = False):
+        from ..contact import spoint_t as spt
+        from ..contact.spoint_t_calibration import calibration_for
+
+        self.spt = spt
+        cal = calibration_for(case) if calibration is None else calibration
+        self.c = spt.constants(case, cal, np.zeros((2, 2)) if lag else dynamics.total.g0, friction)
+        self.F_prev, self.x_prev = self.c.F_static.copy(), np.zeros(2)
+        self.K = []
+
+    def start(self) -> np.ndarray:
+        return self.c.F_static.copy()
+
+    def step(self, h):
+        self.K.append(self.spt.step_coefficients(self.c, self.F_prev)[0] * self.c.dt)
+        F, x, s, _ = self.spt.step(self.c, self.F_prev, self.x_prev, h)
+        self.F_prev, self.x_prev = F, x
+        util = np.hypot(F[0], F[1]) / max(F[2], 1e-300)
+        return F, s, bool(F[2] > 0.0 and util >= FULL_SLIP_FRACTION * self.c.mu_max)
+
+    def extra(self) -> dict:
+        """``K``: the tangential compliance used at each step, m/N."""
+        return {"K": np.array(self.K)}
 
 
 class _LaggedStepper:
@@ -191,5 +215,5 @@ class ContactStepper(_LaggedStepper):
         return np.array([r.F1, r.F2, r.F3]), not np.any(r.stick), float(power.max()) if power.size else 0.0
 
 
-__all__ = ["SpointStepper", "FastsimStepper", "ContactStepper", "spoint_constants", "full_slip_flag",
+__all__ = ["SpointStepper", "SpointTStepper", "FastsimStepper", "ContactStepper", "full_slip_flag",
            "fastsim_grid", "FASTSIM_NY", "GRID_MARGIN", "CONTACT_DY_FACTOR", "FULL_SLIP_FRACTION"]
