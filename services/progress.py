@@ -1,23 +1,65 @@
-"""Progress of a sweep on stderr: cases finished, failures, rate and ETA.
+r"""Progress of a sweep: cases finished, failures, elapsed time from the start of the run, and an ETA
+weighted by each model's cost.
 
-A line is printed at most every ``every`` seconds (and at the end); on a terminal it is redrawn in
-place, in a log it is one line per update.
+The ETA is the remaining work in seconds,
+
+.. math:: T = \sum_m \left(\frac{S_m\, c_m}{p_m} + t_m\right),
+
+with :math:`S_m` the case-steps still to run for model :math:`m` (cases times their time steps),
+:math:`c_m` its cost in seconds per case-step and :math:`p_m` the cases of it that run at the same time
+(1 for the Taichi-batch models, whose batches run one after the other; the worker count, at most the
+cases left, for the case-by-case models). :math:`c_m` is measured as cases finish (their kernel seconds
+over their steps); before the first case of a model has finished it is the stated prior
+:data:`PRIOR_STEP_SECONDS`, and the line says so. Between updates the estimate counts down with the
+clock. :math:`t_m` is a batch model's start-up (kernel compilation, :data:`PRIOR_START_SECONDS`) until
+its first batch has finished, 0 afterwards. The sum is an upper bound when batch and case-by-case models overlap on a machine with cores to
+spare, and about right on a loaded one, where they share the cores.
+
+A line is printed at most every ``every`` seconds, at the end, and as a heartbeat every ``heartbeat``
+seconds when nothing finished (a CONTACT case takes minutes); on a terminal it is redrawn in place, in
+a log it is one line per update. Every line also goes to the ``services.progress`` logger (INFO when
+there is no stream, DEBUG otherwise, so a log file gets it without doubling the terminal's lines).
 """
 
 from __future__ import annotations
 
+import logging
+import os
 import sys
 import threading
 import time
+import weakref
+from collections import defaultdict
+
+log = logging.getLogger(__name__)
+
+#: prior cost of one case-step per model, s, until the model's first case of the run has finished
+#: (README benchmark rows, 2 shared cores): SPOINT Taichi batch 1.9-3.3 M case-steps/s; transient
+#: FASTSIM batch 0.33 M case-steps/s; steady FASTSIM (numpy) 7.7 s per simulated second at 27 778
+#: steps/s; CONTACT 4.2 ms per step quiet, 9-16 ms loaded
+PRIOR_STEP_SECONDS = {"spoint": 5e-7, "fastsim": 3e-6, "fastsim-steady": 2.8e-4, "contact": 1e-2}
+#: prior of a model missing above (a new one): CONTACT's, the dearest, so the ETA errs long
+DEFAULT_STEP_SECONDS = PRIOR_STEP_SECONDS["contact"]
+#: prior fixed cost of a batch model's first batch in a process, s: compiling its Taichi kernel
+#: (2-4 s measured on the demo, 2 shared cores); measured costs include it
+PRIOR_START_SECONDS = {"spoint": 2.0, "fastsim": 2.0}
 
 
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
+def hms(seconds: float) -> str:
+    """``H:MM:SS`` of a duration in seconds (rounded)."""
+    s = int(round(max(seconds, 0.0)))
     return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
+def _model_steps(case) -> tuple[str, int]:
+    """(model, time steps) of a :class:`kernels.Case` or of a ``(model, steps)`` pair."""
+    if isinstance(case, tuple):
+        return str(case[0]), int(case[1])
+    return str(case.model), int(case.n_steps)
+
+
 class Progress:
-    """Counts finished cases of a run.
+    """Counts the finished cases of a run and estimates the time left.
 
     Parameters
     ----------
@@ -26,59 +68,190 @@ class Progress:
     total : int
         Cases in the store.
     done : int
-        Cases already finished before this run (resume); they do not count towards the rate.
+        Cases already finished before this run (resume); they count towards ``done`` only.
     stream : file, optional
-        Default ``sys.stderr``; ``None`` disables output.
+        Default ``sys.stderr``; ``None``: no stream, the lines go to the logger at INFO.
     every : float
-        Minimum seconds between lines.
+        Minimum seconds between lines, s.
+    t0 : float, optional
+        ``time.perf_counter()`` at the start of the run (default: now): the elapsed time counts the
+        phases before the first case (friction curves, store creation) too.
+    work : sequence, optional
+        The cases this run computes (:class:`kernels.Case`, or ``(model, steps)`` pairs): the ETA's
+        remaining case-steps per model.
+    batch : sequence of str
+        Models that run as Taichi batches one after the other (parallelism 1).
+    workers : int, optional
+        Processes running the other models' cases at the same time (default: the CPU count).
+    heartbeat : float, optional
+        Seconds without a line after which the line is printed anyway (default 1 s on a terminal,
+        30 s otherwise); ``0``: no heartbeat thread.
+    priors : dict, optional
+        Seconds per case-step per model until measured; default :data:`PRIOR_STEP_SECONDS`.
+    clock : callable
+        Time source, s (tests pass a fake one).
     """
 
-    def __init__(self, name: str, total: int, done: int = 0, stream=sys.stderr, every: float = 1.0):
-        self.name, self.total, self.start_done = name, total, done
-        self.done, self.failed = done, 0
-        self.stream, self.every = stream, every
-        self.t0 = time.perf_counter()
-        self._last = -1e9
+    def __init__(self, name: str, total: int, done: int = 0, stream=sys.stderr, every: float = 1.0, *,
+                 t0: float | None = None, work=(), batch=("spoint", "fastsim"), workers: int | None = None,
+                 heartbeat: float | None = None, priors: dict | None = None, clock=time.perf_counter):
+        self.name, self.total, self.start_done = name, int(total), int(done)
+        self.done, self.failed = int(done), 0
+        self.stream, self.every, self.clock = stream, every, clock
+        self.t0 = clock() if t0 is None else t0
+        self.batch = tuple(batch)
+        self.workers = max(int(workers or os.cpu_count() or 1), 1)
+        self.priors = dict(PRIOR_STEP_SECONDS if priors is None else priors)
+        self._left_steps, self._left_cases = defaultdict(int), defaultdict(int)
+        for c in work:
+            m, s = _model_steps(c)
+            self._left_steps[m] += s
+            self._left_cases[m] += 1
+        self._steps, self._seconds = defaultdict(int), defaultdict(float)  # measured, finished cases
+        self._last = -1e18
         self._shown = None
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self._estimate, self._estimated_at = self._remaining(), self.clock()
+        if self._left_cases:
+            log.info("%s: %d cases to run (%s); estimated %s from %s", name, sum(self._left_cases.values()),
+                     ", ".join(f"{n} {m}" for m, n in sorted(self._left_cases.items())),
+                     hms(self._estimate), "priors" if self._prior_models() else "measurements")
+        beat = (1.0 if self._tty else 30.0) if heartbeat is None else heartbeat
+        self._stop = threading.Event()
+        self._thread = None
+        if beat > 0 and self.done < self.total:
+            # the thread holds the Progress weakly: a run that raised before close() does not beat on
+            self._thread = threading.Thread(target=_beat, args=(weakref.ref(self), self._stop, beat),
+                                            daemon=True, name="progress-heartbeat")
+            self._thread.start()
+
+    # -- the estimate ------------------------------------------------------------------------------
+    def cost(self, model: str) -> tuple[float, bool]:
+        """(seconds per case-step of ``model``, whether measured in this run rather than the prior)."""
+        with self._lock:
+            if self._steps[model] > 0 and self._seconds[model] > 0:
+                return self._seconds[model] / self._steps[model], True
+            return self.priors.get(model, DEFAULT_STEP_SECONDS), False
+
+    def _prior_models(self) -> list[str]:
+        return sorted(m for m, n in self._left_cases.items() if n > 0 and not self.cost(m)[1])
+
+    def _remaining(self) -> float:
+        total = 0.0
+        for m, steps in self._left_steps.items():
+            if self._left_cases[m] <= 0:
+                continue
+            par = 1 if m in self.batch else min(self.workers, self._left_cases[m])
+            c, measured = self.cost(m)
+            total += steps * c / par + (0.0 if measured else PRIOR_START_SECONDS.get(m, 0.0))
+        return total
+
+    def eta(self) -> float | None:
+        """Seconds left: the last estimate counted down with the clock; None when nothing is known
+        to be left (no ``work`` given) and cases remain."""
+        with self._lock:
+            if self.done >= self.total:
+                return 0.0
+            if not self._left_cases:
+                return None
+            return self._estimate - (self.clock() - self._estimated_at)
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since the start of the run."""
+        return self.clock() - self.t0
 
     @property
     def rate(self) -> float:
-        """Cases per second finished in this run."""
-        dt = time.perf_counter() - self.t0
+        """Cases per second finished in this run (over the elapsed time)."""
+        dt = self.elapsed
         return (self.done - self.start_done) / dt if dt > 0 else 0.0
 
     def line(self) -> str:
         """The current progress line."""
-        r = self.rate
-        left = self.total - self.done
-        eta = _hms(left / r) if r > 0 else "--:--:--"
-        fail = f", {self.failed} failed" if self.failed else ""
-        return (f"{self.name}: {self.done}/{self.total} cases{fail}, {r:.3g} cases/s, "
-                f"elapsed {_hms(time.perf_counter() - self.t0)}, ETA {eta}")
+        with self._lock:
+            eta = self.eta()
+            if eta is None:
+                shown = "--:--:--"
+            elif eta < 0:
+                shown = f"0:00:00 (over the estimate by {hms(-eta)})"
+            else:
+                shown = hms(eta)
+            prior = self._prior_models() if self.done < self.total else []
+            basis = f" (prior cost for {', '.join(prior)})" if prior else ""
+            fail = f", {self.failed} failed" if self.failed else ""
+            return (f"{self.name}: {self.done}/{self.total} cases{fail}, elapsed {hms(self.elapsed)}, "
+                    f"ETA {shown}{basis}")
 
-    def advance(self, n: int, failed: int = 0) -> None:
-        """``n`` more cases finished, ``failed`` of them failed."""
+    # -- updates -----------------------------------------------------------------------------------
+    def advance(self, n: int, failed: int = 0, *, cases=None, runtime=None) -> None:
+        """``n`` more cases finished, ``failed`` of them failed.
+
+        Parameters
+        ----------
+        cases : sequence, optional
+            The finished cases (:class:`kernels.Case` or ``(model, steps)``), for the ETA.
+        runtime : float or sequence of float, optional
+            Their kernel seconds: one per case, or the total of all; NaN entries (a case lost with its
+            worker) do not count towards the measured cost.
+        """
         with self._lock:  # the store-writer thread and the coordinator both report
             self.done += n
             self.failed += failed
-            now = time.perf_counter()
+            if cases is not None:
+                self._account(list(cases), runtime)
+            now = self.clock()
             if now - self._last >= self.every or self.done >= self.total:
-                self._last = now
                 self._emit()
 
+    def _account(self, cases, runtime):
+        ms = [_model_steps(c) for c in cases]
+        if runtime is None:
+            rt = [float("nan")] * len(ms)
+        elif hasattr(runtime, "__len__"):
+            rt = [float(r) for r in runtime]
+        else:  # a total: shared in proportion to the steps
+            steps = sum(s for _, s in ms) or 1
+            rt = [float(runtime) * s / steps for _, s in ms]
+        for (m, s), r in zip(ms, rt):
+            self._left_steps[m] -= s
+            self._left_cases[m] -= 1
+            if r == r and r > 0:  # finite and positive
+                self._steps[m] += s
+                self._seconds[m] += r
+        self._estimate, self._estimated_at = self._remaining(), self.clock()
+
     def close(self) -> None:
-        """Print the final line (unless the last line already showed the final count)."""
-        if self._shown != (self.done, self.failed) or self._tty:
-            self._emit(final=True)
+        """Stop the heartbeat; print the final line (unless the last line already showed it)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        with self._lock:
+            if self._shown != (self.done, self.failed) or self._tty:
+                self._emit(final=True)
 
     def _emit(self, final: bool = False) -> None:
+        self._last = self.clock()
         self._shown = (self.done, self.failed)
+        text = self.line()
+        log.log(logging.INFO if self.stream is None else logging.DEBUG, text)
         if self.stream is None:
             return
         if self._tty:
-            self.stream.write("\r" + self.line() + ("\n" if final else ""))
+            self.stream.write("\r\033[K" + text + ("\n" if final else ""))
         else:
-            self.stream.write(self.line() + "\n")
+            self.stream.write(text + "\n")
         self.stream.flush()
+
+
+def _beat(ref, stop: threading.Event, period: float) -> None:
+    """Heartbeat of a :class:`Progress` (held weakly): its line after ``period`` s without one."""
+    while not stop.wait(min(period, 1.0)):
+        prog = ref()
+        if prog is None:
+            return
+        with prog._lock:
+            if prog.clock() - prog._last >= period and prog.done < prog.total:
+                prog._emit()
+        del prog

@@ -23,6 +23,7 @@ written for a chunk, so a kill loses at most the chunks in flight.
 from __future__ import annotations
 
 import contextlib
+import logging
 import sys
 import time
 import warnings
@@ -33,6 +34,8 @@ import numpy as np
 
 from . import store as st
 from .progress import Progress
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -216,7 +219,8 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                     tm["store_open"] += time.perf_counter() - t
             todo = st.pending(status, retry_failed=retry_failed)
             prog = Progress(spec.name, n, int(np.count_nonzero(status != st.PENDING)) - (
-                int(np.count_nonzero(status == st.FAILED)) if retry_failed else 0), stream=progress)
+                int(np.count_nonzero(status == st.FAILED)) if retry_failed else 0), stream=progress,
+                t0=t_all, work=[store_cases[i] for i in todo], batch=batch_models(), workers=workers)
             if todo.size:
                 # the job keeps ``status`` up to date: no store reads needed at the end
                 job = _Job(url, store_cases, threads, spec.settings(), so, prog, tm, writer, status,
@@ -291,10 +295,15 @@ def task_friction_curve(case):
     """Dask task: the global friction curve of ``case`` as a dict, or the reason it cannot be derived."""
     from kernels import friction_curve_for  # noqa: PLC0415
     from kernels.errors import SolveError  # noqa: PLC0415
+    from kernels.params import KMH  # noqa: PLC0415
+    t = time.perf_counter()
     try:
-        return friction_curve_for(case).to_dict()
+        out = friction_curve_for(case).to_dict()
     except SolveError as e:
         return f"{type(e).__name__}: {e}"
+    log.info("friction curve mu = %g at %.4g km/h ready in %.1f s", case.mu, case.speed / KMH,
+             time.perf_counter() - t)
+    return out
 
 
 def _friction_curves(cases, client, tm):
@@ -315,6 +324,9 @@ def _friction_curves(cases, client, tm):
                 first.append(i)
             case_curve[i] = keys[c.friction_key]
     reps = [cases[i] for i in first]
+    if reps:
+        log.info("friction curves: %d to derive or read from the cache (a CONTACT steady-state sweep "
+                 "each, 1-2 s on one core when not cached)", len(reps))
     if client is not None:
         results = client.gather(client.map(task_friction_curve, reps, pure=False))
     else:
@@ -330,6 +342,8 @@ def _friction_curves(cases, client, tm):
     remap = np.full(len(curves) + 1, -1, np.int32)  # the extra last entry maps -1 to -1
     remap[keep] = np.arange(len(keep))
     tm["friction_curves"] += time.perf_counter() - t
+    if reps:
+        log.info("friction curves: %d of %d ready in %.1f s", len(keep), len(reps), time.perf_counter() - t)
     return [curves[j] for j in keep], remap[case_curve]
 
 
@@ -442,7 +456,9 @@ class _Job:
         failed = int(np.count_nonzero(res["status"] == st.FAILED))
         self.writer.submit("write", st.write_chunk, self.url, region, res, index=idx,
                            storage_options=self.so,
-                           then=lambda: self.prog.advance(int(idx.size), failed))
+                           then=lambda: self.prog.advance(int(idx.size), failed,
+                                                          cases=[self.cases[i] for i in idx],
+                                                          runtime=res["runtime"]))
 
     def _run_batch_here(self, region, models, batch):
         parts = []
@@ -450,6 +466,7 @@ class _Job:
         for model, idx in models.items():
             if model in batch:
                 cases = [self.cases[i] for i in idx]
+                log.debug("chunk %d-%d: %d %s cases", region.start, region.stop - 1, len(cases), model)
                 res = run_cases(cases, model, threads=self.threads, tail=self.tail, settings=self.settings,
                                 friction=self.friction(cases))
                 self.tm["batch_kernel"] += float(np.nansum(res["runtime"]))
@@ -469,6 +486,9 @@ class _Job:
                                       self.settings, self.friction([self.cases[i]]), pure=False,
                                       priority=priority)
                     futures[f] = (region, np.array([i]))
+        if futures:
+            log.info("%d case-by-case tasks submitted (%s): each logs when it finishes", len(futures),
+                     ", ".join(sorted({self.cases[int(i)].model for _, i in futures.values()})))
         return futures
 
     def _collect_case(self, f, region, idx):
@@ -478,6 +498,11 @@ class _Job:
         except lost_worker_errors() as e:  # the worker died: the case failed, with the reason
             res = _failed(idx.size, self.tail, f"{type(e).__name__}: {e}")
         self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
+        from kernels.params import KMH  # noqa: PLC0415
+        c = self.cases[int(idx[0])]
+        log.info("case %d (%s, mu = %g, gy = %g, %.4g km/h, %d steps) %s in %.1f s", int(idx[0]), c.model,
+                 c.mu, c.gy, c.speed / KMH, c.n_steps, st.STATUS_NAMES[int(res["status"][0])],
+                 float(res["runtime"][0]))
         self._write(region, idx, res)
 
     def local(self, units, batch, workers):
@@ -536,6 +561,7 @@ class _Job:
             self.status[idx] = out["status"]
             self.tm["batch_kernel"] += out["kernel_s"]
             self.tm["write"] += out["write_s"]
-            self.prog.advance(out["n"], out["failed"])
+            self.prog.advance(out["n"], out["failed"], cases=[self.cases[i] for i in idx],
+                              runtime=out["kernel_s"])
         self.tm["case_wall"] += time.perf_counter() - t0
 

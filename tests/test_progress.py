@@ -1,0 +1,171 @@
+"""Progress of a sweep: the clock from the start of the run, an ETA weighted by each model's cost
+(priors first, measurements as cases finish), a heartbeat while nothing finishes, the logging of the
+runner's phases and the CLI's ``-v`` / ``--log-file``."""
+
+from __future__ import annotations
+
+import io
+import logging
+import time
+
+import pytest
+
+from services import progress as pg
+from services.progress import Progress
+
+
+class Clock:
+    """A clock the test moves by hand, s."""
+
+    def __init__(self, t=1000.0):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+def make(clock, work, **kw):
+    out = io.StringIO()
+    kw.setdefault("batch", ("spoint",))
+    kw.setdefault("heartbeat", 0)
+    return Progress("run", len(work), stream=out, work=work, clock=clock, **kw), out
+
+
+def test_elapsed_counts_from_the_start_of_the_run():
+    clock = Clock()
+    # the friction curves took 95 s before the progress object was made
+    p, out = make(clock, [("spoint", 10)], t0=clock.t - 95.0)
+    clock.t += 5.0
+    p.advance(1, cases=[("spoint", 10)], runtime=[1.0])
+    assert "elapsed 0:01:40" in out.getvalue()
+
+
+def test_eta_weighs_models_by_their_prior_cost_until_measured():
+    clock = Clock()
+    pr = pg.PRIOR_STEP_SECONDS
+    work = [("spoint", 1000)] * 50 + [("contact", 1000)] * 3
+    p, out = make(clock, work, workers=2)
+    expect = (50 * 1000 * pr["spoint"] + pg.PRIOR_START_SECONDS["spoint"]
+              + 3 * 1000 * pr["contact"] / 2)
+    assert p.eta() == pytest.approx(expect)
+    assert pr["contact"] / pr["spoint"] >= 1000  # a CONTACT step is at least 1000 SPOINT case-steps
+    assert "prior cost for contact, spoint" in p.line()
+    # the SPOINT batch finishes: its cost is measured (0.5 s for 50 000 case-steps) ...
+    clock.t += 0.5
+    p.advance(50, cases=[("spoint", 1000)] * 50, runtime=0.5)
+    assert p.cost("spoint") == (pytest.approx(1e-5), True)
+    # ... and the ETA is CONTACT's alone: 3 cases on 2 workers, not the "50/53 done, ETA 0:00:02" of
+    # a case-count rate
+    assert p.eta() == pytest.approx(3 * 1000 * pr["contact"] / 2)
+    assert "prior cost for contact" in p.line() and "spoint" not in p.line().split("prior")[1]
+    # the first CONTACT case took 40 s for its 1000 steps: 2 left, on 2 workers at the same time
+    clock.t += 40.0
+    p.advance(1, cases=[("contact", 1000)], runtime=[40.0])
+    assert p.cost("contact") == (pytest.approx(0.04), True)
+    assert p.eta() == pytest.approx(40.0)
+    assert "prior" not in p.line()
+    # between updates the estimate counts down with the clock, then says when it is exceeded
+    clock.t += 15.0
+    assert p.eta() == pytest.approx(25.0) and "ETA 0:00:25" in p.line()
+    clock.t += 30.0
+    assert "ETA 0:00:00 (over the estimate by 0:00:05)" in p.line()
+    # one case left: it runs on one worker
+    p.advance(1, cases=[("contact", 1000)], runtime=[40.0])
+    assert p.eta() == pytest.approx(40.0)
+    p.advance(1, cases=[("contact", 1000)], runtime=[40.0])
+    assert p.eta() == 0.0 and p.line().startswith("run: 53/53 cases")
+
+
+def test_lost_cases_do_not_count_towards_the_measured_cost():
+    clock = Clock()
+    p, _ = make(clock, [("contact", 100)] * 2, workers=1)
+    p.advance(1, 1, cases=[("contact", 100)], runtime=[float("nan")])  # its worker died
+    assert p.cost("contact") == (pg.PRIOR_STEP_SECONDS["contact"], False)
+    assert p.eta() == pytest.approx(100 * pg.PRIOR_STEP_SECONDS["contact"])
+    assert "1 failed" in p.line()
+
+
+def test_cases_as_kernel_cases():
+    from kernels.params import default_case
+    c = default_case(model="contact", duration=0.01)
+    p, _ = make(Clock(), [c, c], workers=4)
+    assert p.eta() == pytest.approx(c.n_steps * pg.PRIOR_STEP_SECONDS["contact"])  # 2 cases, 2 at once
+
+
+def test_heartbeat_prints_while_nothing_finishes_and_stops_on_close():
+    out = io.StringIO()
+    p = Progress("beat", 3, stream=out, work=[("contact", 10)] * 3, heartbeat=0.05, every=0.0)
+    deadline = time.monotonic() + 10
+    while out.getvalue().count("\n") < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert out.getvalue().count("beat: 0/3 cases") >= 2
+    p.close()
+    n = out.getvalue().count("\n")
+    time.sleep(0.3)
+    assert out.getvalue().count("\n") == n  # no beat after close
+
+
+def test_lines_go_to_the_logger_at_info_without_a_stream(caplog):
+    caplog.set_level(logging.DEBUG, logger="services.progress")
+    p = Progress("quiet", 2, stream=None, work=[("spoint", 5)] * 2, heartbeat=0)
+    p.advance(2, cases=[("spoint", 5)] * 2, runtime=[0.1, 0.1])
+    p.close()
+    recs = [r for r in caplog.records if r.name == "services.progress"]
+    assert any(r.levelno == logging.INFO and "quiet: 2/2 cases" in r.getMessage() for r in recs)
+    assert any("2 cases to run (2 spoint); estimated" in r.getMessage() for r in recs)
+
+
+def test_terminal_line_is_redrawn_in_place():
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    out = Tty()
+    p = Progress("tty", 2, stream=out, work=[("spoint", 5)] * 2, heartbeat=0, every=0.0)
+    p.advance(1)
+    p.close()
+    text = out.getvalue()
+    assert text.startswith("\r\033[Ktty: 1/2 cases") and text.endswith("\n") and text.count("\n") == 1
+
+
+# ---------------------------------------------------------------- runner and CLI ------------
+
+SPEC = """
+[sweep]
+name = "logged"
+
+[axes]
+mu = [0.3, 0.4]
+gy = [-0.01]
+
+[run]
+duration = 0.1
+tail = 0
+chunk = 2
+"""
+
+
+def test_runner_logs_its_phases_and_the_cli_writes_them_to_a_log_file(tmp_path, capsys):
+    from services import cli
+    spec = tmp_path / "logged.toml"
+    spec.write_text(SPEC)
+    log_file = tmp_path / "run.log"
+    store = tmp_path / "s.zarr"
+    assert cli.main(["sweep", str(spec), "--store", str(store), "--log-file", str(log_file)]) == 0
+    err = capsys.readouterr().err
+    # stderr: the phases at INFO (the friction curves: the count, then each as it finishes) ...
+    assert "friction curves: 2 to derive or read from the cache" in err
+    assert err.count("friction curve mu = ") == 2 and "at 50 km/h ready in" in err
+    # ... and the progress line once per update (not doubled by its log records); no DEBUG lines
+    assert err.count("logged: 2/2 cases") == 1 and "chunk 0-1" not in err
+    lines = log_file.read_text().splitlines()
+    assert any("INFO    services.runner: friction curves: 2 of 2 ready" in ln for ln in lines)
+    assert any("DEBUG   services.progress: logged: 2/2 cases" in ln for ln in lines)
+    assert any("DEBUG   services.runner: chunk 0-1: 2 spoint cases" in ln for ln in lines)
+    # -v shows the details on stderr too; the handlers of the first call are gone
+    assert cli.main(["-v", "sweep", str(spec), "--store", str(tmp_path / "t.zarr")]) == 0
+    err = capsys.readouterr().err
+    assert "chunk 0-1: 2 spoint cases" in err and err.count("friction curves: 2 of 2 ready") == 1
+    # --quiet: warnings only
+    assert cli.main(["sweep", str(spec), "--store", str(tmp_path / "u.zarr"), "--quiet"]) == 0
+    assert "friction curve" not in capsys.readouterr().err
+    assert not logging.getLogger("services").handlers and not logging.getLogger("kernels").handlers
