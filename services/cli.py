@@ -8,6 +8,7 @@ Subcommands: ``sweep``, ``status``, ``show``, ``demo`` (the README's main job), 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``squeal``."""
     ap = argparse.ArgumentParser(prog="squeal", description="Railway curve squeal sweeps: SPOINT and "
                                  "FASTSIM Taichi batches, CONTACT on dask, results in one zarr store.")
+    _add_logging_options(ap, argparse.SUPPRESS)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("sweep", help="run, resume or extend a sweep into a store")
@@ -55,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="static HTML report of a store")
     p.add_argument("store", metavar="STORE")
     p.add_argument("--out", metavar="DIR", default="report", help="default: ./report")
+    p.add_argument("--cases", type=int, nargs="+", metavar="K",
+                   help="cases whose time histories and spectra to show (default: the seed's case 5, "
+                        "mu = 0.4, gy = -0.01, and its counterparts in the other models); see `squeal show`")
     p.set_defaults(handler=_delegate("report"))
 
     p = sub.add_parser("nightly", help="regression sweep compared with a baseline store")
@@ -73,12 +78,75 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes")
     p.add_argument("--out", metavar="PATH", help="default: the kernels' data folder")
     p.set_defaults(handler=_wheel_modes)
+    for p in sub.choices.values():  # also after the subcommand: `squeal sweep demo -v`
+        _add_logging_options(p, argparse.SUPPRESS)
     return ap
+
+
+def _add_logging_options(p, default):
+    p.add_argument("-v", "--verbose", action="store_true", default=default,
+                   help="log details too (each chunk, each friction curve, each case) on stderr")
+    p.add_argument("--log-file", metavar="PATH", default=default,
+                   help="append every log record (progress lines included) with timestamps to PATH")
+
+
+#: the loggers of this project (the kernels' and the services'); the CLI shows them on stderr
+LOGGERS = ("kernels", "services")
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Log records on stderr; on a terminal the progress line drawn in place is cleared first."""
+
+    def format(self, record):
+        text = super().format(record)
+        tty = getattr(self.stream, "isatty", lambda: False)()
+        return "\r\033[K" + text if tty else text
+
+
+def _setup_logging(args) -> list:
+    """Handlers of ``-v/--verbose`` and ``--log-file`` on :data:`LOGGERS`; returns what to undo.
+
+    stderr: INFO (DEBUG with ``-v``; WARNING with ``--quiet``), without the progress logger's records
+    (the progress line is written to stderr directly); the log file: everything at DEBUG with timestamps.
+    """
+    verbose, path = getattr(args, "verbose", False), getattr(args, "log_file", None)
+    quiet = getattr(args, "quiet", False)
+    err = _StderrHandler(sys.stderr)
+    err.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+    err.setFormatter(logging.Formatter("%(message)s"))
+    err.addFilter(lambda r: not r.name.startswith("services.progress"))
+    handlers = [err]
+    if path:
+        fh = logging.FileHandler(path, encoding="utf-8")
+        fh.setLevel(logging.DEBUG)
+        fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)-7s %(name)s: %(message)s"))
+        handlers.append(fh)
+    levels = {}
+    for name in LOGGERS:
+        lg = logging.getLogger(name)
+        levels[name] = lg.level
+        lg.setLevel(logging.DEBUG)
+        for h in handlers:
+            lg.addHandler(h)
+    return [levels] + handlers
+
+
+def _teardown_logging(installed) -> None:
+    """Undo :func:`_setup_logging` (``main`` may run several times in one process, e.g. in tests)."""
+    levels, handlers = installed[0], installed[1:]
+    for name in LOGGERS:
+        lg = logging.getLogger(name)
+        for h in handlers:
+            lg.removeHandler(h)
+        lg.setLevel(levels[name])
+    for h in handlers:
+        h.close()
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``squeal``; returns the exit code (2 for a bad spec, store or argument)."""
     args = build_parser().parse_args(argv)
+    handlers = _setup_logging(args)
     try:
         return int(args.handler(args) or 0)
     except ValueError as e:
@@ -88,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"squeal {args.command}: interrupted; finished chunks are kept, rerun to resume",
               file=sys.stderr)
         return 130
+    finally:
+        _teardown_logging(handlers)
 
 
 # --------------------------------------------------------------------------------------------------
