@@ -1,9 +1,13 @@
-"""Report figures of a results dataset; every function returns the data it drew.
+"""Report figures of a results dataset; every function returns the data it drew and writes it as CSV.
 
 Each figure function takes the results :class:`xarray.Dataset` (schema of ``services/store.py``:
 dimension ``case``, parameters as per-case coordinates, metrics and ``status`` as variables), writes one
-PNG to ``path`` and returns plain numpy data describing what is in the picture, so tests assert on the
-cells, boundaries and curves rather than on pixels.
+PNG to ``path`` and the data drawn to the CSV next to it (same name, ``.csv``), and returns plain numpy
+data describing what is in the picture, so tests assert on the cells, boundaries and curves rather than
+on pixels.
+
+Numbers are SI inside; labels show them in the units people use (:data:`DISPLAY`: speeds in km/h,
+loads in kN, offsets and steps in mm), and the CSV columns name their units.
 
 Status codes are the store's (:data:`services.store.PENDING` ...); in map grids :data:`ABSENT` marks a
 cell for which the dataset has no case at all (an irregular sweep).
@@ -11,17 +15,24 @@ cell for which the dataset has no case at all (an irregular sweep).
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")  # figures are files; never open a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 import xarray as xr  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
+from scipy import signal  # noqa: E402
+
+from kernels.params import KMH  # noqa: E402
+from kernels.squeal.metrics import N_WINDOW  # noqa: E402
 
 from .store import DONE, FAILED, PENDING, case_status, flags  # noqa: E402
 from .store import values as _values  # noqa: E402
@@ -35,16 +46,63 @@ ABSENT = -1
 PANEL_PARAMETERS = ("speed", "preload", "contact_offset", "model")
 #: per-case coordinates that identify a case but are no physical parameter
 _IDENTITY = ("case", "case_key")
-#: numerical settings of a case, not matched when pairing models (CONTACT may run with its own)
+#: numerical settings of a case, not matched when pairing models (CONTACT may run with its own); pairs
+#: that differ in duration or step (hence analysis window) are shown but not compared
 MODEL_SETTINGS = ("dx", "duration", "tangential_stiffness_factor", "seed_force")
 #: cells are annotated with their values up to this many cells per panel
 _ANNOTATE_MAX_CELLS = 64
+#: drawing order of models on one axes: the first is drawn first (below), SPOINT last (on top)
+_MODEL_ORDER = ("contact", "fastsim-steady", "fastsim", "spoint")
+
+#: how a parameter is shown to people: name -> (symbol, unit, factor from SI)
+DISPLAY = {
+    "speed": ("V", "km/h", 1.0 / KMH),
+    "mu": ("μ", "", 1.0),
+    "gy": ("γ2", "", 1.0),
+    "gx": ("γ1", "", 1.0),
+    "gw": ("φ", "1/m", 1.0),
+    "preload": ("N0", "kN", 1e-3),
+    "contact_offset": ("wheel contact offset", "mm", 1e3),
+    "rail_contact_offset": ("rail contact offset", "mm", 1e3),
+    "dx": ("Δx", "mm", 1e3),
+    "duration": ("duration", "s", 1.0),
+    "tangential_stiffness_factor": ("K_t/K_n", "", 1.0),
+    "seed_force": ("seed force", "N", 1.0),
+}
+#: axis titles of the map axes
+_AXIS = {"mu": "friction coefficient μ", "gy": "lateral creepage γ2", "speed": "speed V (km/h)"}
 
 
-def _label(name: str, value) -> str:
-    if isinstance(value, (float, np.floating)):
-        return f"{name}={value:.4g}"
-    return f"{name}={value}"
+def display(name: str, value):
+    """``value`` of parameter ``name`` in its display unit (:data:`DISPLAY`); strings unchanged."""
+    if isinstance(value, (str, np.str_)) or name not in DISPLAY:
+        return value
+    return float(value) * DISPLAY[name][2]
+
+
+def unit(name: str, si_units: str = "") -> str:
+    """Display unit of parameter ``name`` (``si_units`` for one not in :data:`DISPLAY`; '' for '1')."""
+    u = DISPLAY[name][1] if name in DISPLAY else si_units
+    return "" if u == "1" else u
+
+
+def label(name: str, value) -> str:
+    """A parameter value for people: ``50 km/h``, ``μ = 0.4``, ``γ2 = -0.01``, ``SPOINT``, ``N0 = 50 kN``."""
+    if name == "model":
+        return str(value).upper()
+    if isinstance(value, (str, np.str_)):
+        return f"{name} {value}"
+    sym = DISPLAY[name][0] if name in DISPLAY else name
+    v, u = display(name, value), unit(name)
+    if name == "speed":
+        return f"{v:.4g} km/h"
+    return f"{sym} = {v:.4g}" + (f" {u}" if u else "")
+
+
+def csv_column(name: str, si_units: str = "") -> str:
+    """CSV column name of a parameter with its display unit, e.g. ``speed [km/h]``, ``mu``."""
+    u = unit(name, si_units)
+    return f"{name} [{u}]" if u else name
 
 
 def case_coords(ds: xr.Dataset) -> list[str]:
@@ -52,30 +110,46 @@ def case_coords(ds: xr.Dataset) -> list[str]:
     return [n for n, v in ds.coords.items() if v.dims == ("case",) and n not in _IDENTITY]
 
 
-def panel_keys(ds: xr.Dataset) -> list[str]:
-    """The parameters that split the maps into panels.
+def panel_keys(ds: xr.Dataset, axes=("mu", "gy")) -> list[str]:
+    """The parameters that split maps over ``axes`` into panels.
 
-    ``PANEL_PARAMETERS`` when present, plus every other per-case parameter except the map axes
-    ``mu`` and ``gy`` that takes more than one value.
+    ``PANEL_PARAMETERS`` when present, plus every other per-case parameter that takes more than one
+    value, except the map axes.
     """
-    keys = [n for n in PANEL_PARAMETERS if n in ds.variables]
+    keys = [n for n in PANEL_PARAMETERS if n in ds.variables and n not in axes]
     for name in case_coords(ds):
-        if name not in keys and name not in ("mu", "gy") and len(np.unique(_values(ds, name))) > 1:
+        if name not in keys and name not in axes and len(np.unique(_values(ds, name))) > 1:
             keys.append(name)
     return keys
 
 
+def varying(dicts) -> list[str]:
+    """Keys whose value differs between the given dicts (in first-seen order)."""
+    dicts = list(dicts)
+    keys = list(dict.fromkeys(k for d in dicts for k in d))
+    return [k for k in keys if len({str(d.get(k)) for d in dicts}) > 1]
+
+
+def _write_csv(path, rows: list[dict]) -> Path:
+    out = Path(path).with_suffix(".csv")
+    pd.DataFrame(rows).to_csv(out, index=False)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# stability maps
+
 @dataclass
 class MapPanel:
-    """One stability-map panel: a metric on the mu (rows) x gy (columns) grid.
+    """One map panel: a metric on a ``rows`` x ``cols`` grid (default mu x gy).
 
     Attributes
     ----------
     key : dict
-        The panel's parameters, e.g. ``{"speed": 13.9, "model": "spoint", ...}``.
-    mu, gy : ndarray
-        Sorted unique friction coefficients (rows) and lateral creepages (columns) of the panel.
-    value : ndarray, shape (len(mu), len(gy))
+        The panel's parameters, e.g. ``{"speed": 13.9, "model": "spoint", ...}`` (SI).
+    y, x : ndarray
+        Sorted unique values of the row and column parameter (SI).
+    value : ndarray, shape (len(y), len(x))
         The metric of done cases; NaN in pending, failed and absent cells.
     status : ndarray of int, same shape
         0 pending, 1 done, 2 failed, -1 no case in the dataset.
@@ -88,22 +162,30 @@ class MapPanel:
         drawn as the cell edge between the two.
     duplicates : int
         Cases that fell on an already occupied cell (should be 0; the first case is kept).
+    rows, cols : str
+        The parameters along the rows (y) and columns (x).
+    masked : ndarray of bool, same shape
+        Done cells not coloured (a map of a quantity that means nothing without squeal).
+    title : str
+        What the panel shows that the others do not (set by :func:`stability_maps`).
+    scale : (float, float)
+        The colour scale drawn, common to the panels of a figure (set by :func:`stability_maps`).
     """
 
     key: dict
-    mu: np.ndarray
-    gy: np.ndarray
+    y: np.ndarray
+    x: np.ndarray
     value: np.ndarray
     status: np.ndarray
     squeal: np.ndarray
     case: np.ndarray
     boundary: list = field(default_factory=list)
     duplicates: int = 0
-
-    @property
-    def title(self) -> str:
-        parts = [_label(k, v) for k, v in self.key.items()]
-        return "\n".join(", ".join(parts[i:i + 2]) for i in range(0, len(parts), 2))
+    rows: str = "mu"
+    cols: str = "gy"
+    masked: np.ndarray | None = None
+    title: str = ""
+    scale: tuple = (np.nan, np.nan)
 
 
 def squeal_boundary(status: np.ndarray, squeal: np.ndarray) -> list:
@@ -123,17 +205,17 @@ def squeal_boundary(status: np.ndarray, squeal: np.ndarray) -> list:
     return pairs
 
 
-def map_panels(ds: xr.Dataset, var: str = "L_F2") -> list[MapPanel]:
-    """Grid the cases of ``ds`` into mu x gy panels of ``var`` (no drawing)."""
-    for name in ("mu", "gy", var):
+def map_panels(ds: xr.Dataset, var: str = "L_F2", rows: str = "mu", cols: str = "gy") -> list[MapPanel]:
+    """Grid the cases of ``ds`` into ``rows`` x ``cols`` panels of ``var`` (no drawing)."""
+    for name in (rows, cols, var):
         if name not in ds.variables:
-            raise ValueError(f"dataset has no {name!r}: a stability map needs per-case 'mu', 'gy' and "
-                           f"{var!r}; is this a results store of `squeal sweep`?")
+            raise ValueError(f"dataset has no {name!r}: a map needs per-case {rows!r}, {cols!r} and "
+                             f"{var!r}; is this a results store of `squeal sweep`?")
     status = case_status(ds)
-    mu_all, gy_all = _values(ds, "mu").astype(float), _values(ds, "gy").astype(float)
+    y_all, x_all = _values(ds, rows).astype(float), _values(ds, cols).astype(float)
     val_all = _values(ds, var).astype(float)
     sq_all = flags(ds)
-    keys = panel_keys(ds)
+    keys = panel_keys(ds, (rows, cols))
     key_cols = [_values(ds, k) for k in keys]
     combos = {}
     for c in range(len(status)):
@@ -142,13 +224,14 @@ def map_panels(ds: xr.Dataset, var: str = "L_F2") -> list[MapPanel]:
     panels = []
     for combo in sorted(combos, key=lambda t: tuple(str(x) if isinstance(x, str) else x for x in t)):
         idx = np.array(combos[combo])
-        mu, gy = np.unique(mu_all[idx]), np.unique(gy_all[idx])
-        shape = (len(mu), len(gy))
-        p = MapPanel(key=dict(zip(keys, combo)), mu=mu, gy=gy,
+        y, x = np.unique(y_all[idx]), np.unique(x_all[idx])
+        shape = (len(y), len(x))
+        p = MapPanel(key=dict(zip(keys, combo)), y=y, x=x, rows=rows, cols=cols,
                      value=np.full(shape, np.nan), status=np.full(shape, ABSENT, dtype=int),
-                     squeal=np.zeros(shape, bool), case=np.full(shape, -1, dtype=int))
+                     squeal=np.zeros(shape, bool), case=np.full(shape, -1, dtype=int),
+                     masked=np.zeros(shape, bool))
         for c in idx:
-            i, j = np.searchsorted(mu, mu_all[c]), np.searchsorted(gy, gy_all[c])
+            i, j = np.searchsorted(y, y_all[c]), np.searchsorted(x, x_all[c])
             if p.case[i, j] >= 0:
                 p.duplicates += 1
                 continue
@@ -163,7 +246,7 @@ def map_panels(ds: xr.Dataset, var: str = "L_F2") -> list[MapPanel]:
 def _edge_segment(a, b):
     """Cell edge between edge-adjacent cells a=(i, j), b in index coordinates (x = j, y = i)."""
     (i, j), (k, l) = a, b
-    if i == k:  # neighbours along gy: vertical edge
+    if i == k:  # neighbours along the columns: vertical edge
         x = max(j, l) - 0.5
         return [x, x], [i - 0.5, i + 0.5]
     y = max(i, k) - 0.5
@@ -180,12 +263,18 @@ def _grid_axes(n_panels: int, max_cols: int = 3, size=(4.4, 3.8)):
     return fig, list(axes.flat)
 
 
-def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, cmap: str = "viridis") -> list[MapPanel]:
-    """Draw ``var`` over mu x gy, one panel per parameter combination, to the PNG ``path``.
+def _ticks(name: str, vals) -> list[str]:
+    return [f"{display(name, v):.3g}" for v in vals]
+
+
+def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, rows: str = "mu", cols: str = "gy",
+                   cmap: str = "viridis", mask_quiet: bool = False) -> list[MapPanel]:
+    """Draw ``var`` over ``rows`` x ``cols``, one panel per parameter combination, to the PNG ``path``.
 
     Done cells are coloured by ``var`` (a common colour scale over all panels); the squeal boundary is
     drawn as the cell edges between squealing and quiet done cells; failed cells carry a red cross,
-    pending cells are hatched grey, absent cells are left white.
+    pending cells are hatched grey, absent cells are left white. Panel titles name only what differs
+    between panels, in display units. The cells go to the CSV next to ``path``.
 
     Parameters
     ----------
@@ -195,28 +284,45 @@ def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, cmap: str = "viri
         PNG file to write.
     var : str
         Metric to map, e.g. ``"L_F2"`` or ``"dominant_frequency"``.
+    rows, cols : str
+        Parameters along the rows and the columns (``"mu"``, ``"gy"``, ``"speed"`` ...).
+    mask_quiet : bool
+        Leave quiet done cells uncoloured (light grey) and out of the colour scale: for metrics that
+        mean nothing without squeal, such as the dominant frequency of a noise floor.
 
     Returns
     -------
     list of MapPanel
         The grids drawn, in panel order.
     """
-    panels = map_panels(ds, var)
-    finite = np.concatenate([p.value[np.isfinite(p.value)] for p in panels]) if panels else np.array([])
+    panels = map_panels(ds, var, rows, cols)
+    for p in panels:
+        p.masked = (p.status == DONE) & ~p.squeal if mask_quiet else np.zeros(p.status.shape, bool)
+    vary = varying(p.key for p in panels)
+    for p in panels:
+        p.title = ", ".join(label(k, p.key[k]) for k in vary) or "all cases"
+    shown = [np.where(p.masked, np.nan, p.value) for p in panels]
+    finite = np.concatenate([v[np.isfinite(v)] for v in shown]) if panels else np.array([])
     vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     if vmin == vmax:
         vmin, vmax = vmin - 0.5, vmax + 0.5
+    for p in panels:
+        p.scale = (vmin, vmax)
     units = ds[var].attrs.get("units", "")
     fig, axes = _grid_axes(len(panels))
     mesh = None
-    for ax, p in zip(axes, panels):
+    for ax, p, val in zip(axes, panels, shown):
         # -inf (an exactly constant force) is drawn at the bottom of the scale, not as a hole
-        shown = np.where(np.isneginf(p.value), vmin, p.value)
-        mesh = ax.imshow(np.ma.masked_invalid(shown), origin="lower", cmap=cmap, vmin=vmin, vmax=vmax,
+        val = np.where(np.isneginf(val), vmin, val)
+        mesh = ax.imshow(np.ma.masked_invalid(val), origin="lower", cmap=cmap, vmin=vmin, vmax=vmax,
                          aspect="auto", interpolation="nearest")
+        xe, ye = np.arange(len(p.x) + 1) - 0.5, np.arange(len(p.y) + 1) - 0.5
+        if p.masked.any():
+            ax.pcolor(xe, ye, np.ma.masked_where(~p.masked, np.ones(p.status.shape)),
+                      cmap=ListedColormap(["0.92"]), shading="flat")
         pend = np.ma.masked_where(p.status != PENDING, np.ones(p.status.shape))
-        ax.pcolor(np.arange(len(p.gy) + 1) - 0.5, np.arange(len(p.mu) + 1) - 0.5, pend,
-                  cmap=ListedColormap(["0.85"]), hatch="//", edgecolor="0.6", linewidth=0, shading="flat")
+        ax.pcolor(xe, ye, pend, cmap=ListedColormap(["0.85"]), hatch="//", edgecolor="0.6", linewidth=0,
+                  shading="flat")
         fi, fj = np.nonzero(p.status == FAILED)
         ax.plot(fj, fi, "x", color="red", ms=9, mew=2, ls="none")
         for a, b in p.boundary:
@@ -224,24 +330,55 @@ def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, cmap: str = "viri
             ax.plot(xs, ys, color="white", lw=3.5, solid_capstyle="butt")
             ax.plot(xs, ys, color="crimson", lw=2, solid_capstyle="butt")
         if p.value.size <= _ANNOTATE_MAX_CELLS:
-            for i, j in zip(*np.nonzero(np.isfinite(p.value))):
+            for i, j in zip(*np.nonzero(np.isfinite(val) & ~p.masked)):
                 ax.text(j, i, f"{p.value[i, j]:.0f}", ha="center", va="center", fontsize=7, color="w")
-        ax.set_xticks(range(len(p.gy)), [f"{g:.3g}" for g in p.gy], rotation=45, fontsize=7)
-        ax.set_yticks(range(len(p.mu)), [f"{m:.3g}" for m in p.mu], fontsize=7)
-        ax.set_xlabel("lateral creepage γ2 (gy)")
-        ax.set_ylabel("friction coefficient μ")
-        ax.set_title(p.title, fontsize=8)
+        ax.set_xticks(range(len(p.x)), _ticks(cols, p.x), rotation=45, fontsize=7)
+        ax.set_yticks(range(len(p.y)), _ticks(rows, p.y), fontsize=7)
+        ax.set_xlabel(_AXIS.get(cols, cols))
+        ax.set_ylabel(_AXIS.get(rows, rows))
+        ax.set_title(p.title, fontsize=9)
     if mesh is not None:
         fig.colorbar(mesh, ax=axes[: len(panels)], shrink=0.8,
                      label=f"{var} ({units})" if units else var)
-    fig.legend(handles=[Line2D([], [], color="crimson", lw=2, label="squeal boundary"),
-                        Line2D([], [], marker="x", color="red", ls="none", label="failed"),
-                        Patch(facecolor="0.85", hatch="//", edgecolor="0.6", label="pending")],
-               loc="outside lower center", fontsize=8, ncol=3)
+    handles = [Line2D([], [], color="crimson", lw=2, label="squeal boundary"),
+               Line2D([], [], marker="x", color="red", ls="none", label="failed"),
+               Patch(facecolor="0.85", hatch="//", edgecolor="0.6", label="pending")]
+    if mask_quiet:
+        handles.append(Patch(facecolor="0.92", edgecolor="0.6", label="no squeal (not coloured)"))
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncol=len(handles))
     fig.savefig(path, dpi=90)
     plt.close(fig)
+    _write_csv(path, _map_rows(ds, panels, var, units))
     return panels
 
+
+def _map_rows(ds, panels, var, units) -> list[dict]:
+    rows = []
+    for p in panels:
+        for i, j in np.ndindex(p.status.shape):
+            if p.status[i, j] == ABSENT:
+                continue
+            done = p.status[i, j] == DONE
+            rows.append({**{csv_column(k): display(k, v) for k, v in p.key.items()},
+                         csv_column(p.rows): display(p.rows, p.y[i]),
+                         csv_column(p.cols): display(p.cols, p.x[j]),
+                         "case": int(p.case[i, j]), "status": _STATUS[int(p.status[i, j])],
+                         f"{var} [{units}]" if units else var: p.value[i, j],
+                         "squeal": bool(p.squeal[i, j]) if done else None,
+                         "coloured": bool(done and not p.masked[i, j])})
+    return rows
+
+
+_STATUS = {PENDING: "pending", DONE: "done", FAILED: "failed"}
+
+
+def speed_axis(ds: xr.Dataset) -> bool:
+    """Whether the dataset holds more than one speed (then the report maps over speed too)."""
+    return "speed" in ds.variables and len(np.unique(_values(ds, "speed"))) > 1
+
+
+# --------------------------------------------------------------------------------------------------
+# model comparison
 
 @dataclass
 class Agreement:
@@ -252,13 +389,17 @@ class Agreement:
     models : (str, str)
         The compared model and the reference, e.g. ``("spoint", "contact")``.
     params : list of dict
-        Parameters of each matched pair (everything but the model).
+        Physical parameters of each matched pair (everything but the model and ``MODEL_SETTINGS``).
     case_a, case_b : ndarray of int
         Case indices of the pair in the compared and the reference model.
-    L_a, L_b, dL : ndarray
-        L_F2 of both and the difference ``L_a - L_b``, dB.
+    L_a, L_b : ndarray
+        L_F2 of both, dB.
     squeal_a, squeal_b : ndarray of bool
         Verdicts of both.
+    mismatch : list of str
+        Per pair, '' when both cases ran for the same duration with the same analysis window (in
+        seconds), else what differs (e.g. ``"duration 0.5 s vs 0.05 s"``): such pairs are shown but left
+        out of the statistics.
     n_incomplete : int
         Matched pairs left out because one of the two is not done (pending or failed).
     """
@@ -271,6 +412,7 @@ class Agreement:
     L_b: np.ndarray
     squeal_a: np.ndarray
     squeal_b: np.ndarray
+    mismatch: list = field(default_factory=list)
     n_incomplete: int = 0
 
     @property
@@ -278,11 +420,21 @@ class Agreement:
         return self.L_a - self.L_b
 
     @property
+    def comparable(self) -> np.ndarray:
+        """Pairs of the same duration and analysis window (bool per pair)."""
+        return np.array([not m for m in self.mismatch], bool) if self.mismatch else np.ones(self.n_pairs, bool)
+
+    @property
     def n_pairs(self) -> int:
         return len(self.case_a)
 
+    @property
+    def n_compared(self) -> int:
+        """Pairs that enter the statistics."""
+        return int(self.comparable.sum())
+
     def _finite_dL(self):
-        d = np.abs(self.dL)
+        d = np.abs(self.dL[self.comparable])
         return d[np.isfinite(d)]
 
     @property
@@ -297,11 +449,12 @@ class Agreement:
 
     @property
     def n_verdict_agree(self) -> int:
-        return int(np.count_nonzero(self.squeal_a == self.squeal_b))
+        ok = self.comparable
+        return int(np.count_nonzero(self.squeal_a[ok] == self.squeal_b[ok]))
 
     @property
     def verdict_agreement(self) -> float:
-        return self.n_verdict_agree / self.n_pairs if self.n_pairs else float("nan")
+        return self.n_verdict_agree / self.n_compared if self.n_compared else float("nan")
 
 
 def _match_key(ds: xr.Dataset, c: int, names) -> tuple:
@@ -312,10 +465,34 @@ def _match_key(ds: xr.Dataset, c: int, names) -> tuple:
     return tuple(out)
 
 
-def match_models(ds: xr.Dataset, a: str = "spoint", b: str = "contact") -> Agreement | None:
-    """Pair the cases of model ``a`` with those of ``b`` that share every other parameter.
+def analysis_window(ds: xr.Dataset) -> int:
+    """Samples of the metrics' analysis window (the store's ``settings``; the kernels' default)."""
+    try:
+        return int(json.loads(ds.attrs.get("settings", "{}")).get("window", N_WINDOW))
+    except (TypeError, ValueError):
+        return N_WINDOW
 
-    Numerical settings (``MODEL_SETTINGS``: step length, duration ...) are not matched.
+
+def _mismatch(ds: xr.Dataset, a: int, b: int, window: int) -> str:
+    """What makes cases ``a`` and ``b`` incomparable: duration or analysis window in seconds; ''."""
+    out = []
+    col = {n: _values(ds, n).astype(float) for n in ("duration", "dx", "speed") if n in ds.variables}
+    if "duration" in col and not np.isclose(col["duration"][a], col["duration"][b], rtol=1e-9):
+        out.append(f"duration {col['duration'][a]:.4g} s vs {col['duration'][b]:.4g} s")
+    if "dx" in col and "speed" in col:
+        wa, wb = (window * col["dx"][k] / col["speed"][k] for k in (a, b))
+        if not np.isclose(wa, wb, rtol=1e-9):
+            out.append(f"analysis window {wa * 1e3:.4g} ms vs {wb * 1e3:.4g} ms ({window} steps of "
+                       f"Δx = {col['dx'][a] * 1e3:.3g} / {col['dx'][b] * 1e3:.3g} mm)")
+    return "; ".join(out)
+
+
+def match_models(ds: xr.Dataset, a: str = "spoint", b: str = "contact") -> Agreement | None:
+    """Pair the cases of model ``a`` with those of ``b`` that share every physical parameter.
+
+    Numerical settings (``MODEL_SETTINGS``: step length, duration ...) are not matched; where ``b`` has
+    several cases for one parameter set, the one of ``a``'s duration and window is taken. A pair of
+    different durations or analysis windows is kept with its :attr:`Agreement.mismatch` stated.
 
     Returns None when the dataset lacks either model.
     """
@@ -326,72 +503,134 @@ def match_models(ds: xr.Dataset, a: str = "spoint", b: str = "contact") -> Agree
         return None
     names = [n for n in case_coords(ds) if n != "model" and n not in MODEL_SETTINGS]
     status = case_status(ds)
+    window = analysis_window(ds)
     ref = {}
     for c in np.nonzero(models == b)[0]:
-        ref.setdefault(_match_key(ds, c, names), c)
+        ref.setdefault(_match_key(ds, c, names), []).append(int(c))
     L = _values(ds, "L_F2").astype(float)
     sq = flags(ds)
-    params, ca, cb, incomplete = [], [], [], 0
+    params, ca, cb, mism, incomplete = [], [], [], [], 0
     for c in np.nonzero(models == a)[0]:
         k = _match_key(ds, c, names)
         if k not in ref:
             continue
-        if status[c] != DONE or status[ref[k]] != DONE:
+        options = sorted(ref[k], key=lambda r: (bool(_mismatch(ds, c, r, window)), status[r] != DONE))
+        r = options[0]
+        if status[c] != DONE or status[r] != DONE:
             incomplete += 1
             continue
         params.append(dict(zip(names, k)))
-        ca.append(c)
-        cb.append(ref[k])
+        ca.append(int(c))
+        cb.append(r)
+        mism.append(_mismatch(ds, c, r, window))
     ca, cb = np.array(ca, dtype=int), np.array(cb, dtype=int)
     return Agreement(models=(a, b), params=params, case_a=ca, case_b=cb, L_a=L[ca], L_b=L[cb],
-                     squeal_a=sq[ca], squeal_b=sq[cb], n_incomplete=incomplete)
+                     squeal_a=sq[ca], squeal_b=sq[cb], mismatch=mism, n_incomplete=incomplete)
 
 
 def model_comparison(ds: xr.Dataset, path, a: str = "spoint", b: str = "contact") -> Agreement | None:
     """Paper Fig. 2 analog: L_F2 of model ``a`` and ``b`` per matched case, and their difference.
 
-    Writes the PNG ``path`` when there is at least one complete pair; returns the
-    :class:`Agreement` (None when the dataset lacks either model).
+    Pairs of different duration or analysis window are drawn hollow and grey, without a difference
+    bar, and left out of the statistics in the title. Writes the PNG ``path`` and its CSV when there
+    is at least one complete pair; returns the :class:`Agreement` (None when the dataset lacks either
+    model).
     """
     ag = match_models(ds, a, b)
     if ag is None or ag.n_pairs == 0:
         return ag
     x = np.arange(1, ag.n_pairs + 1)
+    ok = ag.comparable
     fig, (top, bot) = plt.subplots(2, 1, figsize=(max(6.0, 0.35 * ag.n_pairs + 2), 5.5), sharex=True,
                                    gridspec_kw={"height_ratios": [2, 1]})
-    top.plot(x, ag.L_b, "s", mfc="none", ms=8, label=b.upper())
-    top.plot(x, ag.L_a, "o", ms=5, label=a.upper())
-    for L, sq, col in ((ag.L_b, ag.squeal_b, "C0"), (ag.L_a, ag.squeal_a, "C1")):
-        top.plot(x[sq], L[sq], "*", color=col, ms=4)  # squealing cases
+    top.plot(x[ok], ag.L_b[ok], "s", mfc="none", ms=8, color="C0", label=b.upper())
+    top.plot(x[ok], ag.L_a[ok], "o", ms=5, color="C1", label=a.upper())
+    if (~ok).any():
+        top.plot(x[~ok], ag.L_b[~ok], "s", mfc="none", ms=8, color="0.6",
+                 label=f"{b.upper()}, other duration/window")
+        top.plot(x[~ok], ag.L_a[~ok], "o", mfc="none", ms=5, color="0.6",
+                 label=f"{a.upper()}, other duration/window")
+    for L, sqv, col in ((ag.L_b, ag.squeal_b, "C0"), (ag.L_a, ag.squeal_a, "C1")):
+        top.plot(x[sqv & ok], L[sqv & ok], "*", color=col, ms=4)  # squealing cases
     top.set_ylabel("L_F2 (dB re 1 N)")
     top.legend(fontsize=8, title="★ = squeal", title_fontsize=7)
     top.grid(alpha=0.3)
-    bot.bar(x, ag.dL, color=np.where(ag.squeal_a == ag.squeal_b, "C2", "C3"))
+    bot.bar(x[ok], ag.dL[ok], color=np.where(ag.squeal_a == ag.squeal_b, "C2", "C3")[ok])
     bot.axhline(0, color="k", lw=0.8)
     bot.set_ylabel(f"ΔL ({a} − {b}), dB")
     bot.set_xlabel("case pair (see table)")
     bot.set_xticks(x)
     bot.tick_params(axis="x", labelsize=7)
     bot.grid(alpha=0.3)
-    top.set_title(f"{a.upper()} vs {b.upper()}: mean |ΔL| = {ag.mean_abs_dL:.2f} dB, "
-                  f"max |ΔL| = {ag.max_abs_dL:.2f} dB, verdicts agree {ag.n_verdict_agree}/{ag.n_pairs}",
-                  fontsize=9)
+    title = (f"{a.upper()} vs {b.upper()}: mean |ΔL| = {ag.mean_abs_dL:.2f} dB, "
+             f"max |ΔL| = {ag.max_abs_dL:.2f} dB, verdicts agree {ag.n_verdict_agree}/{ag.n_compared}")
+    if (~ok).any():
+        title += f"\n{int((~ok).sum())} pair(s) of other duration/analysis window not compared (grey)"
+    top.set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+    _write_csv(path, comparison_rows(ds, ag))
     return ag
 
 
+def comparison_rows(ds: xr.Dataset, ag: Agreement) -> list[dict]:
+    """One row per pair: its parameters (display units), both cases, levels, verdicts, mismatch."""
+    a, b = ag.models
+    rows = []
+    for k in range(ag.n_pairs):
+        rows.append({"pair": k + 1, **{csv_column(n): display(n, v) for n, v in ag.params[k].items()},
+                     f"case {a}": int(ag.case_a[k]), f"case {b}": int(ag.case_b[k]),
+                     f"L_F2 {a} [dB]": ag.L_a[k], f"L_F2 {b} [dB]": ag.L_b[k],
+                     "dL [dB]": ag.dL[k] if ag.comparable[k] else None,
+                     f"squeal {a}": bool(ag.squeal_a[k]), f"squeal {b}": bool(ag.squeal_b[k]),
+                     "mismatch": ag.mismatch[k] if ag.mismatch else ""})
+    return rows
+
+
+# --------------------------------------------------------------------------------------------------
+# time histories and spectra
+
 @dataclass
 class History:
-    """Stored force tail of one case, as drawn."""
+    """Stored force tail of one case, as drawn.
+
+    Attributes
+    ----------
+    case : int
+    model : str
+    params : dict
+        The case's physical parameters shared with the other models of its group (SI).
+    caption : str
+        ``μ = 0.4, γ2 = -0.01, 50 km/h``: what the group's panels show.
+    label : str
+        ``SPOINT (case 9)``: the curve's legend entry.
+    t, F2, F3 : ndarray
+        Time relative to the end of the case (s) and the forces (N); ``F3`` None if not stored.
+    detail : (float, float)
+        Window of the stick-slip detail, s.
+    f, P : ndarray
+        The Hann-windowed periodogram of F2 over the last ``window`` samples (Hz, N^2/Hz): the
+        spectrum the metrics take the dominant frequency and the tonality from.
+    window : int
+        Samples of that spectrum (the analysis window, or the whole tail when shorter).
+    dominant_frequency : float
+        The stored metric, Hz (NaN if absent).
+    """
 
     case: int
+    model: str
+    params: dict
+    caption: str
     label: str
     t: np.ndarray
     F2: np.ndarray
     F3: np.ndarray | None
-    detail: tuple  # (t0, t1) of the stick-slip detail window
+    detail: tuple
+    f: np.ndarray
+    P: np.ndarray
+    window: int
+    dominant_frequency: float = float("nan")
 
 
 def _tail_time(ds: xr.Dataset, c: int) -> np.ndarray:
@@ -412,80 +651,222 @@ def _has_tail(ds: xr.Dataset, c: int) -> bool:
             and bool(np.isfinite(np.asarray(ds["F2_tail"].isel(case=c).values, float)).any()))
 
 
-def time_histories(ds: xr.Dataset, path, detail_path, cases) -> list[History]:
-    """Paper Figs. 3-4 analog: F2 (and F3) tails of ``cases`` and a stick-slip detail.
+def force_spectrum(F2, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-windowed periodogram of the last ``n`` samples of ``F2`` (Hz, N^2/Hz), DC bin dropped.
 
-    The detail window covers the last three periods of the dominant frequency of the first case (the
-    last tenth of the tail where that is unknown). Cases without a stored tail (not done, or tails not
-    stored) are skipped; only the tails of ``cases`` are read.
+    The estimate :func:`kernels.squeal.metrics.spectrum_peak` takes the dominant frequency and the
+    tonality from (``scipy.signal.periodogram``, Hann window, mean removed).
+    """
+    w = np.asarray(F2, float)[-n:]
+    f, P = signal.periodogram(w, fs=1.0 / dt, window="hann", detrend="constant")
+    return f[1:], P[1:]
+
+
+def _physical(ds: xr.Dataset) -> list[str]:
+    return [n for n in case_coords(ds) if n != "model" and n not in MODEL_SETTINGS]
+
+
+def load_histories(ds: xr.Dataset, cases) -> list[History]:
+    """The stored tails of ``cases`` (those done with a tail; others skipped), with their spectra.
+
+    Cases of different models with the same physical parameters form a group that shares a caption;
+    within a group SPOINT comes last (drawn on top of CONTACT).
+    """
+    cases = [int(c) for c in cases if _has_tail(ds, int(c))]
+    if not cases:
+        return []
+    models = _values(ds, "model").astype(str) if "model" in ds.variables else np.full(ds.sizes["case"], "")
+    f_dom = _values(ds, "dominant_frequency").astype(float) if "dominant_frequency" in ds else None
+    names = _physical(ds)
+    cols = {n: _values(ds, n) for n in names}
+    # the caption names mu, gy, speed and whatever else differs between the shown cases
+    shown = ["mu", "gy", "speed"] + varying({n: cols[n][c] for n in names} for c in cases)
+    shown = [n for n in dict.fromkeys(shown) if n in cols]
+    window = analysis_window(ds)
+    hist = []
+    for c in cases:
+        t = _tail_time(ds, c)
+        F2 = np.asarray(ds["F2_tail"].isel(case=c).values, float)
+        F3 = np.asarray(ds["F3_tail"].isel(case=c).values, float) if "F3_tail" in ds else None
+        ok = np.isfinite(F2)
+        t, F2, F3 = t[ok], F2[ok], (F3[ok] if F3 is not None else None)
+        dt = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
+        n = min(window, F2.size)
+        f, P = force_spectrum(F2, dt, n) if n >= 2 else (np.array([]), np.array([]))
+        params = {k: cols[k][c].item() if hasattr(cols[k][c], "item") else cols[k][c] for k in names}
+        hist.append(History(c, models[c], params, ", ".join(label(k, params[k]) for k in shown),
+                            f"{label('model', models[c])} (case {c})" if models[c] else f"case {c}",
+                            t, F2, F3, (t[0], t[-1]), f, P, n,
+                            float(f_dom[c]) if f_dom is not None else float("nan")))
+    return hist
+
+
+def group_histories(hist: list[History]) -> list[list[History]]:
+    """The histories by parameter set (caption), in first-shown order; in a set SPOINT comes last."""
+    groups = {}
+    for h in hist:
+        groups.setdefault(h.caption, []).append(h)
+    rank = {m: i for i, m in enumerate(_MODEL_ORDER)}
+    return [sorted(g, key=lambda h: rank.get(h.model, -1)) for g in groups.values()]
+
+
+def _color(model: str) -> str:
+    return {"spoint": "C1", "contact": "C0", "fastsim": "C2", "fastsim-steady": "C4"}.get(model, "C7")
+
+
+def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None) -> list[History]:
+    """Paper Figs. 3-4 analog: F2 and F3 tails of ``cases``, a stick-slip detail and the spectra.
+
+    One row of panels per parameter set (its caption: μ, γ2, speed in km/h and what else differs),
+    the models of a set overlaid, SPOINT drawn over CONTACT. The detail window covers the last three
+    periods of the dominant frequency of the set's first case (the last tenth of the tail where that
+    is unknown, the whole tail when three periods are longer). The spectrum (``spectrum_path``) is the
+    metrics' own: Hann-windowed periodogram of F2 over the analysis window (or the tail, when shorter),
+    with the stored dominant frequency marked. Each PNG gets its CSV.
 
     Returns
     -------
     list of History
         The curves drawn (empty when none of ``cases`` has a tail; then no file is written).
     """
-    cases = [int(c) for c in cases if _has_tail(ds, int(c))]
-    if not cases:
+    hist = load_histories(ds, cases)
+    if not hist:
         return []
-    models = _values(ds, "model").astype(str) if "model" in ds.variables else None
-    f_dom = _values(ds, "dominant_frequency").astype(float) if "dominant_frequency" in ds else None
-    hist = []
-    for c in cases:
-        t = _tail_time(ds, c)
-        F2 = np.asarray(ds["F2_tail"].isel(case=c).values, float)
-        F3 = np.asarray(ds["F3_tail"].isel(case=c).values, float) if "F3_tail" in ds else None
-        label = f"case {c}" + (f" ({models[c].upper()})" if models is not None else "")
-        hist.append(History(c, label, t, F2, F3, (t[0], t[-1])))
-    f0 = f_dom[cases[0]] if f_dom is not None else np.nan
-    t = hist[0].t
-    span = 3.0 / f0 if np.isfinite(f0) and f0 > 0 else 0.1 * (t[-1] - t[0])
-    span = min(span, t[-1] - t[0])
-    for h in hist:
-        h.detail = (float(h.t[-1] - span), float(h.t[-1]))
+    groups = group_histories(hist)
+    for g in groups:
+        f0 = g[0].dominant_frequency
+        t = g[0].t
+        span = 3.0 / f0 if np.isfinite(f0) and f0 > 0 else 0.1 * (t[-1] - t[0])
+        span = min(span, t[-1] - t[0])
+        for h in g:
+            h.detail = (float(h.t[-1] - span), float(h.t[-1]))
+    has_f3 = any(h.F3 is not None for h in hist)
     for fname, detail in ((path, False), (detail_path, True)):
-        rows = 2 if hist[0].F3 is not None else 1
-        fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows), sharex=True, squeeze=False)
-        for h in hist:
-            sel = (h.t >= h.detail[0]) & (h.t <= h.detail[1]) if detail else slice(None)
-            axes[0, 0].plot(h.t[sel] * 1e3, h.F2[sel], lw=1, label=h.label)
-            if rows == 2 and h.F3 is not None:
-                axes[1, 0].plot(h.t[sel] * 1e3, h.F3[sel] * 1e-3, lw=1, label=h.label)
-        axes[0, 0].set_ylabel("F2 (N)")
-        axes[0, 0].legend(fontsize=7)
-        if rows == 2:
-            axes[1, 0].set_ylabel("F3 (kN)")
-        axes[-1, 0].set_xlabel("time (ms)")
-        periods = f" = {span * f0:.1f} periods of {f0:.0f} Hz" if np.isfinite(f0) and f0 > 0 else ""
-        axes[0, 0].set_title(f"stick-slip detail: last {span * 1e3:.2f} ms{periods}" if detail
-                             else "lateral and normal contact force, stored tail", fontsize=9)
-        for ax in axes.flat:
-            ax.grid(alpha=0.3)
-        fig.tight_layout()
+        ncol = 2 if has_f3 else 1
+        fig, axes = plt.subplots(len(groups), ncol, figsize=(6.2 * ncol, 2.6 * len(groups) + 0.4),
+                                 squeeze=False, layout="constrained")
+        for row, g in zip(axes, groups):
+            for h in g:
+                sel = (h.t >= h.detail[0]) & (h.t <= h.detail[1]) if detail else slice(None)
+                row[0].plot(h.t[sel] * 1e3, h.F2[sel] * 1e-3, lw=1, color=_color(h.model), label=h.label)
+                if has_f3 and h.F3 is not None:
+                    row[1].plot(h.t[sel] * 1e3, h.F3[sel] * 1e-3, lw=1, color=_color(h.model),
+                                label=h.label)
+            span = g[0].detail[1] - g[0].detail[0]
+            f0 = g[0].dominant_frequency
+            what = (f"stick-slip detail, last {span * 1e3:.3g} ms"
+                    + (f" = {span * f0:.1f} periods of {f0:.0f} Hz" if np.isfinite(f0) and f0 > 0 else "")
+                    if detail else "stored tail")
+            row[0].set_title(f"{g[0].caption}: lateral force F2, {what}", fontsize=8)
+            row[0].set_ylabel("F2 (kN)")
+            row[0].legend(fontsize=7)
+            if has_f3:
+                row[1].set_title(f"{g[0].caption}: normal force F3", fontsize=8)
+                row[1].set_ylabel("F3 (kN)")
+            for ax in row:
+                ax.set_xlabel("time before the end of the case (ms)")
+                ax.grid(alpha=0.3)
         fig.savefig(fname, dpi=90)
         plt.close(fig)
+        _write_csv(fname, [{"case": h.case, "model": h.model,
+                            **{csv_column(k): display(k, v) for k, v in h.params.items()},
+                            "t [s]": tt, "F2 [N]": f2, "F3 [N]": (h.F3[i] if h.F3 is not None else None)}
+                           for h in hist
+                           for i, (tt, f2) in enumerate(zip(h.t, h.F2))
+                           if not detail or h.detail[0] <= tt <= h.detail[1]])
+    if spectrum_path is not None:
+        _spectra(groups, hist, spectrum_path)
     return hist
 
 
-def friction_curves(ds: xr.Dataset, path) -> list:
+def _spectra(groups, hist, path):
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.6 * len(groups) + 0.4), squeeze=False,
+                             layout="constrained")
+    for (ax,), g in zip(axes, groups):
+        for h in g:
+            if h.P.size == 0:
+                continue
+            with np.errstate(divide="ignore"):
+                ax.plot(h.f, 10 * np.log10(h.P), lw=0.9, color=_color(h.model),
+                        label=f"{h.label}, {h.window} samples")
+            if np.isfinite(h.dominant_frequency) and h.dominant_frequency > 0:
+                ax.axvline(h.dominant_frequency, color=_color(h.model), ls="--", lw=0.8)
+        ax.set_title(f"{g[0].caption}: spectrum of F2 (Hann window, as the metrics; dashed: stored "
+                     "dominant frequency)", fontsize=8)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("PSD of F2 (dB re 1 N²/Hz)")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    _write_csv(path, [{"case": h.case, "model": h.model, "window [samples]": h.window, "f [Hz]": f,
+                       "PSD F2 [N^2/Hz]": p} for h in hist for f, p in zip(h.f, h.P)])
+
+
+# --------------------------------------------------------------------------------------------------
+# friction curves
+
+@dataclass
+class CurveDrawn:
+    """One stored friction curve as drawn: the curve and the parameters of the cases that use it."""
+
+    curve: object
+    params: dict
+    label: str
+
+
+def friction_curves(ds: xr.Dataset, path) -> list[CurveDrawn]:
     """Draw the stored friction curves mu(s) with their Coulomb levels; [] (no file) when absent.
 
-    Returns the curves drawn (:class:`kernels.contact.friction.FrictionCurve`, :func:`services.store.friction_curves`).
+    A curve's legend names its Coulomb μ and what else tells it from the others among the parameters
+    of the cases that use it (speed in km/h, step, load ...). Colour by μ, line style by speed.
+
+    Returns the curves drawn (:class:`kernels.contact.friction.FrictionCurve` of
+    :func:`services.store.friction_curves`, with those parameters).
     """
     from .store import friction_curves as stored  # noqa: PLC0415
     curves = stored(ds)
     if not curves:
         return []
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    for cv in curves:
-        line, = ax.plot(cv.s, cv.mu, label=f"μ = {cv.coulomb_mu:.3g} ({cv.source})")
-        if np.isfinite(cv.coulomb_mu):
-            ax.axhline(cv.coulomb_mu, color=line.get_color(), ls="--", lw=0.8)
+    # the parameters of each curve's cases: its friction key's inputs as stored
+    names = [n for n in ("speed", "dx", "preload") if n in ds.variables]
+    params = [{} for _ in curves]
+    if "friction_curve" in ds:
+        idx = _values(ds, "friction_curve").astype(int)
+        for k in range(len(curves)):
+            users = np.flatnonzero(idx == k)
+            if users.size:
+                params[k] = {n: float(_values(ds, n)[users[0]]) for n in names}
+    vary = varying(params)
+    if len(curves) > 1 and "speed" in names and all("speed" in p for p in params) and "speed" not in vary:
+        vary = ["speed"] + vary  # the speed is always named when known: the curves are per speed
+    elif len(curves) == 1 and params[0].get("speed") is not None:
+        vary = ["speed"]
+    drawn = [CurveDrawn(cv, params[k], ", ".join([f"μ = {cv.coulomb_mu:.3g}"]
+                                                  + [label(n, params[k][n]) for n in vary if n in params[k]]
+                                                  + [f"({cv.source})"]))
+             for k, cv in enumerate(curves)]
+    speeds = sorted({p.get("speed") for p in params if p.get("speed") is not None})
+    styles = ["-", "--", ":", "-."]
+    mus = sorted({cv.coulomb_mu for cv in curves})
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for d in drawn:
+        color = f"C{mus.index(d.curve.coulomb_mu) % 10}"
+        ls = styles[speeds.index(d.params["speed"]) % len(styles)] if d.params.get("speed") in speeds else "-"
+        ax.plot(d.curve.s, d.curve.mu, color=color, ls=ls, label=d.label)
+    for m in mus:
+        if np.isfinite(m):
+            ax.axhline(m, color=f"C{mus.index(m) % 10}", ls=(0, (1, 3)), lw=0.8)
     ax.set_xlabel("slip velocity s (m/s)")
     ax.set_ylabel("traction coefficient μ(s)")
-    ax.set_title("friction curves (solid) and Coulomb levels (dashed)", fontsize=9)
+    ax.set_title("friction curves; dotted: Coulomb levels", fontsize=9)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-    return curves
+    _write_csv(path, [{"curve": k, "coulomb mu": d.curve.coulomb_mu,
+                       **{csv_column(n): display(n, v) for n, v in d.params.items()},
+                       "source": d.curve.source, "s [m/s]": s, "mu(s)": m}
+                      for k, d in enumerate(drawn) for s, m in zip(d.curve.s, d.curve.mu)])
+    return drawn

@@ -1,8 +1,9 @@
 """Static HTML report of a results store: ``squeal report STORE --out DIR``.
 
 The report is one ``index.html`` (rendered from ``templates/report.html.j2``) plus PNG figures under
-``figures/`` and ``report.json``, a manifest of the data behind every figure (cell counts, squeal
-boundaries, agreement statistics) for scripts and tests. The store is only read, never written, so the
+``figures/``, each with the CSV of its data beside it (linked from the page), and ``report.json``, a
+manifest of what every figure shows (cell counts, squeal boundaries, agreement statistics) for scripts
+and tests. Parameters are shown in the units people use (speeds in km/h, :data:`services.figures.DISPLAY`). The store is only read, never written, so the
 report works on a sweep that is still running (pending cases are shown as such) and on remote URLs.
 """
 
@@ -53,14 +54,21 @@ def _fmt(v) -> str:
 
 
 def _parameters(ds: xr.Dataset) -> list[dict]:
+    """One row per case parameter: name, display unit, description, distinct values (display units)."""
     rows = []
     for name, v in ds.coords.items():
         if v.dims != ("case",) or name in ("case", "case_key"):
             continue
         u = np.unique(st.values(ds, name))
-        shown = ", ".join(_fmt(x) for x in u[:12]) + (f", … ({len(u)} values)" if len(u) > 12 else "")
-        rows.append({"name": name, "units": v.attrs.get("units", ""),
-                     "long_name": v.attrs.get("long_name", ""), "n": len(u), "values": shown})
+        si = v.attrs.get("units", "")
+        text = u.dtype.kind in "USO"
+        shown = ", ".join(_fmt(x if text else fg.display(name, x)) for x in u[:12])
+        shown += f", … ({len(u)} values)" if len(u) > 12 else ""
+        units = "" if text else fg.unit(name, si)
+        if units and si and units != si and si != "1":
+            units += f" (stored in {si})"
+        rows.append({"name": name, "units": units, "long_name": v.attrs.get("long_name", ""),
+                     "n": len(u), "shown": shown})
     return rows
 
 
@@ -83,8 +91,10 @@ def _status_summary(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
 
 def _failed(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
     idx = np.nonzero(status == st.FAILED)[0][:_MAX_TABLE_ROWS]
-    col = {n: st.values(ds, n) for n in ("case_key", "model", "mu", "gy", "reason") if n in ds.variables}
-    return [{"case": int(c), **{n: _fmt(v[c]) for n, v in col.items()}} for c in idx]
+    names = [n for n in ("case_key", "model", "mu", "gy", "speed", "reason") if n in ds.variables]
+    col = {n: st.values(ds, n) for n in names}
+    head = {n: fg.csv_column(n) if n in fg.DISPLAY else n for n in names}
+    return [{"case": int(c), **{head[n]: _fmt(fg.display(n, v[c])) for n, v in col.items()}} for c in idx]
 
 
 def _reasons(ds: xr.Dataset, status: np.ndarray) -> list[tuple[str, int]]:
@@ -113,6 +123,10 @@ def _panel_manifest(panels: list[fg.MapPanel]) -> list[dict]:
     for p in panels:
         out.append({"key": {k: _fmt(v) if isinstance(v, (float, np.floating)) else str(v)
                             for k, v in p.key.items()},
+                    "title": p.title, "rows": p.rows, "cols": p.cols,
+                    "y": [float(v) for v in p.y], "x": [float(v) for v in p.x],
+                    "y_shown": [_fmt(fg.display(p.rows, v)) for v in p.y],
+                    "masked": int(p.masked.sum()),
                     "shape": list(p.status.shape), "n_cells": int(p.status.size),
                     **{name: int((p.status == code).sum()) for code, name in st.STATUS_NAMES.items()},
                     "absent": int((p.status == fg.ABSENT).sum()),
@@ -137,10 +151,10 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     store_url : str or Path
         Results store (local path or fsspec URL); opened read-only.
     out_dir : str or Path
-        Directory for ``index.html``, ``report.json`` and ``figures/``; created if missing, files of an
-        earlier report there are replaced.
+        Directory for ``index.html``, ``report.json`` and ``figures/`` (PNG + CSV per figure); created if
+        missing, files of an earlier report there are replaced.
     cases : sequence of int, optional
-        Cases whose force time histories to show; default :func:`default_cases`.
+        Cases whose force time histories and spectra to show; default :func:`default_cases`.
     storage_options : dict, optional
         fsspec options for ``store_url``.
     comparison : services.nightly.Comparison, optional
@@ -154,9 +168,16 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         The written ``index.html``.
     """
     ds = st.open_dataset(store_url, storage_options)
+    n = int(ds.sizes["case"])
+    chosen = None if cases is None else [int(c) for c in cases]
+    bad = [c for c in chosen or [] if not 0 <= c < n]
+    if bad:
+        raise ValueError(f"cases = {bad} out of range: the store holds cases 0..{n - 1}")
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
+    for old in list(figdir.glob("*.png")) + list(figdir.glob("*.csv")):
+        old.unlink()  # a figure this store no longer has must not survive from an earlier report
     # metrics in memory; the (large) tails stay lazy and are read for the shown cases only
     # status first: a writer commits a chunk's status after its data, so every case read as done
     # here has its data in place by the time the rest is read (a sweep may be running)
@@ -164,65 +185,78 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     small = ds.drop_vars([v for v in _TAIL_VARS + ("status",) if v in ds]).load()
     if "status" in ds:
         small["status"] = ("case", status, ds["status"].attrs)
-    n = int(status.size)
     manifest = {"store": str(store_url), "n_cases": n,
                 **{name: int((status == code).sum()) for code, name in st.STATUS_NAMES.items()}}
     figs = {}
 
-    panels = fg.stability_maps(small, figdir / "stability_L_F2.png", "L_F2")
+    def figure(name: str, stem: str) -> Path:
+        figs[name] = {"png": f"figures/{stem}.png", "csv": f"figures/{stem}.csv"}
+        return figdir / f"{stem}.png"
+
+    panels = fg.stability_maps(small, figure("stability", "stability_L_F2"), "L_F2")
     manifest["stability_L_F2"] = _panel_manifest(panels)
-    figs["stability"] = "figures/stability_L_F2.png"
+    common = _common(panels)
     if "dominant_frequency" in small:
-        fpanels = fg.stability_maps(small, figdir / "stability_dominant_frequency.png",
-                                    "dominant_frequency", cmap="plasma")
+        fpanels = fg.stability_maps(small, figure("frequency", "stability_dominant_frequency"),
+                                    "dominant_frequency", cmap="plasma", mask_quiet=True)
         manifest["stability_dominant_frequency"] = _panel_manifest(fpanels)
-        figs["frequency"] = "figures/stability_dominant_frequency.png"
+    speed_panels = []
+    if fg.speed_axis(small):
+        speed_panels = fg.stability_maps(small, figure("speed", "speed_map_L_F2"), "L_F2",
+                                         rows="speed", cols="gy")
+    manifest["speed_map_L_F2"] = _panel_manifest(speed_panels)
 
     ag = fg.model_comparison(small, figdir / "spoint_vs_contact.png")
     agreement = None
     if ag is not None:
-        agreement = {"n_pairs": ag.n_pairs, "n_incomplete": ag.n_incomplete,
+        rows = fg.comparison_rows(small, ag)[:_MAX_TABLE_ROWS]
+        agreement = {"n_pairs": ag.n_pairs, "n_compared": ag.n_compared, "n_incomplete": ag.n_incomplete,
+                     "n_mismatched": ag.n_pairs - ag.n_compared,
                      "mean_abs_dL": ag.mean_abs_dL, "max_abs_dL": ag.max_abs_dL,
                      "n_verdict_agree": ag.n_verdict_agree, "verdict_agreement": ag.verdict_agreement,
-                     "rows": [{"pair": k + 1, **{p: _fmt(v) for p, v in ag.params[k].items()},
-                               "case_a": int(ag.case_a[k]), "case_b": int(ag.case_b[k]),
-                               "L_a": _fmt(ag.L_a[k]), "L_b": _fmt(ag.L_b[k]), "dL": _fmt(ag.dL[k]),
-                               "squeal_a": _fmt(ag.squeal_a[k]), "squeal_b": _fmt(ag.squeal_b[k])}
-                              for k in range(min(ag.n_pairs, _MAX_TABLE_ROWS))]}
+                     "mismatches": sorted({m for m in ag.mismatch if m}),
+                     "rows": [{k: _fmt(v) if v is not None else "—" for k, v in r.items()} for r in rows]}
         manifest["spoint_vs_contact"] = {k: v for k, v in agreement.items() if k != "rows"}
         if ag.n_pairs:
-            figs["agreement"] = "figures/spoint_vs_contact.png"
+            figure("agreement", "spoint_vs_contact")
 
-    chosen = default_cases(ds) if cases is None else [int(c) for c in cases]
-    bad = [c for c in chosen if not 0 <= c < n]
-    if bad:
-        raise ValueError(f"cases = {bad} out of range: the store holds cases 0..{n - 1}")
+    chosen = default_cases(ds) if chosen is None else chosen
     hist = []
     if chosen and "F2_tail" in ds:
-        hist = fg.time_histories(ds, figdir / "time_history.png", figdir / "stick_slip.png", chosen)
+        hist = fg.time_histories(ds, figdir / "time_history.png", figdir / "stick_slip.png", chosen,
+                                 figdir / "spectrum.png")
         if hist:
-            figs["history"] = "figures/time_history.png"
-            figs["detail"] = "figures/stick_slip.png"
+            for name, stem in (("history", "time_history"), ("detail", "stick_slip"), ("spectrum", "spectrum")):
+                figure(name, stem)
     manifest["time_histories"] = [h.case for h in hist]
 
     curves = fg.friction_curves(small, figdir / "friction_curves.png")
     manifest["friction_curves"] = len(curves)
     if curves:
-        figs["friction"] = "figures/friction_curves.png"
-    manifest["figures"] = sorted(figs.values())
+        figure("friction", "friction_curves")
+    manifest["figures"] = sorted(f["png"] for f in figs.values())
+    manifest["csv"] = sorted(f["csv"] for f in figs.values())
 
+    settings = json.loads(small.attrs.get("settings", "{}") or "{}")
+    groups = {g[0].caption: [h.label for h in g] for g in fg.group_histories(hist)}
     html = _environment().get_template("report.html.j2").render(
         title=title or f"curve-squeal report: {ds.attrs.get('spec_name', Path(str(store_url)).name)}",
-        manifest=manifest, figs=figs, panels=manifest["stability_L_F2"], agreement=agreement,
+        manifest=manifest, figs=figs, panels=manifest["stability_L_F2"], common=common,
+        vary=fg.varying(p.key for p in panels), speed_vary=fg.varying(p.key for p in speed_panels),
+        speed_panels=manifest["speed_map_L_F2"], agreement=agreement,
         models=ag.models if ag is not None else ("spoint", "contact"),
-        history=[{"case": h.case, "label": h.label, "t0": _fmt(h.detail[0] * 1e3),
-                  "t1": _fmt(h.detail[1] * 1e3)} for h in hist],
+        history=[{"caption": c, "labels": ls} for c, ls in groups.items()],
+        history_window=sorted({h.window for h in hist}), window=fg.analysis_window(small),
+        detail_ms=[(h.caption, _fmt((h.detail[1] - h.detail[0]) * 1e3)) for h in hist],
         asked_cases=chosen, status_rows=_status_summary(small, status),
         failed=_failed(small, status), reasons=_reasons(small, status),
         n_failed_total=int((status == st.FAILED).sum()), parameters=_parameters(small),
-        metrics=[{"name": k, "units": u, "long_name": ln} for k, (u, ln) in METRICS.items()],
-        level_db=SQUEAL_LEVEL_DB, tonality_db=SQUEAL_TONALITY_DB,
-        friction=[{"source": c.source, "mu": _fmt(c.coulomb_mu), "n": len(c.s)} for c in curves],
+        metrics=[{"name": k, "units": "" if u == "1" else u, "long_name": ln} for k, (u, ln) in METRICS.items()],
+        level_db=settings.get("squeal_level_db", SQUEAL_LEVEL_DB),
+        tonality_db=settings.get("squeal_tonality_db", SQUEAL_TONALITY_DB),
+        friction=[{"label": d.label, "mu": _fmt(d.curve.coulomb_mu), "source": d.curve.source,
+                   "speed": _fmt(fg.display("speed", d.params["speed"])) if "speed" in d.params else "—",
+                   "n": len(d.curve.s)} for d in curves],
         provenance=_provenance(small, store_url), spec_text=str(small.attrs.get("spec_text", "")),
         comparison=comparison)
     index = out / "index.html"
@@ -230,6 +264,14 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     (out / "report.json").write_text(json.dumps(manifest, indent=1, default=_json_default),
                                      encoding="utf-8")
     return index
+
+
+def _common(panels: list[fg.MapPanel]) -> str:
+    """What every map panel shares (their keys that do not vary), for the caption."""
+    if not panels:
+        return ""
+    vary = set(fg.varying(p.key for p in panels))
+    return ", ".join(fg.label(k, v) for k, v in panels[0].key.items() if k not in vary)
 
 
 def _json_default(v):

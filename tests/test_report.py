@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from kernels.squeal.metrics import METRICS
+from kernels.squeal.metrics import METRICS, spectrum_peak
 from services import figures as fg
 from services import report
 
@@ -28,11 +28,13 @@ N_TAIL = 400
 
 
 def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=(), failed=(),
-                      tails=True, seed=0) -> xr.Dataset:
+                      tails=True, seed=0, durations=None) -> xr.Dataset:
     """A small results dataset with the store's schema (services/store.py), metrics made up.
 
     L_F2 rises with |gy| and mu; squeal where L_F2 > 40 dB (tonality is set high there), so the
-    boundary runs through the grid. ``pending`` / ``failed`` are case indices given that status.
+    boundary runs through the grid; quiet cases get a noise frequency of 150 Hz. ``pending`` /
+    ``failed`` are case indices given that status; ``durations`` maps a model to its duration (s,
+    default 0.5). SPOINT cases use friction curve 0 (mu <= 0.4) or 1 (mu > 0.4) of their speed.
     """
     rng = np.random.default_rng(seed)
     grid = [(m, s, mu, gy) for m in models for s in speeds for mu in MUS for gy in GYS]
@@ -61,9 +63,11 @@ def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=
         "slip_fraction": metric(np.full(n, 0.7)), "loss_of_contact": metric(np.zeros(n)),
         "F2_mean": metric(-mu * 6.5e4 * 0.5), "F3_mean": metric(np.full(n, 6.5e4)),
     }
+    dur = np.array([(durations or {}).get(g[0], 0.5) for g in grid])
     ds = xr.Dataset(
         {k: ("case", v, {"units": METRICS[k][0], "long_name": METRICS[k][1]}) for k, v in data.items()},
         coords={"case": np.arange(n), "mu": ("case", mu), "gy": ("case", gy),
+                "duration": ("case", dur, {"units": "s"}), "dx": ("case", np.full(n, 0.5e-3), {"units": "m"}),
                 "gx": ("case", np.zeros(n)), "gw": ("case", np.zeros(n)),
                 "speed": ("case", speed, {"units": "m/s"}), "preload": ("case", np.full(n, 6.5e4)),
                 "contact_offset": ("case", np.zeros(n)), "model": ("case", model),
@@ -86,14 +90,17 @@ def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=
                          {"units": "N"})
         ds = ds.assign_coords(tail_time=(("case", "tail_step"), t, {"units": "s"}))
     s = np.linspace(0, 0.7, 30)
-    fmu = np.array([[m * np.tanh(x / 0.05) for x in s] for m in (0.3, 0.5)])
-    ds["friction_s"] = (("curve", "curve_point"), np.tile(s, (2, 1)), {"units": "m/s"})
+    cmu = [m for _ in speeds for m in (0.3, 0.5)]  # one pair of curves per speed
+    fmu = np.array([[m * np.tanh(x / 0.05) for x in s] for m in cmu])
+    ds["friction_s"] = (("curve", "curve_point"), np.tile(s, (len(cmu), 1)), {"units": "m/s"})
     ds["friction_mu"] = (("curve", "curve_point"), fmu)
-    ds["friction_coulomb_mu"] = ("curve", np.array([0.3, 0.5]))
-    ds["friction_source"] = ("curve", np.array(["contact", "contact"], dtype=object))
+    ds["friction_coulomb_mu"] = ("curve", np.array(cmu))
+    ds["friction_source"] = ("curve", np.array(["contact"] * len(cmu), dtype=object))
+    sidx = np.array([list(speeds).index(v) for v in speed])
+    ds["friction_curve"] = ("case", np.where(model == "spoint", 2 * sidx + (mu > 0.4), -1).astype(np.int32))
     ds.attrs.update(spec_name="synthetic", spec_text='[axes]\nmu = [0.3, 0.4]\n# <b>not html</b>\n',
                     spec_hash="abc123", code_version="test", created="2024-01-01T00:00:00Z",
-                    machine="pytest")
+                    machine="pytest", settings=json.dumps({"tail": N_TAIL, "window": 300}))
     return ds
 
 
@@ -106,17 +113,48 @@ def write_store(ds: xr.Dataset, path) -> str:
 
 
 class _Collector(HTMLParser):
+    """Images, links, element ids, the text of the page and of every table (rows of cell texts)."""
+
     def __init__(self):
         super().__init__()
-        self.imgs, self.ids, self.tags = [], set(), []
+        self.imgs, self.links, self.ids, self.tags = [], [], set(), []
+        self.tables, self.text = {}, []
+        self._table, self._row, self._cell, self._n = None, None, None, 0
 
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
         self.tags.append(tag)
         if tag == "img":
             self.imgs.append(a.get("src"))
+        if tag == "a" and a.get("href"):
+            self.links.append(a["href"])
         if "id" in a:
             self.ids.add(a["id"])
+        if tag == "table":
+            self._n += 1
+            self._table = self.tables.setdefault(a.get("id", f"table{self._n}"), [])
+        elif tag == "tr" and self._table is not None:
+            self._row = []
+            self._table.append(self._row)
+        elif tag in ("td", "th") and self._row is not None:
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._row.append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "table":
+            self._table = self._row = None
+
+    def handle_data(self, data):
+        self.text.append(data)
+        if self._cell is not None:
+            self._cell.append(data)
+
+    def table(self, key) -> list[dict]:
+        """Table ``key`` as dicts keyed by its header row."""
+        head, *rows = self.tables[key]
+        return [dict(zip(head, r)) for r in rows]
 
 
 def parse(index: Path) -> _Collector:
@@ -178,7 +216,7 @@ def test_boundary_ignores_cells_without_verdict():
 def test_irregular_grid_leaves_absent_cells():
     ds = synthetic_results(models=("spoint",)).isel(case=slice(1, None))  # drop (mu 0.3, gy 0)
     (p,) = fg.map_panels(ds)
-    j = list(p.gy).index(0.0)  # columns sorted by gy: gy = 0 is the last
+    j = list(p.x).index(0.0)  # columns sorted by gy: gy = 0 is the last
     assert p.status.shape == (4, 5) and p.status[0, j] == fg.ABSENT and p.case[0, j] == -1
     assert (p.status == fg.ABSENT).sum() == 1 and (p.status[p.case >= 0] == 1).all()
 
@@ -203,7 +241,7 @@ def test_model_agreement_statistics():
 def test_friction_curves_and_histories(tmp_path):
     ds = synthetic_results()
     curves = fg.friction_curves(ds, tmp_path / "f.png")
-    assert [c.coulomb_mu for c in curves] == [0.3, 0.5] and curves[1].mu.max() <= 0.5
+    assert [c.curve.coulomb_mu for c in curves] == [0.3, 0.5] and curves[1].curve.mu.max() <= 0.5
     assert ds.squeal.values[19] == 1.0 and ds.squeal.values[7] == 0.0
     hist = fg.time_histories(ds, tmp_path / "h.png", tmp_path / "d.png", [19, 39])
     assert [h.case for h in hist] == [19, 39]
@@ -228,6 +266,13 @@ def check_rendered(index: Path, ds: xr.Dataset) -> dict:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     man = json.loads((index.parent / "report.json").read_text())
     assert sorted(page.imgs) == sorted(set(page.imgs)) == man["figures"]
+    # every figure has its data as CSV next to it, linked from the page
+    assert man["csv"] == sorted(src[:-4] + ".csv" for src in page.imgs)
+    for csv in man["csv"]:
+        assert csv in page.links and (index.parent / csv).stat().st_size > 0
+    text = " ".join(page.text)
+    for bad in ("<built-in", "object at 0x", "dict_values", "dict_keys", "np.float64(", "array(", "nan "):
+        assert bad not in text, bad
     status = ds.status.values
     assert man["n_cases"] == ds.sizes["case"]
     assert (man["done"], man["pending"], man["failed"]) == tuple(int((status == s).sum()) for s in (1, 0, 2))
@@ -248,7 +293,7 @@ def test_report_renders(tmp_path):
     url = write_store(ds, tmp_path / "run.zarr")
     index = report.write_report(url, tmp_path / "out")
     man = check_rendered(index, ds)
-    assert len(man["figures"]) == 6
+    assert len(man["figures"]) == 8  # maps of L_F2, frequency, speed; pairs; tails, detail, spectra; friction
     html = index.read_text()
     assert "&lt;b&gt;not html&lt;/b&gt;" in html  # spec text escaped, not injected
     assert "Newton iteration did not converge" in html
@@ -284,6 +329,171 @@ def test_report_cli_errors(tmp_path, capsys):
     cli = pytest.importorskip("services.cli", reason="services/cli.py (sweep engineer) not there yet")
     assert cli.main(["report", url, "--out", str(tmp_path / "cli")]) == 0
     assert (tmp_path / "cli" / "index.html").stat().st_size > 0
+
+
+def test_parameters_table_shows_the_values_in_display_units(tmp_path):
+    ds = synthetic_results(speeds=(10.0, 13.89))
+    index = report.write_report(write_store(ds, tmp_path / "p.zarr"), tmp_path / "out")
+    page = parse(index)
+    rows = {r["parameter"]: r for r in page.table("parameter-table")}
+    assert set(rows) == set(fg.case_coords(ds))
+    assert rows["mu"]["values"] == ", ".join(f"{m:.4g}" for m in MUS)
+    assert rows["gy"]["values"] == ", ".join(f"{g:.4g}" for g in sorted(GYS))
+    assert rows["speed"]["values"] == "36, 50" and rows["speed"]["units"] == "km/h (stored in m/s)"
+    assert rows["preload"]["values"] == "65" and rows["preload"]["units"].startswith("kN")
+    assert rows["model"]["values"] == "contact, spoint" and rows["model"]["units"] == ""
+    assert rows["rail_model"]["values"] == "beam"
+
+
+def test_map_titles_name_what_varies_with_units(tmp_path):
+    ds = synthetic_results(speeds=(10.0, 13.89))
+    index = report.write_report(write_store(ds, tmp_path / "t.zarr"), tmp_path / "out")
+    page = parse(index)
+    titles = [r["panel"] for r in page.table("panels")]
+    assert titles == ["36 km/h, CONTACT", "36 km/h, SPOINT", "50 km/h, CONTACT", "50 km/h, SPOINT"]
+    html = index.read_text()
+    assert "All panels: N0 = 65 kN, wheel contact offset = 0 mm." in html
+    assert "preload=" not in html and "contact_offset=" not in html and "speed=" not in html
+
+
+def test_frequency_map_masks_quiet_cases_out_of_the_colour_scale(tmp_path):
+    ds = synthetic_results(models=("spoint",))
+    ds["dominant_frequency"].values[:] = np.where(ds.squeal.values == 1, 800.0 + ds.mu.values * 100,
+                                                  3500.0)  # quiet: a noise peak far above the tones
+    panels = fg.stability_maps(ds, tmp_path / "f.png", "dominant_frequency", mask_quiet=True)
+    (p,) = panels
+    done = p.status == 1
+    np.testing.assert_array_equal(p.masked, done & ~p.squeal)
+    assert 0 < p.masked.sum() < done.sum()
+    sq_f = ds.dominant_frequency.values[ds.squeal.values == 1]
+    assert p.scale == (sq_f.min(), sq_f.max())  # 3500 Hz of the quiet cases does not set the scale
+    import pandas as pd
+    csv = pd.read_csv(tmp_path / "f.csv")
+    assert len(csv) == p.status.size
+    assert (csv["coloured"] == csv["squeal"]).all()
+    # the L_F2 map colours every done cell
+    (q,) = fg.stability_maps(ds, tmp_path / "l.png", "L_F2")
+    assert not q.masked.any() and q.scale == (np.nanmin(ds.L_F2.values), np.nanmax(ds.L_F2.values))
+
+
+def test_spoint_vs_contact_pairs_only_the_same_duration(tmp_path):
+    ds = synthetic_results(durations={"contact": 0.05})
+    ag = fg.match_models(ds)
+    assert ag.n_pairs == 20 and ag.n_compared == 0
+    assert set(ag.mismatch) == {"duration 0.5 s vs 0.05 s"}
+    assert np.isnan(ag.mean_abs_dL) and ag.n_verdict_agree == 0
+    index = report.write_report(write_store(ds, tmp_path / "m.zarr"), tmp_path / "out")
+    page = parse(index)
+    assert "20 of 20 pairs ran with another duration or analysis window (duration 0.5 s vs 0.05 s)" in \
+        " ".join(" ".join(page.text).split())
+    pairs = page.table("pairs")
+    assert len(pairs) == 20 and {r["mismatch"] for r in pairs} == {"duration 0.5 s vs 0.05 s"}
+    assert {r["dL [dB]"] for r in pairs} == {"—"}
+    # half the CONTACT cases rerun at 0.5 s: those pair, the 0.05 s ones are not taken
+    same = synthetic_results()
+    mixed = xr.concat([ds, same.isel(case=np.flatnonzero(same.model.values == "contact")[:10])], "case",
+                      data_vars="all")
+    mixed = mixed.assign_coords(case=np.arange(mixed.sizes["case"]))
+    ag = fg.match_models(mixed)
+    assert ag.n_pairs == 20 and ag.n_compared == 10
+    assert np.all(mixed.duration.values[ag.case_b[ag.comparable]] == 0.5)
+    dL = mixed.L_F2.values[ag.case_a] - mixed.L_F2.values[ag.case_b]
+    assert ag.max_abs_dL == pytest.approx(np.abs(dL[ag.comparable]).max())
+
+
+def test_window_mismatch_is_stated():
+    ds = synthetic_results()
+    dx = ds.dx.values.copy()
+    dx[ds.model.values == "contact"] = 0.25e-3
+    ds = ds.assign_coords(dx=("case", dx))
+    ag = fg.match_models(ds)
+    assert ag.n_compared == 0
+    assert ag.mismatch[0].startswith("analysis window 10.8 ms vs 5.4 ms (300 steps of Δx = 0.5 / 0.25 mm)")
+
+
+def test_histories_group_models_with_captions_and_metric_spectra(tmp_path):
+    ds = synthetic_results(speeds=(10.0, 13.89))
+    picks = [int(np.flatnonzero((ds.mu.values == 0.4) & (ds.gy.values == -0.01) & (ds.speed.values == v)
+                                & (ds.model.values == m))[0]) for v in (13.89, 10.0) for m in ("spoint", "contact")]
+    hist = fg.time_histories(ds, tmp_path / "h.png", tmp_path / "d.png", picks, tmp_path / "s.png")
+    assert [h.caption for h in hist] == ["μ = 0.4, γ2 = -0.01, 50 km/h"] * 2 + ["μ = 0.4, γ2 = -0.01, 36 km/h"] * 2
+    groups = fg.group_histories(hist)
+    assert [[h.model for h in g] for g in groups] == [["contact", "spoint"]] * 2  # SPOINT drawn last, on top
+    assert hist[0].label == f"SPOINT (case {picks[0]})"
+    for h in hist:
+        assert h.window == 300  # the analysis window of the store's settings (tail: 400)
+        f_ref, _ = spectrum_peak(h.F2, ds.tail_time.values[h.case, 1] - ds.tail_time.values[h.case, 0], 300)
+        assert h.f[np.argmax(h.P)] == pytest.approx(f_ref, rel=1e-9)  # the metric's own spectrum
+        assert abs(f_ref - ds.dominant_frequency.values[h.case]) <= 1 / (300 * 0.5e-3 / ds.speed.values[h.case])
+    import pandas as pd
+    spec = pd.read_csv(tmp_path / "s.csv")
+    assert sorted(set(spec["case"])) == sorted(picks) and len(spec) == sum(h.f.size for h in hist)
+    tails = pd.read_csv(tmp_path / "h.csv")
+    assert len(tails) == 4 * N_TAIL and set(tails["speed [km/h]"].round(6)) == {36.0, 50.004}
+    np.testing.assert_array_equal(tails[tails["case"] == picks[1]]["F2 [N]"], ds.F2_tail.values[picks[1]])
+
+
+def test_report_cases_option_selects_the_histories(tmp_path, capsys):
+    ds = synthetic_results()
+    url = write_store(ds, tmp_path / "c.zarr")
+    from services import cli
+    assert cli.main(["report", url, "--out", str(tmp_path / "o"), "--cases", "7", "27", "3"]) == 0
+    man = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert man["time_histories"] == [7, 27, 3]
+    items = [r for r in parse(tmp_path / "o" / "index.html").text if "case " in r and ": " in r]
+    assert "μ = 0.4, γ2 = -0.01, 50 km/h: CONTACT (case 27), SPOINT (case 7)" in items
+    assert "μ = 0.3, γ2 = -0.02, 50 km/h: SPOINT (case 3)" in items
+
+
+def test_friction_curve_legends_name_the_speed(tmp_path):
+    ds = synthetic_results(speeds=(10.0, 13.89))
+    curves = fg.friction_curves(ds, tmp_path / "f.png")
+    assert [c.label for c in curves] == ["μ = 0.3, 36 km/h, (contact)", "μ = 0.5, 36 km/h, (contact)",
+                                         "μ = 0.3, 50 km/h, (contact)", "μ = 0.5, 50 km/h, (contact)"]
+    import pandas as pd
+    csv = pd.read_csv(tmp_path / "f.csv")
+    assert set(zip(csv["curve"], csv["speed [km/h]"].round(2))) == {(0, 36.0), (1, 36.0), (2, 50.0), (3, 50.0)}
+
+
+def test_speed_maps_panel_per_friction_and_model(tmp_path):
+    speeds = (20 / 3.6, 50 / 3.6, 80 / 3.6)
+    ds = synthetic_results(speeds=speeds, failed=[5])
+    panels = fg.stability_maps(ds, tmp_path / "v.png", "L_F2", rows="speed", cols="gy")
+    assert len(panels) == 2 * len(MUS)
+    assert [p.title for p in panels[:2]] == ["CONTACT, μ = 0.3", "CONTACT, μ = 0.4"]
+    for p in panels:
+        np.testing.assert_allclose(p.y, speeds) and np.testing.assert_array_equal(p.x, sorted(GYS))
+        for (i, j), c in np.ndenumerate(p.case):
+            assert ds.speed.values[c] == p.y[i] and ds.gy.values[c] == p.x[j] and ds.mu.values[c] == p.key["mu"]
+            assert p.status[i, j] == ds.status.values[c]
+    index = report.write_report(write_store(ds, tmp_path / "v.zarr"), tmp_path / "out")
+    man = check_rendered(index, ds)
+    assert len(man["speed_map_L_F2"]) == 2 * len(MUS)
+    rows = parse(index).table("speed-panels")
+    assert rows[0] == {"panel": "CONTACT, μ = 0.3", "speeds (km/h)": "20, 50, 80", "cells": "15",
+                       "done": "15", "squeal": str(int(np.nansum(ds.squeal.values[(ds.mu.values == 0.3)
+                                                                            & (ds.model.values == "contact")])))}
+    import pandas as pd
+    csv = pd.read_csv(index.parent / "figures" / "speed_map_L_F2.csv")
+    assert sorted(csv["speed [km/h]"].round(6).unique()) == [20, 50, 80]
+    assert (csv["status"] == "failed").sum() == 1
+    k = csv[csv["case"] == 7].iloc[0]
+    assert k["L_F2 [dB re 1 N]"] == pytest.approx(ds.L_F2.values[7])
+
+
+def test_csv_of_the_maps_holds_every_cell(tmp_path):
+    ds = synthetic_results(pending=[4], failed=[5])
+    index = report.write_report(write_store(ds, tmp_path / "c.zarr"), tmp_path / "out")
+    import pandas as pd
+    csv = pd.read_csv(index.parent / "figures" / "stability_L_F2.csv")
+    assert sorted(csv["case"]) == list(range(ds.sizes["case"]))
+    by = csv.set_index("case")
+    assert by.loc[4, "status"] == "pending" and by.loc[5, "status"] == "failed"
+    done = ds.status.values == 1
+    np.testing.assert_allclose(by.loc[np.flatnonzero(done), "L_F2 [dB re 1 N]"], ds.L_F2.values[done])
+    assert set(by["speed [km/h]"].round(3)) == {50.004}
+    pairs = pd.read_csv(index.parent / "figures" / "spoint_vs_contact.csv")
+    assert len(pairs) == 18 and pairs["mismatch"].isna().all()
 
 
 # ---------------------------------------------------------------- remote (moto S3) ----------
