@@ -221,51 +221,162 @@ def _status(args):
     return 0
 
 
+#: rows of the table ``squeal show`` prints when several cases match
+_SHOW_MAX_ROWS = 50
+
+
 def _show(args):
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store)
-    k = args.case if args.case is not None else _select(ds, args.where)
-    if not 0 <= k < ds.sizes["case"]:
-        raise ValueError(f"--case {k} is not allowed: the store has cases 0..{ds.sizes['case'] - 1}")
+    n = ds.sizes["case"]
+    if args.case is not None:
+        if not 0 <= args.case < n:
+            raise ValueError(f"--case {args.case} is not allowed: the store has cases 0..{n - 1}")
+        hits = np.array([args.case])
+    else:
+        hits = _select(ds, args.where)
+    if hits.size == 1:
+        _show_case(ds, int(hits[0]), args.store)
+    else:
+        _show_table(ds, hits, args.where)
+    return 0
+
+
+def _unit(units: str) -> str:
+    return "" if units in ("", "1") else units
+
+
+def _show_case(ds, k: int, store) -> None:
+    """One case: every parameter with its units (none for strings), status, metrics."""
+    import numpy as np  # noqa: PLC0415
+    from kernels.params import KMH  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    from . import store as st  # noqa: PLC0415
     row = ds.isel(case=k).compute()
-    print(f"case {k} of {st.sweep_info(ds).spec_name} ({args.store})")
+    print(f"case {k} of {st.sweep_info(ds).spec_name} ({store})")
     for name in row.coords:
-        if row[name].ndim == 0 and name != "case":
-            print(f"  {name:30s} {row[name].values.item()!s:>22s} {row[name].attrs.get('units', '')}")
+        if row[name].ndim != 0 or name == "case":
+            continue
+        v = row[name].values.item()
+        if isinstance(v, str):
+            print(f"  {name:30s} {v:>22s}")
+            continue
+        extra = f" ({v / KMH:.4g} km/h)" if name == "speed" else ""
+        print(f"  {name:30s} {v!s:>22s} {_unit(row[name].attrs.get('units', ''))}{extra}".rstrip())
     flag = int(row.status.values)
     print(f"  {'status':30s} {st.STATUS_NAMES[flag]:>22s}")
     if flag == st.FAILED:
         print(f"  {'reason':30s} {row.reason.values.item()}")
     for name in list(METRICS) + ["runtime"]:
-        print(f"  {name:30s} {float(row[name].values):22.6g} {row[name].attrs.get('units', '')}")
-    return 0
+        v = float(row[name].values)
+        if name == "squeal":
+            shown = "—" if np.isnan(v) else ("yes" if v > 0.5 else "no")
+            print(f"  {name:30s} {shown:>22s}")
+        else:
+            print(f"  {name:30s} {v:22.6g} {_unit(row[name].attrs.get('units', ''))}".rstrip())
 
 
-def _select(ds, where) -> int:
+def _show_table(ds, hits, where) -> None:
+    """Several matching cases: one line each, the parameters that differ between them, the verdict."""
     import numpy as np  # noqa: PLC0415
+    from . import store as st  # noqa: PLC0415
+    params = [n for n in ds.coords if ds[n].dims == ("case",) and n not in ("case", "case_key")]
+    cols = {n: st.values(ds, n)[hits] for n in params}
+    vary = [n for n in params if len(set(cols[n].tolist())) > 1]
+    status = st.case_status(ds)[hits]
+    L = np.asarray(ds["L_F2"].values, float)[hits]
+    sq = st.flags(ds)[hits]
+    head = ["case"] + [f"{n} ({_unit(ds[n].attrs.get('units', ''))})" if _unit(ds[n].attrs.get("units", ""))
+                       and cols[n].dtype.kind == "f" else n for n in vary] + ["status", "L_F2 (dB)", "squeal"]
+    rows = []
+    for j, k in enumerate(hits[:_SHOW_MAX_ROWS]):
+        done = status[j] == st.DONE
+        rows.append([str(int(k))] + [f"{cols[n][j]:.6g}" if cols[n].dtype.kind == "f" else str(cols[n][j])
+                                     for n in vary]
+                    + [st.STATUS_NAMES[int(status[j])], f"{L[j]:.2f}" if done else "—",
+                       ("yes" if sq[j] else "no") if done else "—"])
+    what = f"--where {' '.join(where)}" if where else "the store"
+    print(f"{hits.size} cases match {what}; add FIELD=VALUE to pick one, or use --case K:")
+    width = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    for r in [head] + rows:
+        print("  " + "  ".join(c.rjust(w) for c, w in zip(r, width)))
+    if hits.size > _SHOW_MAX_ROWS:
+        print(f"  ... {hits.size - _SHOW_MAX_ROWS} more")
+
+
+def _select(ds, where):
+    """Indices of the cases matching every FIELD=VALUE of ``where`` (numbers to 1e-9 relative).
+
+    Raises ValueError for a malformed item or unknown field, and when nothing matches: then the message
+    gives, per field, the nearest stored values (numbers) or the stored values (strings), and which
+    values of each field occur together with the other fields' values.
+    """
+    import numpy as np  # noqa: PLC0415
+    from . import store as st  # noqa: PLC0415
     if not where:
         raise ValueError("show needs --case K or --where FIELD=VALUE ...")
-    mask = np.ones(ds.sizes["case"], bool)
+    params = [n for n in ds.coords if ds[n].dims == ("case",)]
+    masks, hints = {}, {}
     for item in where:
         name, sep, value = item.partition("=")
-        if not sep or name not in ds.coords or ds[name].dims != ("case",):
+        if not sep or name not in params:
             raise ValueError(f"--where {item!r} is not allowed: use FIELD=VALUE with FIELD a case "
-                             f"parameter ({', '.join(n for n in ds.coords if ds[n].dims == ('case',))})")
-        vals = np.asarray(ds[name].values)
+                             f"parameter ({', '.join(params)})")
+        vals = st.values(ds, name)
         if vals.dtype.kind in "fiu":
             try:
                 x = float(value)
             except ValueError:
                 raise ValueError(f"--where {item!r} is not allowed: {name} is a number") from None
-            mask &= np.isclose(vals, x, rtol=1e-9, atol=1e-12)
+            masks[item] = np.isclose(vals.astype(float), x, rtol=1e-9, atol=1e-12)
+            hints[item] = _nearest(name, np.unique(vals.astype(float)), x)
         else:
-            mask &= vals.astype(object).astype(str) == value
-    hits = np.flatnonzero(mask)
-    if hits.size != 1:
-        raise ValueError(f"--where {' '.join(where)} matches {hits.size} cases "
-                         f"({hits[:10].tolist()}); add fields until it matches one")
-    return int(hits[0])
+            masks[item] = vals == value
+            hints[item] = _close_strings(name, np.unique(vals), value)
+    hits = np.flatnonzero(np.logical_and.reduce(list(masks.values())))
+    if hits.size:
+        return hits
+    lines = [f"--where {' '.join(where)} matches no case:"]
+    for item, m in masks.items():
+        if not m.any():
+            lines.append(f"  {hints[item]}")
+    if all(m.any() for m in masks.values()):  # each matches alone, not together
+        for item in masks:
+            others = np.logical_and.reduce([m for i, m in masks.items() if i != item] or [np.ones_like(masks[item])])
+            name = item.partition("=")[0]
+            seen = np.unique(st.values(ds, name)[others])
+            rest = " ".join(i for i in masks if i != item)
+            lines.append(f"  with {rest}, {name} takes: {_listing(name, seen)}")
+    raise ValueError("\n".join(lines))
+
+
+def _listing(name, vals, limit=12) -> str:
+    import numpy as np  # noqa: PLC0415
+    vals = list(vals)
+    text = [f"{v:.6g}" if isinstance(v, (float, np.floating)) else str(v) for v in vals[:limit]]
+    return ", ".join(text) + (f", ... ({len(vals)} values)" if len(vals) > limit else "")
+
+
+def _nearest(name, vals, x) -> str:
+    """Hint for a number that no case has: the stored values next to it."""
+    import numpy as np  # noqa: PLC0415
+    i = int(np.searchsorted(vals, x))
+    near = sorted({float(vals[j]) for j in (i - 1, i) if 0 <= j < len(vals)}, key=lambda v: abs(v - x))
+    units = ""
+    if name == "speed":
+        from kernels.params import KMH  # noqa: PLC0415
+        units = f" m/s (speeds are stored in m/s: {x:g} km/h is speed={x * KMH:.6g})"
+    return (f"{name} = {x:g} is not in the store; nearest: {' or '.join(f'{v:.6g}' for v in near)}{units} "
+            f"(stored: {_listing(name, vals)})")
+
+
+def _close_strings(name, vals, value) -> str:
+    import difflib  # noqa: PLC0415
+    lower = {str(v).lower(): str(v) for v in vals}  # case-blind: 'SPOINT' is 'spoint'
+    close = [lower[c] for c in difflib.get_close_matches(value.lower(), list(lower), n=3, cutoff=0.5)]
+    did = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    return f"{name} = {value!r} is not in the store (stored: {_listing(name, vals)}){did}"
 
 
 def _delegate(module):
