@@ -314,6 +314,54 @@ def gridded(ds):
     return sub.set_index(case=dims).unstack("case").transpose(*dims, ...)
 
 
+def open_grid(url, storage_options: dict | None = None, *, tails: bool = False):
+    """Open a sweep store as a grid: the swept fields as dimensions, in memory, ready for ``.sel``.
+
+    The :func:`gridded` view of :func:`open_dataset`, with dimensions ordered ``model``, ``speed``, then
+    the spec's other axes (``mu``, ``gy``, ...), so that e.g.
+    ``open_grid(url).L_F2.sel(mu=0.4, gy=-0.01, method="nearest")`` gives L_F2 per model. Per-case
+    variables are loaded; string variables (``reason``, ``case_key``, ``model`` ...) are plain numpy
+    strings (``""`` in grid cells without a case), numbers NaN there (``status`` too); the friction
+    curves (dimension ``curve``) stay in :func:`open_dataset`, so ``to_dataframe()`` is one row per
+    cell. Tails (``F2_tail``, ``F3_tail``, ``tail_time``) are left out
+    unless ``tails``, then they stay lazy (dask) as in the store.
+
+    Parameters
+    ----------
+    url : str or Path
+        The store (local path or fsspec URL).
+    storage_options : dict, optional
+        fsspec options of ``url``.
+    tails : bool
+        Include the stored force tails (lazily).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    ds = open_dataset(url, storage_options)
+    drop = [n for n in (*TAILS, "tail_time") if n in ds.variables]
+    if not tails:
+        ds = ds.drop_vars(drop + (["tail_step"] if "tail_step" in ds.coords else []))
+    grid = gridded(ds)
+    first = [d for d in ("model", "speed") if d in grid.dims]
+    grid = grid.transpose(*first, *[d for d in grid.dims if d not in first])
+    lazy = [n for n in drop if n in grid.variables]
+    with quiet():
+        grid = grid.drop_vars(lazy).load().merge(grid[lazy]) if lazy else grid.load()
+    for name in list(grid.variables):  # object arrays of str and NaN (empty cells) -> numpy str
+        v = grid[name]
+        if v.dtype.kind in "OTU":
+            text = np.array([x if isinstance(x, str) else "" for x in np.asarray(v.values, object).ravel()],
+                            dtype=str).reshape(v.shape)
+            if name in grid.coords:
+                grid = grid.assign_coords({name: (v.dims, text, v.attrs)})
+            else:
+                grid[name] = (v.dims, text, v.attrs)
+    grid.attrs = dict(ds.attrs)
+    return grid
+
+
 def _labels(values) -> list[str]:
     return [str(x) for x in np.asarray(values, dtype=object).tolist()]
 
