@@ -710,6 +710,12 @@ def group_histories(hist: list[History]) -> list[list[History]]:
     return [sorted(g, key=lambda h: rank.get(h.model, -1)) for g in groups.values()]
 
 
+def _detail_frequency(group: list[History]) -> float:
+    """The lowest dominant frequency of a group (its longest period sets the detail window), Hz."""
+    f = [h.dominant_frequency for h in group if np.isfinite(h.dominant_frequency) and h.dominant_frequency > 0]
+    return min(f) if f else float("nan")
+
+
 def _color(model: str) -> str:
     return {"spoint": "C1", "contact": "C0", "fastsim": "C2", "fastsim-steady": "C4"}.get(model, "C7")
 
@@ -719,7 +725,7 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None)
 
     One row of panels per parameter set (its caption: μ, γ2, speed in km/h and what else differs),
     the models of a set overlaid, SPOINT drawn over CONTACT. The detail window covers the last three
-    periods of the dominant frequency of the set's first case (the last tenth of the tail where that
+    periods of the lowest dominant frequency among the set's cases (the last tenth of the tail where that
     is unknown, the whole tail when three periods are longer). The spectrum (``spectrum_path``) is the
     metrics' own: Hann-windowed periodogram of F2 over the analysis window (or the tail, when shorter),
     with the stored dominant frequency marked. Each PNG gets its CSV.
@@ -734,7 +740,7 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None)
         return []
     groups = group_histories(hist)
     for g in groups:
-        f0 = g[0].dominant_frequency
+        f0 = _detail_frequency(g)
         t = g[0].t
         span = 3.0 / f0 if np.isfinite(f0) and f0 > 0 else 0.1 * (t[-1] - t[0])
         span = min(span, t[-1] - t[0])
@@ -753,7 +759,7 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None)
                     row[1].plot(h.t[sel] * 1e3, h.F3[sel] * 1e-3, lw=1, color=_color(h.model),
                                 label=h.label)
             span = g[0].detail[1] - g[0].detail[0]
-            f0 = g[0].dominant_frequency
+            f0 = _detail_frequency(g)
             what = (f"stick-slip detail, last {span * 1e3:.3g} ms"
                     + (f" = {span * f0:.1f} periods of {f0:.0f} Hz" if np.isfinite(f0) and f0 > 0 else "")
                     if detail else "stored tail")
@@ -843,8 +849,8 @@ def friction_curves(ds: xr.Dataset, path) -> list[CurveDrawn]:
     elif len(curves) == 1 and params[0].get("speed") is not None:
         vary = ["speed"]
     drawn = [CurveDrawn(cv, params[k], ", ".join([f"μ = {cv.coulomb_mu:.3g}"]
-                                                  + [label(n, params[k][n]) for n in vary if n in params[k]]
-                                                  + [f"({cv.source})"]))
+                                                  + [label(n, params[k][n]) for n in vary if n in params[k]])
+                        + f" (from {cv.source})")
              for k, cv in enumerate(curves)]
     speeds = sorted({p.get("speed") for p in params if p.get("speed") is not None})
     styles = ["-", "--", ":", "-."]

@@ -247,7 +247,7 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         models=ag.models if ag is not None else ("spoint", "contact"),
         history=[{"caption": c, "labels": ls} for c, ls in groups.items()],
         history_window=sorted({h.window for h in hist}), window=fg.analysis_window(small),
-        detail_ms=[(h.caption, _fmt((h.detail[1] - h.detail[0]) * 1e3)) for h in hist],
+        detail_ms=[(g[0].caption, _fmt((g[0].detail[1] - g[0].detail[0]) * 1e3)) for g in fg.group_histories(hist)],
         asked_cases=chosen, status_rows=_status_summary(small, status),
         failed=_failed(small, status), reasons=_reasons(small, status),
         n_failed_total=int((status == st.FAILED).sum()), parameters=_parameters(small),

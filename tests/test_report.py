@@ -288,10 +288,16 @@ def check_rendered(index: Path, ds: xr.Dataset) -> dict:
     return man
 
 
-def test_report_renders(tmp_path):
+@pytest.fixture(scope="module")
+def two_speeds(tmp_path_factory):
+    """A report of two models at two speeds (36 and 50 km/h), one failed case: (dataset, index.html)."""
+    tmp = tmp_path_factory.mktemp("two-speeds")
     ds = synthetic_results(speeds=(10.0, 13.89), failed=[3])
-    url = write_store(ds, tmp_path / "run.zarr")
-    index = report.write_report(url, tmp_path / "out")
+    return ds, report.write_report(write_store(ds, tmp / "run.zarr"), tmp / "out")
+
+
+def test_report_renders(two_speeds):
+    ds, index = two_speeds
     man = check_rendered(index, ds)
     assert len(man["figures"]) == 8  # maps of L_F2, frequency, speed; pairs; tails, detail, spectra; friction
     html = index.read_text()
@@ -331,9 +337,8 @@ def test_report_cli_errors(tmp_path, capsys):
     assert (tmp_path / "cli" / "index.html").stat().st_size > 0
 
 
-def test_parameters_table_shows_the_values_in_display_units(tmp_path):
-    ds = synthetic_results(speeds=(10.0, 13.89))
-    index = report.write_report(write_store(ds, tmp_path / "p.zarr"), tmp_path / "out")
+def test_parameters_table_shows_the_values_in_display_units(two_speeds):
+    ds, index = two_speeds
     page = parse(index)
     rows = {r["parameter"]: r for r in page.table("parameter-table")}
     assert set(rows) == set(fg.case_coords(ds))
@@ -345,9 +350,8 @@ def test_parameters_table_shows_the_values_in_display_units(tmp_path):
     assert rows["rail_model"]["values"] == "beam"
 
 
-def test_map_titles_name_what_varies_with_units(tmp_path):
-    ds = synthetic_results(speeds=(10.0, 13.89))
-    index = report.write_report(write_store(ds, tmp_path / "t.zarr"), tmp_path / "out")
+def test_map_titles_name_what_varies_with_units(two_speeds):
+    _, index = two_speeds
     page = parse(index)
     titles = [r["panel"] for r in page.table("panels")]
     assert titles == ["36 km/h, CONTACT", "36 km/h, SPOINT", "50 km/h, CONTACT", "50 km/h, SPOINT"]
@@ -448,8 +452,8 @@ def test_report_cases_option_selects_the_histories(tmp_path, capsys):
 def test_friction_curve_legends_name_the_speed(tmp_path):
     ds = synthetic_results(speeds=(10.0, 13.89))
     curves = fg.friction_curves(ds, tmp_path / "f.png")
-    assert [c.label for c in curves] == ["μ = 0.3, 36 km/h, (contact)", "μ = 0.5, 36 km/h, (contact)",
-                                         "μ = 0.3, 50 km/h, (contact)", "μ = 0.5, 50 km/h, (contact)"]
+    assert [c.label for c in curves] == ["μ = 0.3, 36 km/h (from contact)", "μ = 0.5, 36 km/h (from contact)",
+                                         "μ = 0.3, 50 km/h (from contact)", "μ = 0.5, 50 km/h (from contact)"]
     import pandas as pd
     csv = pd.read_csv(tmp_path / "f.csv")
     assert set(zip(csv["curve"], csv["speed [km/h]"].round(2))) == {(0, 36.0), (1, 36.0), (2, 50.0), (3, 50.0)}
@@ -577,19 +581,34 @@ def test_demo_store_renders(tmp_path, demo_store):
 
 # ---------------------------------------------------------------- headless Chromium ---------
 
+#: what a raw Python object looks like when a template prints it instead of its value
+REPRS = ("<built-in", "object at 0x", "dict_values", "dict_keys", "dict_items", "<bound method",
+         "<function", "np.float64(", "np.str_(", "array(", "Timestamp(", "None</td>", ">nan<")
+
+
+def _chromium(tmp_path, index, *args):
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}", *args, index.as_uri()]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return r.stdout
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not os.access(CHROMIUM, os.X_OK),
                     reason=f"Chromium not installed at {CHROMIUM} (Debian: apt-get install -y chromium)")
 def test_report_screenshot_in_headless_chromium(tmp_path):
-    index = report.write_report(write_store(synthetic_results(failed=[2]), tmp_path / "r.zarr"),
-                                tmp_path / "out")
+    ds = synthetic_results(speeds=(20 / 3.6, 50 / 3.6), failed=[2], durations={"contact": 0.05})
+    index = report.write_report(write_store(ds, tmp_path / "r.zarr"), tmp_path / "out")
+    # the page as the browser has it (after parsing): no raw Python reprs anywhere in it
+    dom = _chromium(tmp_path, index, "--dump-dom")
+    assert "<h1>curve-squeal report: synthetic</h1>" in dom
+    for bad in REPRS:
+        assert bad not in dom, bad
+    assert dom.count("<img") == 8 and "km/h" in dom
     shot = tmp_path / "shot.png"
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}",
-           "--window-size=1280,2400", f"--screenshot={shot}", index.as_uri()]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
+    _chromium(tmp_path, index, "--window-size=1280,2400", f"--screenshot={shot}")
     data = shot.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     import matplotlib.image as mpimg
