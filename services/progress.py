@@ -40,6 +40,30 @@ log = logging.getLogger(__name__)
 PRIOR_STEP_SECONDS = {"spoint": 5e-7, "fastsim": 3e-6, "fastsim-steady": 2.8e-4, "contact": 1e-2}
 #: prior of a model missing above (a new one): CONTACT's, the dearest, so the ETA errs long
 DEFAULT_STEP_SECONDS = PRIOR_STEP_SECONDS["contact"]
+#: expected wall time of one set of Green's functions per rail model when neither shipped nor cached, s
+#: (low, high): README "Known limits", 2 shared cores (the waveguide's moving Green's function per speed,
+#: dx and contact position; the beam's in about a second). The batch that first needs a set computes it,
+#: so its time is inside that batch's kernel time until the sets run as tasks of their own.
+GREEN_SECONDS = {"wfe": (300.0, 600.0), "beam": (1.0, 2.0)}
+
+
+def green_sets_text(keys) -> str:
+    """Log text of the Green's function sets of ``keys`` (:attr:`kernels.params.Case.dynamics_key`):
+    each set in units people use, and the expected time of a set that must be computed."""
+    from kernels.params import KMH  # noqa: PLC0415  (lazy: kernels imports Taichi)
+    keys = sorted(set(keys))
+    sets = []
+    for rail, dx, speed, offset, rail_offset in keys:
+        extra = "".join(f", {n} {v * 1e3:g} mm" for n, v in (("wheel offset", offset),
+                                                             ("rail offset", rail_offset)) if v)
+        sets.append(f"{rail} {speed / KMH:.4g} km/h, dx {dx * 1e3:g} mm{extra}")
+    rails = sorted({k[0] for k in keys})
+    expect = ", ".join(f"{r} {hms(GREEN_SECONDS[r][0])}-{hms(GREEN_SECONDS[r][1])}" for r in rails
+                       if r in GREEN_SECONDS)
+    return (f"Green's functions: {len(keys)} set(s) for the cases to run ({'; '.join(sets)}); each is "
+            f"computed where first needed unless shipped or cached, expected per set: {expect or 'unknown'}")
+
+
 #: prior fixed cost of a batch model's first batch in a process, s: compiling its Taichi kernel
 #: (2-4 s measured on the demo, 2 shared cores); measured costs include it
 PRIOR_START_SECONDS = {"spoint": 2.0, "fastsim": 2.0}

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import store as st
-from .progress import Progress
+from .progress import Progress, green_sets_text
 
 log = logging.getLogger(__name__)
 
@@ -226,6 +226,7 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                 job = _Job(url, store_cases, threads, spec.settings(), so, prog, tm, writer, status,
                            _curve_map(store_cases, *friction))
                 units = _units(todo, n, chunk, store_cases)
+                log.info(green_sets_text(store_cases[i].dynamics_key for i in todo))
                 if client is not None:
                     job.distributed(client, units, batch_models())
                 else:

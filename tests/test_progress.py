@@ -85,6 +85,15 @@ def test_lost_cases_do_not_count_towards_the_measured_cost():
     assert "1 failed" in p.line()
 
 
+def test_green_sets_are_named_in_units_people_use():
+    keys = [("wfe", 0.5e-3, 80 / 3.6, 0.0, 0.005), ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0),
+            ("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0), ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0)]
+    text = pg.green_sets_text(keys)
+    assert text.startswith("Green's functions: 3 set(s) for the cases to run (beam 20 km/h, dx 0.25 mm; "
+                           "wfe 20 km/h, dx 0.5 mm; wfe 80 km/h, dx 0.5 mm, rail offset 5 mm)")
+    assert text.endswith("expected per set: beam 0:00:01-0:00:02, wfe 0:05:00-0:10:00")
+
+
 def test_cases_as_kernel_cases():
     from kernels.params import default_case
     c = default_case(model="contact", duration=0.01)
@@ -157,6 +166,8 @@ def test_runner_logs_its_phases_and_the_cli_writes_them_to_a_log_file(tmp_path, 
     assert err.count("friction curve mu = ") == 2 and "at 50 km/h ready in" in err
     # ... and the progress line once per update (not doubled by its log records); no DEBUG lines
     assert err.count("logged: 2/2 cases") == 1 and "chunk 0-1" not in err
+    assert ("Green's functions: 1 set(s) for the cases to run (wfe 50 km/h, dx 0.5 mm); each is computed "
+            "where first needed unless shipped or cached, expected per set: wfe 0:05:00-0:10:00") in err
     lines = log_file.read_text().splitlines()
     assert any("INFO    services.runner: friction curves: 2 of 2 ready" in ln for ln in lines)
     assert any("DEBUG   services.progress: logged: 2/2 cases" in ln for ln in lines)
