@@ -489,7 +489,7 @@ class _Job:
                     futures[f] = (region, np.array([i]))
         if futures:
             log.info("%d case-by-case tasks submitted (%s): each logs when it finishes", len(futures),
-                     ", ".join(sorted({self.cases[int(i)].model for _, i in futures.values()})))
+                     ", ".join(sorted({self.cases[int(i[0])].model for _, i in futures.values()})))
         return futures
 
     def _collect_case(self, f, region, idx):
