@@ -34,7 +34,7 @@ from scipy import signal  # noqa: E402
 from kernels.params import KMH  # noqa: E402
 from kernels.squeal.metrics import N_WINDOW  # noqa: E402
 
-from .store import DONE, FAILED, PENDING, case_status, flags  # noqa: E402
+from .store import DONE, FAILED, PENDING, STATUS_NAMES, case_status, flags  # noqa: E402
 from .store import values as _values  # noqa: E402
 
 #: map cell with no case in the dataset
@@ -362,14 +362,12 @@ def _map_rows(ds, panels, var, units) -> list[dict]:
             rows.append({**{csv_column(k): display(k, v) for k, v in p.key.items()},
                          csv_column(p.rows): display(p.rows, p.y[i]),
                          csv_column(p.cols): display(p.cols, p.x[j]),
-                         "case": int(p.case[i, j]), "status": _STATUS[int(p.status[i, j])],
+                         "case": int(p.case[i, j]), "status": STATUS_NAMES[int(p.status[i, j])],
                          f"{var} [{units}]" if units else var: p.value[i, j],
                          "squeal": bool(p.squeal[i, j]) if done else None,
                          "coloured": bool(done and not p.masked[i, j])})
     return rows
 
-
-_STATUS = {PENDING: "pending", DONE: "done", FAILED: "failed"}
 
 
 def speed_axis(ds: xr.Dataset) -> bool:
