@@ -12,8 +12,9 @@ cases left, for the case-by-case models). :math:`c_m` is measured as cases finis
 over their steps); before the first case of a model has finished it is the stated prior
 :data:`PRIOR_STEP_SECONDS`, and the line says so. Between updates the estimate counts down with the
 clock. :math:`t_m` is a batch model's start-up (kernel compilation, :data:`PRIOR_START_SECONDS`) until
-its first batch has finished, 0 afterwards. The sum is an upper bound when batch and case-by-case models overlap on a machine with cores to
-spare, and about right on a loaded one, where they share the cores.
+its first batch has finished, 0 afterwards. The sum is an upper bound when batch and case-by-case
+models overlap on a machine with cores to spare, and about right on a loaded one, where they share
+the cores.
 
 A line is printed at most every ``every`` seconds, at the end, and as a heartbeat every ``heartbeat``
 seconds when nothing finished (a CONTACT case takes minutes); on a terminal it is redrawn in place, in

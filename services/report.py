@@ -3,8 +3,9 @@
 The report is one ``index.html`` (rendered from ``templates/report.html.j2``) plus PNG figures under
 ``figures/``, each with the CSV of its data beside it (linked from the page), and ``report.json``, a
 manifest of what every figure shows (cell counts, squeal boundaries, agreement statistics) for scripts
-and tests. Parameters are shown in the units people use (speeds in km/h, :data:`services.figures.DISPLAY`). The store is only read, never written, so the
-report works on a sweep that is still running (pending cases are shown as such) and on remote URLs.
+and tests. Parameters are shown in the units people use (speeds in km/h:
+:data:`services.figures.DISPLAY`). The store is only read, never written, so the report works on a
+sweep that is still running (pending cases are shown as such) and on remote URLs.
 """
 
 from __future__ import annotations
