@@ -8,8 +8,9 @@ The ETA is the remaining work in seconds,
 with :math:`S_m` the case-steps still to run for model :math:`m` (cases times their time steps),
 :math:`c_m` its cost in seconds per case-step and :math:`p_m` the cases of it that run at the same time
 (1 for the Taichi-batch models, whose batches run one after the other; the worker count, at most the
-cases left, for the case-by-case models). :math:`c_m` is measured as cases finish (their kernel seconds
-over their steps); before the first case of a model has finished it is the stated prior
+cases left, for the case-by-case models). :math:`c_m` is measured as cases finish: the median over the
+finished cases of their kernel seconds per step (a median, so that one batch carrying the kernel
+compilation does not set the rate of the rest); before the first case of a model has finished it is the stated prior
 :data:`PRIOR_STEP_SECONDS`, and the line says so. Between updates the estimate counts down with the
 clock. :math:`t_m` is a batch model's start-up (kernel compilation, :data:`PRIOR_START_SECONDS`) until
 its first batch has finished, 0 afterwards. The sum is an upper bound when batch and case-by-case
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import os
+import statistics
 import sys
 import threading
 import time
@@ -132,7 +134,7 @@ class Progress:
             m, s = _model_steps(c)
             self._left_steps[m] += s
             self._left_cases[m] += 1
-        self._steps, self._seconds = defaultdict(int), defaultdict(float)  # measured, finished cases
+        self._costs = defaultdict(list)  # seconds per step of each finished case, per model
         self._last = -1e18
         self._shown = None
         self._lock = threading.RLock()
@@ -155,8 +157,8 @@ class Progress:
     def cost(self, model: str) -> tuple[float, bool]:
         """(seconds per case-step of ``model``, whether measured in this run rather than the prior)."""
         with self._lock:
-            if self._steps[model] > 0 and self._seconds[model] > 0:
-                return self._seconds[model] / self._steps[model], True
+            if self._costs[model]:
+                return statistics.median(self._costs[model]), True
             return self.priors.get(model, DEFAULT_STEP_SECONDS), False
 
     def _prior_models(self) -> list[str]:
@@ -242,9 +244,8 @@ class Progress:
         for (m, s), r in zip(ms, rt):
             self._left_steps[m] -= s
             self._left_cases[m] -= 1
-            if r == r and r > 0:  # finite and positive
-                self._steps[m] += s
-                self._seconds[m] += r
+            if r == r and r > 0 and s > 0:  # finite and positive
+                self._costs[m].append(r / s)
         self._estimate, self._estimated_at = self._remaining(), self.clock()
 
     def close(self) -> None:

@@ -76,6 +76,16 @@ def test_eta_weighs_models_by_their_prior_cost_until_measured():
     assert p.eta() == 0.0 and p.line().startswith("run: 53/53 cases")
 
 
+def test_measured_cost_is_a_median_so_a_compiling_batch_does_not_set_it():
+    clock = Clock()
+    p, _ = make(clock, [("spoint", 100)] * 40)
+    p.advance(10, cases=[("spoint", 100)] * 10, runtime=5.0)  # the first batch compiled the kernel: 5 s
+    assert p.cost("spoint")[0] == pytest.approx(5e-3)
+    p.advance(20, cases=[("spoint", 100)] * 20, runtime=0.02)  # then 1e-5 s per case-step
+    assert p.cost("spoint")[0] == pytest.approx(1e-5)
+    assert p.eta() == pytest.approx(10 * 100 * 1e-5)
+
+
 def test_lost_cases_do_not_count_towards_the_measured_cost():
     clock = Clock()
     p, _ = make(clock, [("contact", 100)] * 2, workers=1)
