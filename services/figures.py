@@ -29,7 +29,6 @@ import xarray as xr  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
-from scipy import signal  # noqa: E402
 
 from kernels.params import KMH  # noqa: E402
 from kernels.squeal.metrics import N_WINDOW  # noqa: E402
@@ -652,12 +651,11 @@ def _has_tail(ds: xr.Dataset, c: int) -> bool:
 def force_spectrum(F2, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Hann-windowed periodogram of the last ``n`` samples of ``F2`` (Hz, N^2/Hz), DC bin dropped.
 
-    The estimate :func:`kernels.squeal.metrics.spectrum_peak` takes the dominant frequency and the
-    tonality from (``scipy.signal.periodogram``, Hann window, mean removed).
+    The metrics' own estimate (:func:`kernels.squeal.metrics.spectrum`), whose peak is the dominant
+    frequency and the tonality.
     """
-    w = np.asarray(F2, float)[-n:]
-    f, P = signal.periodogram(w, fs=1.0 / dt, window="hann", detrend="constant")
-    return f[1:], P[1:]
+    from kernels.squeal.metrics import spectrum  # noqa: PLC0415
+    return spectrum(F2, dt, n)
 
 
 def _physical(ds: xr.Dataset) -> list[str]:

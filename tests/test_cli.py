@@ -55,7 +55,7 @@ def test_demo_end_to_end_equals_direct_kernel_calls(demo):
     assert rc == 0
     spec = load_spec("demo")
     ds = xr.open_zarr(store).load()  # xarray alone opens it
-    assert ds.sizes["case"] == len(spec.cases()) == 16
+    assert ds.sizes["case"] == len(spec.cases()) == 84
     assert sorted(_str(ds.case_key.values)) == sorted(case_key(c) for c in spec.cases())
     assert (ds.status.values == st.DONE).all(), _str(ds.reason.values)
     import kernels.batch.simulate as kb
@@ -78,7 +78,7 @@ def test_status_and_show(demo, capsys):
     capsys.readouterr()
     assert cli.main(["status", store]) == 0
     text = capsys.readouterr().out
-    assert "cases      16: 16 done, 0 failed, 0 pending" in text
+    assert "cases      84: 84 done, 0 failed, 0 pending" in text
     assert "spoint" in text and "fastsim" in text
     ds = xr.open_zarr(store)
     assert cli.main(["show", store, "--where", "mu=0.4", "gy=-0.01", "model=spoint"]) == 0
@@ -90,8 +90,8 @@ def test_status_and_show(demo, capsys):
     assert float(line.split()[1]) == pytest.approx(float(ds.L_F2.values[k]), rel=1e-5)
     assert cli.main(["show", store, "--case", str(k)]) == 0
     assert capsys.readouterr().out == text
-    assert cli.main(["show", store, "--where", "mu=0.4"]) == 2
-    assert "matches 4 cases" in capsys.readouterr().err
+    assert cli.main(["show", store, "--where", "mu=0.4"]) == 0  # a table of the 12 matches
+    assert capsys.readouterr().out.startswith("12 cases match --where mu=0.4")
     assert cli.main(["show", store, "--where", "mue=0.4"]) == 2
     assert "--where 'mue=0.4' is not allowed" in capsys.readouterr().err
 

@@ -27,11 +27,12 @@ def test_shipped_specs_parse_and_expand():
     demo = load_spec("demo")
     cases = demo.cases()
     spoint = [c for c in cases if c.model == "spoint"]
-    assert sorted({c.mu for c in spoint}) == [0.3, 0.4, 0.5]
-    assert sorted({c.gy for c in spoint}) == [-0.03, -0.02, -0.01, 0.0]
-    assert len(spoint) == 12
+    assert sorted({c.mu for c in spoint}) == [0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6]
+    assert sorted({c.gy for c in spoint}) == [-0.03, -0.025, -0.02, -0.015, -0.0125, -0.01, -0.0075,
+                                              -0.005, -0.0025, 0.0]
+    assert len(spoint) == 80
     fastsim = [(c.mu, c.gy) for c in cases if c.model == "fastsim"]
-    assert sorted(fastsim) == [(0.3, -0.03), (0.3, -0.01), (0.5, -0.03), (0.5, -0.01)]
+    assert sorted(fastsim) == [(0.4, -0.03), (0.4, -0.01), (0.5, -0.03), (0.5, -0.01)]
     assert all(c.duration == demo.duration for c in cases)
     assert len({case_key(c) for c in cases}) == len(cases)
 

@@ -63,11 +63,16 @@ def lateral_force_level(F2, n: int = N_WINDOW) -> float:
         return float(20.0 * np.log10(rms))
 
 
+def spectrum(F2, dt: float, n: int = N_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-windowed periodogram of ``F2`` over the last ``n`` samples, mean removed, DC bin dropped:
+    (frequencies in Hz, power spectral density in N^2/Hz); ``scipy.signal.periodogram``."""
+    f, P = signal.periodogram(_window(F2, n), fs=1.0 / dt, window="hann", detrend="constant")
+    return f[1:], P[1:]
+
+
 def spectrum_peak(F2, dt: float, n: int = N_WINDOW) -> tuple[float, float]:
-    """(dominant frequency in Hz, tonality in dB) of ``F2`` over the last ``n`` samples."""
-    w = _window(F2, n)
-    f, P = signal.periodogram(w, fs=1.0 / dt, window="hann", detrend="constant")
-    P, f = P[1:], f[1:]
+    """(dominant frequency in Hz, tonality in dB) of ``F2`` over the last ``n`` samples (:func:`spectrum`)."""
+    f, P = spectrum(F2, dt, n)
     k = int(np.argmax(P))
     med = np.median(P)
     if P[k] <= 0.0:

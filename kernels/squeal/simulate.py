@@ -18,6 +18,8 @@ Conventions (one place for all models):
 
 from __future__ import annotations
 
+import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,8 +29,12 @@ from ..dynamics.greens import RecursiveConvolution
 from .metrics import N_WINDOW, count_openings, window_metrics
 from ..contact.global_friction import check_friction, friction_curve_for
 from ..errors import ContactSolveError
-from ..params import MODELS, Case
+from ..params import KMH, MODELS, Case
 from ..registry import CONTACT_MODELS, load
+
+log = logging.getLogger(__name__)
+#: fraction of a case's steps between two progress records
+LOG_EVERY = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +89,9 @@ def _run(case: Case, stepper, dyn: Dynamics, friction) -> TimeHistory:
     chi_w = np.empty((n, 2))
     chi_r = np.empty((n, 2))
     full_slip = np.empty(n, bool)
+    # case-by-case models (CONTACT: minutes per case) report at INFO, the rest at DEBUG
+    level = logging.INFO if CONTACT_MODELS[case.model].batch is None else logging.DEBUG
+    every, t0 = max(int(n * LOG_EVERY), 1), time.perf_counter()
     for k in range(n):
         h = conv_w.history() + conv_r.history()
         try:
@@ -94,6 +103,11 @@ def _run(case: Case, stepper, dyn: Dynamics, friction) -> TimeHistory:
             dF = dF + np.array([case.seed_force, 0.0])
         chi_w[k] = conv_w.step(dF)
         chi_r[k] = conv_r.step(dF)
+        if (k + 1) % every == 0 and log.isEnabledFor(level):
+            el = time.perf_counter() - t0
+            log.log(level, "%s mu = %g, gy = %g, %.4g km/h: step %d/%d (%.0f %%), %.1f s, about %.0f s left",
+                    case.model, case.mu, case.gy, case.speed / KMH, k + 1, n, 100.0 * (k + 1) / n, el,
+                    el * (n - k - 1) / (k + 1))
     return TimeHistory(case, case.model, np.arange(n) * case.dt, F[:, 0], F[:, 1], F[:, 2], S[:, 0], S[:, 1],
                        chi_w, chi_r, full_slip, F[:, 2] <= 0.0, friction, stepper.extra())
 
