@@ -27,7 +27,7 @@ def real(name: str, value, *, lo: float | None = None, hi: float | None = None,
         x = float(value)
     except (TypeError, ValueError):
         _fail(name, value, "must be a real number")
-    if isinstance(value, bool) or not math.isfinite(x):
+    if isinstance(value, (bool, np.bool_)) or not math.isfinite(x):
         _fail(name, value, "must be a finite real number")
     lo_txt = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
     hi_txt = "" if hi is None else (f"< {hi:g}" if hi_open else f"<= {hi:g}")
@@ -85,3 +85,46 @@ def array(name: str, value, *, shape: tuple | None = None, dtype=float, finite: 
             raise ValueError(f"{name} has entries {a[bad][:3]!r} {'>=' if hi_open else '>'} {hi:g}; "
                              f"all must be {'<' if hi_open else '<='} {hi:g}")
     return a
+
+
+class ExpensiveRunWarning(UserWarning):
+    """A call that will run for minutes or more (its message gives the estimate)."""
+
+
+#: rough wall seconds per time step, on one core, of the models that run case by case in numpy
+#: (README benchmarks, default contact: CONTACT 4-16 ms, steady FASTSIM 0.3-0.6 ms per step)
+STEP_SECONDS = {"contact": 10e-3, "fastsim-steady": 0.5e-3}
+
+
+def warn_expensive(cases, model: str, threshold_s: float = 60.0) -> float | None:
+    r"""Warn (:class:`ExpensiveRunWarning`) before a case-by-case numpy model runs for long.
+
+    The estimate is :math:`t \approx t_\mathrm{step} \sum_k n_k` with :math:`n_k` the time steps of
+    case k and :math:`t_\mathrm{step}` from :data:`STEP_SECONDS` (measured, ``benchmarks/``).
+
+    Parameters
+    ----------
+    cases : sequence of kernels.Case
+    model : str
+        The model they run with; models not in :data:`STEP_SECONDS` (the Taichi batch models) are
+        never warned about.
+    threshold_s : float
+        Warn when the estimate exceeds this, s.
+
+    Returns
+    -------
+    float or None
+        The estimate, s (None for a model without one).
+    """
+    per = STEP_SECONDS.get(model)
+    if per is None:
+        return None
+    steps = sum(int(c.n_steps) for c in cases)
+    est = per * steps
+    if est > threshold_s:
+        import warnings  # noqa: PLC0415
+        warnings.warn(f"model {model!r}: {len(cases)} cases, {steps} time steps run one by one in numpy, "
+                      f"about {est / 60:.0f} min on one core (~{per * 1e3:g} ms per step); a sweep "
+                      "(`squeal sweep`) spreads them over dask workers, and the batch models (spoint, "
+                      "fastsim) run thousands of cases in seconds", ExpensiveRunWarning, stacklevel=3)
+    return est

@@ -59,9 +59,11 @@ class Material:
     rho: float = _field(7860.0, "kg/m3", "density of wheel and rail")
 
     def __post_init__(self):
-        v.positive("Material.E", self.E)
+        # physical ranges of wheel and rail materials (steels: ~210 GPa, ~7800 kg/m^3), so a unit slip
+        # (GPa for Pa, g/cm^3 for kg/m^3) fails here instead of as an unsolvable case
+        v.real("Material.E", self.E, lo=1e9, hi=1e12)
         v.real("Material.nu", self.nu, lo=0.0, hi=0.5, hi_open=True)
-        v.positive("Material.rho", self.rho)
+        v.real("Material.rho", self.rho, lo=1e3, hi=2e4)
         _floats(self)
 
     @property
@@ -93,8 +95,9 @@ class ContactGeometry:
     wheel_profile_radius: float = _field(math.inf, "m", "wheel tread transverse radius")
 
     def __post_init__(self):
-        v.positive("ContactGeometry.wheel_radius", self.wheel_radius)
-        v.positive("ContactGeometry.rail_crown_radius", self.rail_crown_radius)
+        # up to roller-rig sizes; a rail crown flatter than 100 m is a flat head (wheel_profile_radius inf)
+        v.real("ContactGeometry.wheel_radius", self.wheel_radius, lo=0.0, lo_open=True, hi=5.0)
+        v.real("ContactGeometry.rail_crown_radius", self.rail_crown_radius, lo=0.0, lo_open=True, hi=100.0)
         if not (self.wheel_profile_radius == math.inf or self.wheel_profile_radius > 0):
             v.real("ContactGeometry.wheel_profile_radius", self.wheel_profile_radius, lo=0.0, lo_open=True)
         if self.B <= 0:
@@ -181,22 +184,29 @@ class Case:
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
 
     def __post_init__(self):
-        v.positive("Case.speed", self.speed)
-        v.positive("Case.dx", self.dx)
-        v.positive("Case.preload", self.preload)
+        # physical ranges: a value outside them is a unit slip or a typo, and would otherwise fail (or
+        # run for days) only after the sweep started
+        v.real("Case.speed", self.speed, lo=0.0, lo_open=True, hi=150.0)  # m/s: 540 km/h
+        # a step longer than about half the default contact (2a = 10.5 mm) cannot resolve it
+        v.real("Case.dx", self.dx, lo=1e-6, hi=5e-3)
+        v.real("Case.preload", self.preload, lo=0.0, lo_open=True, hi=1e6)  # N: 5x a heavy-haul wheel load
         v.real("Case.gx", self.gx, lo=-1.0, hi=1.0)
         v.real("Case.gy", self.gy, lo=-1.0, hi=1.0)
-        v.real("Case.gw", self.gw)
-        v.real("Case.mu", self.mu, lo=0.0, hi=2.0)
-        v.positive("Case.duration", self.duration)
+        v.real("Case.gw", self.gw, lo=-50.0, hi=50.0)  # 1/m: flange contact gives ~2.5
+        # mu = 0: no creep force, no friction curve to derive
+        v.real("Case.mu", self.mu, lo=0.0, lo_open=True, hi=2.0)
+        # s: a minute of curving at 50 km/h is 830 m of curve; the step count has its own cap in sweeps
+        v.real("Case.duration", self.duration, lo=0.0, lo_open=True, hi=60.0)
         v.choice("Case.model", self.model, MODELS)
         # the tread of the default wheel profile (kernels.dynamics.wheel_profile.WheelProfile().tread)
         v.real("Case.contact_offset", self.contact_offset, lo=-0.065, hi=0.035)
         # half the head width of the default rail section (kernels.dynamics.rail_section.RailSection().head_width)
         v.real("Case.rail_contact_offset", self.rail_contact_offset, lo=-0.035, hi=0.035)
         v.choice("Case.rail_model", self.rail_model, RAIL_MODELS)
-        v.positive("Case.tangential_stiffness_factor", self.tangential_stiffness_factor)
-        v.real("Case.seed_force", self.seed_force)
+        v.real("Case.tangential_stiffness_factor", self.tangential_stiffness_factor, lo=0.0, lo_open=True,
+               hi=10.0)
+        # a perturbation, not a load: at most the preload
+        v.real("Case.seed_force", self.seed_force, lo=-float(self.preload), hi=float(self.preload))
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
