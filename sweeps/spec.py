@@ -1,8 +1,14 @@
 """Sweep specifications: TOML files naming a grid of :class:`kernels.Case` parameters.
 
-A spec is parsed with :mod:`tomllib` and checked completely -- keys, types, ranges, and every expanded
-case through :class:`kernels.Case` itself -- before any work starts, so a typo fails in a second, not
-after an hour of simulation. Every error is a ``ValueError`` that names the file, the key and the value.
+A spec is parsed with :mod:`tomllib` and checked completely -- keys, types, ranges, the size of the
+grid (before it is expanded) and every expanded case through :class:`kernels.Case` itself -- before any
+work starts, so a typo fails in a second, not after an hour of simulation. Every error is a
+``ValueError`` that names the file, the key and the value; a value that is allowed but implausible
+(a speed above 200 km/h ...) gives an :class:`ImplausibleValueWarning`.
+
+Units: SI everywhere, as in :class:`kernels.Case`; ``speed_kmh`` (km/h) may stand for ``speed`` (m/s)
+in ``[axes]``, ``[fixed]`` and ``[[reference]]`` selections. It is converted with
+``kernels.params.KMH``, so 50 km/h is bit for bit the default case's speed.
 
 Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
 
@@ -13,7 +19,8 @@ Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
     [axes]                                 # the grid: product of all axes, in this order
     mu = [0.3, 0.4, 0.5]                   # a list ...
     gy = {start = 0.0, stop = -0.03, num = 4}     # ... or an inclusive linspace ...
-    speed = {start = 10.0, stop = 20.0, step = 5.0}  # ... or an inclusive arange
+    speed_kmh = {start = 30.0, stop = 70.0, step = 20.0}  # ... or an inclusive arange
+                                           # (speed_kmh: km/h, stored as speed in m/s)
 
     [fixed]                                # Case fields held constant (defaults: kernels.default_case)
     model = "spoint"
@@ -30,6 +37,8 @@ Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
     duration = 0.5                         # simulated time of every case, s
     tail = 0                               # F2/F3 samples kept at the end of every case
     chunk = 64                             # cases per store chunk (and per Taichi batch)
+    max_cases = 100000                     # refuse larger sweeps (raise it to run one on purpose)
+    max_steps = 1000000                    # refuse cases of more time steps (likewise)
 
     [metrics]                              # analysis window and squeal thresholds (kernels defaults)
     window = 1000
@@ -51,9 +60,15 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+import warnings
+
 import numpy as np
 
-from kernels.params import case_key
+from kernels.params import KMH, case_key
+
+
+class ImplausibleValueWarning(UserWarning):
+    """A spec value that Case allows but that is unlikely to be meant (a unit slip?)."""
 
 
 def _case_fields() -> tuple[tuple, tuple, tuple]:
@@ -81,10 +96,24 @@ def _case_fields() -> tuple[tuple, tuple, tuple]:
 #: ([fixed] may set them as tables of numbers)
 NUMERIC_FIELDS, STRING_FIELDS, TABLE_FIELDS = _case_fields()
 SECTIONS = ("sweep", "axes", "fixed", "reference", "run", "metrics")
-RUN_KEYS = ("duration", "tail", "chunk")
+RUN_KEYS = ("duration", "tail", "chunk", "max_cases", "max_steps")
 METRIC_KEYS = ("window", "squeal_level_db", "squeal_tonality_db")
 REFERENCE_KEYS = ("model", "duration", "cases")
 DEFAULT_CHUNK = 64
+#: spec keys in other units: key -> (Case field, factor to SI)
+UNIT_KEYS = {"speed_kmh": ("speed", KMH)}
+#: default caps on the sweep size ([run] max_cases, max_steps): 100 000 SPOINT cases of 0.5 s are
+#: about 7 min of kernels on 2 cores, one CONTACT case of 10^6 steps about 3 h
+MAX_CASES = 100_000
+MAX_STEPS = 1_000_000
+#: (field, lo, hi, why): values outside are allowed but warned about (ImplausibleValueWarning)
+PLAUSIBLE = (
+    ("speed", 0.0, 200.0 * KMH, "curve squeal is a problem of tight curves, run below 200 km/h"),
+    ("mu", 0.0, 1.0, "dry wheel/rail friction is 0.2..0.7"),
+    ("gy", -0.1, 0.1, "lateral creepage in curves is a few percent"),
+    ("gx", -0.1, 0.1, "longitudinal creepage in curves is a few percent"),
+    ("preload", 1e3, 250e3, "wheel loads are 20..200 kN"),
+)
 
 
 @dataclass(frozen=True)
@@ -129,6 +158,9 @@ class Spec:
         Analysis window of the metrics, samples (kernels default: 1000, the paper's n).
     squeal_level_db, squeal_tonality_db : float
         Squeal verdict thresholds.
+    max_cases, max_steps : int
+        Caps on the number of cases and on the time steps of one case ([run], checked before the grid
+        is expanded).
     """
 
     name: str
@@ -144,6 +176,8 @@ class Spec:
     window: int
     squeal_level_db: float
     squeal_tonality_db: float
+    max_cases: int = MAX_CASES
+    max_steps: int = MAX_STEPS
 
     @property
     def hash(self) -> str:
@@ -212,26 +246,43 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         err.fail("sweep", "name", name, "use letters, digits, '_', '-', '.' only")
     description = _string(err, "sweep", "description", sweep.get("description", ""))
 
-    axes_doc = _table(err, doc, "axes", required=True)
-    if not axes_doc:
-        err.fail("", "axes", axes_doc, "give at least one axis, e.g. mu = [0.3, 0.4]")
-    err.unknown("axes", axes_doc, NUMERIC_FIELDS + STRING_FIELDS)
-    axes = {k: _axis(err, k, v) for k, v in axes_doc.items()}
-
-    fixed_doc = _table(err, doc, "fixed")
-    err.unknown("fixed", fixed_doc, NUMERIC_FIELDS + STRING_FIELDS + TABLE_FIELDS)
-    fixed = {}
-    for k, v in fixed_doc.items():
-        if k in axes:
-            err.fail("fixed", k, v, f"{k} is also an axis; set it in [axes] or [fixed], not both")
-        fixed[k] = _fixed_value(err, k, v)
-
+    # [run] first: its caps bound the work of expanding the axes
     run = _table(err, doc, "run")
     err.unknown("run", run, RUN_KEYS)
     duration = _number(err, "run", "duration", run.get("duration", _case_default("duration")), lo=0.0,
                        lo_open=True)
     tail = _integer(err, "run", "tail", run.get("tail", 0), lo=0)
     chunk = _integer(err, "run", "chunk", run.get("chunk", DEFAULT_CHUNK), lo=1)
+    max_cases = _integer(err, "run", "max_cases", run.get("max_cases", MAX_CASES), lo=1)
+    max_steps = _integer(err, "run", "max_steps", run.get("max_steps", MAX_STEPS), lo=2)
+
+    axes_doc = _table(err, doc, "axes", required=True)
+    if not axes_doc:
+        err.fail("", "axes", axes_doc, "give at least one axis, e.g. mu = [0.3, 0.4]")
+    err.unknown("axes", axes_doc, NUMERIC_FIELDS + STRING_FIELDS + tuple(UNIT_KEYS))
+    axes, written = {}, {}
+    for k, v in axes_doc.items():
+        name_, factor = UNIT_KEYS.get(k, (k, 1.0))
+        if name_ in axes:
+            err.fail("axes", k, v, f"{name_} is already an axis (as {written[name_]}); give it once")
+        axes[name_], written[name_] = _axis(err, k, v, max_cases, factor), k
+    size = math.prod(len(a) for a in axes.values())
+    if size > max_cases:
+        shape = " x ".join(f"{written[k]} {len(a)}" for k, a in axes.items())
+        err.fail("", "axes", {written[k]: len(a) for k, a in axes.items()},
+                 f"the grid ({shape}) has {size} cases, more than [run] max_cases = {max_cases}; shrink "
+                 "the axes, or raise [run] max_cases to run a sweep that large on purpose")
+
+    fixed_doc = _table(err, doc, "fixed")
+    err.unknown("fixed", fixed_doc, NUMERIC_FIELDS + STRING_FIELDS + TABLE_FIELDS + tuple(UNIT_KEYS))
+    fixed = {}
+    for k, v in fixed_doc.items():
+        name_, factor = UNIT_KEYS.get(k, (k, 1.0))
+        if name_ in axes:
+            err.fail("fixed", k, v, f"{name_} is also an axis; set it in [axes] or [fixed], not both")
+        if name_ in fixed:
+            err.fail("fixed", k, v, f"{name_} is already set (as {written[name_]}); give it once")
+        fixed[name_], written[name_] = _fixed_value(err, k, v, factor), k
 
     metrics = _table(err, doc, "metrics")
     err.unknown("metrics", metrics, METRIC_KEYS)
@@ -246,12 +297,12 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         ref_doc = [ref_doc]
     if not isinstance(ref_doc, list) or not all(isinstance(r, dict) for r in ref_doc):
         err.fail("", "reference", ref_doc, "must be a table [reference] or tables [[reference]]")
-    references = tuple(_reference(err, i, r, axes) for i, r in enumerate(ref_doc))
+    references = tuple(_reference(err, i, r, axes, max_cases) for i, r in enumerate(ref_doc))
 
     spec = Spec(name=name, description=description, source=source, text=text, axes=axes, fixed=fixed,
                 references=references, duration=duration, tail=tail, chunk=chunk, window=window,
-                squeal_level_db=level, squeal_tonality_db=tonal)
-    _validate_cases(spec, err)
+                squeal_level_db=level, squeal_tonality_db=tonal, max_cases=max_cases, max_steps=max_steps)
+    _validate_cases(spec, err, written)
     return spec
 
 
@@ -330,8 +381,14 @@ def _clean(x: float) -> float:
     return float(f"{x:.12g}")
 
 
-def _axis(err, key, value) -> tuple:
-    """One axis: a list, or a range table {start, stop, num} / {start, stop, step} (stop included)."""
+def _axis(err, key, value, max_n: int, factor: float = 1.0) -> tuple:
+    """One axis: a list, or a range table {start, stop, num} / {start, stop, step} (stop included).
+
+    At most ``max_n`` values (checked before they are made); numbers are multiplied by ``factor``
+    (a unit key such as ``speed_kmh``) after the range is cleaned in the spec's own unit.
+    """
+    too_many = (f"more than [run] max_cases = {max_n} values; shrink the axis, or raise [run] "
+                "max_cases to run a sweep that large on purpose")
     if isinstance(value, dict):
         if key in STRING_FIELDS:
             err.fail("axes", key, value, "a string axis must be a list of strings")
@@ -342,23 +399,29 @@ def _axis(err, key, value) -> tuple:
         stop = _number(err, "axes", f"{key}.stop", value["stop"])
         if "num" in value:
             num = _integer(err, "axes", f"{key}.num", value["num"], lo=1)
+            if num > max_n:
+                err.fail("axes", f"{key}.num", num, too_many)
             vals = np.linspace(start, stop, num)
         else:
             step = _number(err, "axes", f"{key}.step", value["step"])
             if step == 0 or (stop - start) * step < 0:
                 err.fail("axes", f"{key}.step", step, f"must be non-zero and go from {start:g} to {stop:g}")
-            n = int(math.floor((stop - start) / step + 1e-9)) + 1
+            n = math.floor((stop - start) / step + 1e-9) + 1
+            if n > max_n:
+                err.fail("axes", f"{key}.step", step, f"gives {n} values from {start:g} to {stop:g}, {too_many}")
             vals = start + step * np.arange(n)
-        values = tuple(_clean(x) for x in vals)
+        values = tuple(_clean(x) * factor if factor != 1.0 else _clean(x) for x in vals)
     elif isinstance(value, list):
         if not value:
             err.fail("axes", key, value, "an axis needs at least one value")
+        if len(value) > max_n:
+            err.fail("axes", key, f"[{len(value)} values]", too_many)
         for x in value:
             if key in STRING_FIELDS and not isinstance(x, str):
                 err.fail("axes", key, value, f"every value must be a string (got {x!r})")
             if key in NUMERIC_FIELDS and (not _is_number(x) or not math.isfinite(x)):
                 err.fail("axes", key, value, f"every value must be a finite number (got {x!r})")
-        values = tuple(value) if key in STRING_FIELDS else tuple(float(x) for x in value)
+        values = tuple(value) if key in STRING_FIELDS else tuple(float(x) * factor for x in value)
     else:
         err.fail("axes", key, value, "must be a list or a range table {start, stop, num|step}")
     if len(set(values)) != len(values):
@@ -366,7 +429,7 @@ def _axis(err, key, value) -> tuple:
     return values
 
 
-def _fixed_value(err, key, value):
+def _fixed_value(err, key, value, factor: float = 1.0):
     if key in TABLE_FIELDS:
         from kernels.params import ContactGeometry, Material  # noqa: PLC0415
         cls = Material if key == "material" else ContactGeometry
@@ -386,45 +449,49 @@ def _fixed_value(err, key, value):
         return _string(err, "fixed", key, value)
     if not _is_number(value) or not math.isfinite(value):
         err.fail("fixed", key, value, "must be a finite number")
-    return float(value)
+    return float(value) * factor
 
 
-def _reference(err, i, doc, axes) -> Reference:
+def _reference(err, i, doc, axes, max_n) -> Reference:
     sec = f"reference {i}" if i else "reference"
-    err.unknown(sec, doc, REFERENCE_KEYS + tuple(axes))
+    aliases = {k: f for k, (f, _) in UNIT_KEYS.items() if f in axes}
+    err.unknown(sec, doc, REFERENCE_KEYS + tuple(axes) + tuple(aliases))
     model = _string(err, sec, "model", doc.get("model", "contact"))
     dur = doc.get("duration")
     dur = None if dur is None else _number(err, sec, "duration", dur, lo=0.0, lo_open=True)
 
     def on_grid(key, x):
-        ax = axes[key]
-        if key in STRING_FIELDS:
+        """The axis value that ``x`` (written as spec key ``key``) names."""
+        field_, factor = UNIT_KEYS.get(key, (key, 1.0))
+        ax = axes[field_]
+        shown = [_clean(a / factor) for a in ax] if factor != 1.0 else list(ax)
+        if field_ in STRING_FIELDS:
             if x not in ax:
-                err.fail(sec, key, x, f"not a value of the axis ({list(ax)})")
+                err.fail(sec, key, x, f"not a value of the axis ({shown})")
             return x
         if not _is_number(x):
             err.fail(sec, key, x, "must be a number")
-        hit = [a for a in ax if math.isclose(a, x, rel_tol=1e-9, abs_tol=1e-12)]
+        hit = [a for a in ax if math.isclose(a, x * factor, rel_tol=1e-9, abs_tol=1e-12)]
         if not hit:
-            err.fail(sec, key, x, f"not a value of the axis ({list(ax)})")
+            err.fail(sec, key, x, f"not a value of the axis ({shown})")
         return hit[0]
 
     select = {}
     for k, v in doc.items():
-        if k in axes:
-            vals = _axis(err, k, v) if isinstance(v, dict) else (v if isinstance(v, list) else [v])
+        if k in axes or k in aliases:
+            vals = _axis(err, k, v, max_n) if isinstance(v, dict) else (v if isinstance(v, list) else [v])
             if not vals:
                 err.fail(sec, k, v, "select at least one value")
-            select[k] = tuple(on_grid(k, x) for x in vals)
+            select[aliases.get(k, k)] = tuple(on_grid(k, x) for x in vals)
     points = []
     raw = doc.get("cases", [])
     if not isinstance(raw, list) or not all(isinstance(p, dict) for p in raw):
         err.fail(sec, "cases", raw, "must be a list of tables like {mu = 0.4, gy = -0.01}")
     for p in raw:
-        err.unknown(f"{sec}.cases", p, tuple(axes))
+        err.unknown(f"{sec}.cases", p, tuple(axes) + tuple(aliases))
         if not p:
             err.fail(sec, "cases", raw, "an empty point {} would select the whole grid")
-        points.append({k: on_grid(k, x) for k, x in p.items()})
+        points.append({aliases.get(k, k): on_grid(k, x) for k, x in p.items()})
     return Reference(model=model, select=select, points=tuple(points), duration=dur)
 
 
@@ -477,8 +544,11 @@ def _expand(spec):
     return cases
 
 
-def _validate_cases(spec, err):
-    """Build every case once; name the section/key of a value Case refuses."""
+def _validate_cases(spec, err, written):
+    """Build every case once; name the section/key of a value Case refuses (as the spec wrote it:
+    ``written`` maps a Case field to its spec key, e.g. speed -> speed_kmh); cap the step count and
+    the number of cases; warn once per field about implausible values."""
+    n_total, seen = 0, {name: set() for name, *_ in PLAUSIBLE}
     for ref_i, ref in enumerate((None,) + spec.references):
         n_sel = 0
         for point in _grid(spec):
@@ -486,24 +556,60 @@ def _validate_cases(spec, err):
                 continue
             n_sel += 1
             try:
-                case, where, kw = _build(spec, point, ref)
+                case = _build(spec, point, ref)[0]
             except ValueError as e:
                 m = re.search(r"Case\.(\w+)", str(e))
                 field = m.group(1) if m else None
                 sec = _where_of(spec, field, ref, ref_i)
-                at = ", ".join(f"{k}={v!r}" for k, v in point.items())
-                raise ValueError(f"{spec.source}: [{sec}] {field} = {_value_of(spec, field, point, ref)!r} "
-                                 f"is not allowed (case {at}): {e}") from None
+                at = ", ".join(_shown(written, k, v) for k, v in point.items())
+                shown = _shown(written, field, _value_of(spec, field, point, ref)).replace("=", " = ", 1)
+                raise ValueError(f"{spec.source}: [{sec}] {shown} is not allowed (case {at}): {e}") from None
             if case.n_steps < spec.window:
                 sec = "reference" if ref is not None and ref.duration is not None else "run"
                 err.fail(sec, "duration", case.duration,
                          f"{case.n_steps} time steps at speed {case.speed:g} m/s, fewer than the "
                          f"{spec.window}-sample analysis window ([metrics] window); simulate at least "
                          f"{spec.window * case.dt:.4g} s")
+            if case.n_steps > spec.max_steps:
+                sec = "reference" if ref is not None and ref.duration is not None else "run"
+                err.fail(sec, "duration", case.duration,
+                         f"{case.n_steps} time steps (duration / (dx / speed), dx = {case.dx:g} m, speed = "
+                         f"{case.speed:g} m/s), more than [run] max_steps = {spec.max_steps}; shorten it, or "
+                         "raise [run] max_steps to run cases that long on purpose")
             if spec.tail > case.n_steps:
                 err.fail("run", "tail", spec.tail, f"longer than the {case.n_steps} time steps of a case")
+            for name in seen:
+                seen[name].add(getattr(case, name))
         if ref is not None and n_sel == 0:
             err.fail(_where_of(spec, None, ref, ref_i), "cases", ref.points, "selects no grid point")
+        n_total += n_sel
+    if n_total > spec.max_cases:
+        err.fail("run", "max_cases", spec.max_cases,
+                 f"the grid and its [[reference]] subsets have {n_total} cases; shrink them, or raise "
+                 "[run] max_cases to run a sweep that large on purpose")
+    for name, lo, hi, why in PLAUSIBLE:
+        key, factor = _written(written, name)
+        odd = sorted(_clean(x / factor) for x in seen[name] if not lo <= x <= hi)
+        if odd:
+            lo_w, hi_w = _clean(lo / factor), _clean(hi / factor)
+            unit = {"speed": " m/s" if factor == 1.0 else " km/h", "preload": " N"}.get(name, "")
+            hint = "; a speed in km/h is written speed_kmh" if key == "speed" else ""
+            warnings.warn(f"{spec.source}: {key} = {odd[:5]} is outside {lo_w:g}..{hi_w:g}{unit}, which is "
+                          f"implausible: {why}{hint}", ImplausibleValueWarning, stacklevel=3)
+
+
+def _written(written, field):
+    """(spec key, factor to SI) of Case field ``field`` as the spec wrote it."""
+    key = written.get(field, field)
+    return key, UNIT_KEYS.get(key, (field, 1.0))[1]
+
+
+def _shown(written, field, value) -> str:
+    """``key=value`` of a Case field in the spec's own key and unit (speed_kmh=50.0, not speed=13.9)."""
+    key, factor = _written(written, field)
+    if factor != 1.0 and _is_number(value):
+        value = _clean(value / factor)
+    return f"{key}={value!r}"
 
 
 def _where_of(spec, field, ref, ref_i):
