@@ -3,9 +3,15 @@
 Folder: ``$CURVE_SQUEAL_CACHE`` or ``~/.cache/curve-squeal``. Entries are ``.npz`` files named by a hash
 of their inputs *and of the source of the code that computes them* -- the module of the function that
 builds the entry and every ``kernels`` module it imports, transitively (:func:`code_hash`) -- so a code
-change never serves a stale result. Writes go through a temporary file and an atomic rename, so
-concurrent workers computing the same entry are safe. The cache is an optimisation only: an unreadable
-or unwritable folder costs the recomputation, never a wrong answer.
+change never serves a stale result. Every entry also carries a SHA-256 of its arrays (:func:`content_hash`),
+checked on load: an entry changed or damaged on disk is recomputed, with a :class:`CacheWarning`.
+Writes go through a temporary file and an atomic rename, so concurrent workers computing the same entry
+are safe. The cache is an optimisation only: an unreadable or unwritable folder costs the
+recomputation, never a wrong answer.
+
+Entries are computed on one BLAS thread (``threadpoolctl``): LAPACK's results depend on its thread
+count at round-off, and an entry must not depend on which process (a 2-thread coordinator, a 1-thread
+dask worker) happened to compute it first, so that a cold and a warm cache give bitwise equal results.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import importlib.util
 import inspect
 import json
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -24,6 +31,10 @@ import numpy as np
 
 #: the package whose modules count as code of a cache entry
 PACKAGE = "kernels"
+
+
+class CacheWarning(RuntimeWarning):
+    """A cache entry was unusable (changed or damaged on disk) and is recomputed."""
 
 
 def cache_dir() -> Path:
@@ -80,26 +91,48 @@ def code_hash(fn: Callable) -> str:
     return h.hexdigest()[:16]
 
 
+def content_hash(data: dict) -> str:
+    """SHA-256 of a dict of arrays: names, dtypes, shapes and bytes, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(data):
+        a = np.ascontiguousarray(data[name])
+        h.update(json.dumps([name, a.dtype.str, list(a.shape)]).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def npz_cached(kind: str, key, build: Callable[[], dict], code: Callable) -> dict:
-    """Arrays ``build()`` returns, read from the cache when an entry for ``(kind, key, code)`` exists.
+    """Arrays ``build()`` returns, read from the cache when a sound entry for ``(kind, key, code)`` exists.
 
     ``key`` must have a deterministic ``repr`` (numbers, strings, frozen dataclasses); ``code`` is the
     function that computes the entry (its module's import closure is part of the key, :func:`code_hash`).
+    An entry whose arrays no longer match their stored :func:`content_hash` (or that cannot be read) is
+    recomputed with a :class:`CacheWarning`. ``build`` runs on one BLAS thread.
     """
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
     text = json.dumps([kind, repr(key), code_hash(code)])
     path = cache_dir() / f"{kind}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
     if path.is_file():
+        why = None
         try:
             with np.load(path) as f:
                 if str(f["__key__"]) == text:
-                    return {k: f[k] for k in f.files if k != "__key__"}
-        except (OSError, ValueError, KeyError):
-            pass
-    data = build()
+                    data = {k: f[k] for k in f.files if k not in ("__key__", "__sha256__")}
+                    if "__sha256__" in f.files and str(f["__sha256__"]) == content_hash(data):
+                        return data
+                    why = "its arrays do not match their content hash"
+        except (OSError, ValueError, KeyError, EOFError) as e:  # a truncated or foreign file
+            why = f"it cannot be read ({type(e).__name__}: {e})"
+        if why:
+            warnings.warn(f"cache entry {path} is unusable: {why}; recomputing it", CacheWarning,
+                          stacklevel=2)
+    with threadpool_limits(1):
+        data = build()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez(tmp, __key__=np.asarray(text), **data)
+        np.savez(tmp, __key__=np.asarray(text), __sha256__=np.asarray(content_hash(data)), **data)
         os.replace(tmp, path)
     except OSError:
         pass
