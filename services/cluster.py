@@ -10,26 +10,64 @@ import contextlib
 import os
 
 
+def security(ca_file: str | None = None, cert: str | None = None, key: str | None = None):
+    """A ``distributed.Security`` for TLS to a remote scheduler, or None for dask's configuration.
+
+    Dask pickles task arguments across the wire, so a scheduler outside this machine should be reached
+    over TLS (``tls://`` addresses) with client certificates. Without arguments dask's own configuration
+    applies (``distributed.comm.tls.*``, e.g. ``DASK_DISTRIBUTED__COMM__TLS__CA_FILE``).
+
+    Parameters
+    ----------
+    ca_file : str
+        PEM file of the certificate authority that signed the scheduler's certificate.
+    cert, key : str
+        PEM files of this client's certificate and private key (``key`` may be omitted when ``cert``
+        holds both).
+
+    Raises
+    ------
+    ValueError
+        A named file does not exist, or a certificate is given without a CA (or the reverse).
+    """
+    if not (ca_file or cert or key):
+        return None
+    from pathlib import Path  # noqa: PLC0415
+    for flag, path in (("--tls-ca-file", ca_file), ("--tls-cert", cert), ("--tls-key", key)):
+        if path and not Path(path).is_file():
+            raise ValueError(f"{flag} {path!r} is not allowed: no such file")
+    if not (ca_file and cert):
+        raise ValueError("--tls-ca-file and --tls-cert go together (and --tls-key unless the certificate "
+                         "file holds the key): TLS needs the CA to check the scheduler and a client "
+                         "certificate to show it")
+    from distributed.security import Security  # noqa: PLC0415
+    return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key, require_encryption=True)
+
+
 @contextlib.contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None):
+def dask_client(scheduler: str | None = None, workers: int | None = None, security=None):
     """Yield a ``distributed.Client``; close it (and any cluster started here) on exit.
 
     Parameters
     ----------
     scheduler : str, optional
-        Address of a running scheduler, e.g. ``tcp://10.0.0.5:8786``. Default: start a LocalCluster.
+        Address of a running scheduler, e.g. ``tls://10.0.0.5:8786``. Default: start a LocalCluster.
     workers : int, optional
         Worker processes of the LocalCluster (default: the CPU count). Ignored with ``scheduler``.
+    security : distributed.Security, optional
+        TLS credentials for ``scheduler`` (:func:`security`); the LocalCluster needs none (it listens
+        on 127.0.0.1 only).
     """
     import dask  # noqa: PLC0415
     from distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout="20s")
-        except OSError as e:
+            client = Client(scheduler, timeout="20s", security=security)
+        except (OSError, TimeoutError) as e:
             raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there "
-                             f"({e}); start one with `dask scheduler` or leave --scheduler out") from None
+                             f"({type(e).__name__}: {e}); start one with `dask scheduler` (with TLS: give "
+                             "--tls-ca-file/--tls-cert/--tls-key) or leave --scheduler out") from None
         with client:
             yield client
         return

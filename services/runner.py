@@ -110,7 +110,10 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
         if name in settings:
             kw[arg] = settings[name]
     if friction:
-        kw["friction"] = lambda c: friction[c.friction_key]
+        from kernels import friction_curve_for  # noqa: PLC0415
+        # a case whose curve the sweep could not derive tries again, and fails with the SolveError
+        kw["friction"] = lambda c: friction[c.friction_key] if c.friction_key in friction \
+            else friction_curve_for(c)
     try:
         out = _simulate_batch_fn()(list(cases), model, **kw)
         reason = np.array([str(r) for r in out["reason"]], dtype=object)
@@ -138,8 +141,14 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
 def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
               workers: int | None = None, threads: int | None = None, extend: bool = False,
               retry_failed: bool = False, progress=sys.stderr,
-              storage_options: dict | None = None) -> RunSummary:
+              storage_options: dict | None = None, security=None) -> RunSummary:
     """Run (or resume, or extend) a sweep into a store.
+
+    Before any work: the spec is validated, the store path checked (:func:`services.store.check_target`;
+    a local path made absolute, so workers elsewhere write the same store) and the store's writer lock
+    taken (:mod:`services.lock`: a second writer is refused). On a store that exists, damaged result
+    chunks (:func:`services.store.verify`) are set pending and recomputed; an uncommitted store (a
+    creation killed before its commit) is created again.
 
     Parameters
     ----------
@@ -161,20 +170,26 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
         Where the progress lines go.
     storage_options : dict, optional
         fsspec options of the store URL (e.g. ``{"endpoint_url": ...}`` for S3).
+    security : distributed.Security, optional
+        TLS credentials for ``scheduler`` (:func:`services.cluster.security`).
 
     Raises
     ------
     ValueError
-        Bad spec, or a store that belongs to another spec (without ``extend``) -- before anything is
-        written.
+        Bad spec, bad store path, or a store that belongs to another spec (without ``extend``) --
+        before anything is written; :class:`services.lock.StoreLocked` (a ValueError) when another
+        sweep writes the store; :class:`services.store.StoreDamaged` for damage a resume cannot repair.
     """
     from kernels.params import case_key  # noqa: PLC0415
     from sweeps.spec import Spec, load_spec  # noqa: PLC0415
+
+    from . import lock as lk  # noqa: PLC0415
     t_all = time.perf_counter()
     tm = defaultdict(float)
     spec = spec if isinstance(spec, Spec) else load_spec(spec)
-    url = store or f"{spec.name}.zarr"
+    url = st.resolve_url(store or f"{spec.name}.zarr")
     so = storage_options
+    st.check_target(url, so)
     t = time.perf_counter()
     cases = plan(spec.cases())
     tm["plan"] = time.perf_counter() - t
@@ -183,12 +198,15 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
     ctx = contextlib.nullcontext(None)
     if scheduler:
         from .cluster import dask_client  # noqa: PLC0415
-        ctx = dask_client(scheduler)
-    with ctx as client:
-        writer = _Writer(tm)
+        ctx = dask_client(scheduler, security=security)
+    with lk.writer_lock(url, so) as lock, ctx as client:
+        if lock.taken_over:
+            _note(f"took over the lock of {url} left by {lk._describe(lock.taken_over)}, which is gone")
+        if client is not None:
+            _check_workers_see(client, url, so, lock.token)
+        writer = _Writer(tm, lock)
         try:
-            fresh = not st.exists(url, so)
-            if fresh:
+            if st.state(url, so) != "committed":
                 n, chunk, store_cases = len(cases), spec.chunk, cases
                 status = np.zeros(n, np.int8)
                 friction = _friction_curves(cases, client, tm)
@@ -199,21 +217,33 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                     writer.drain()  # the tasks write into the store: it must exist first
             else:
                 t = time.perf_counter()
-                extended = _adopt(url, spec, cases, extend, so)
+                info = st.sweep_info(st.open_dataset(url, so, load=False))
+                if info.spec_hash != spec.hash and not extend:
+                    raise ValueError(
+                        f"{spec.source}: store {url!r} holds sweep {info.spec_name!r} made from a "
+                        f"different spec (spec_hash {str(info.spec_hash)[:12]}..., this spec "
+                        f"{spec.hash[:12]}...); rerun with --extend to add this spec's new cases to it, or "
+                        "choose another --store")
+                _repair(url, so)
                 ds = st.open_dataset(url, so)
-                n, chunk = ds.sizes["case"], st.sweep_info(ds).chunk_size
+                if info.spec_hash != spec.hash:
+                    st.check_extend(ds, spec, url)
                 by_key = {case_key(c): c for c in cases}
-                keys = [str(k) for k in np.asarray(ds.case_key.values, dtype=object).tolist()]
+                keys = st.values(ds, "case_key").tolist()
                 store_cases = [by_key.get(k) or st.case_of(ds, i) for i, k in enumerate(keys)]
-                status = np.asarray(ds.status.values).copy()
                 friction = (st.friction_curves(ds), np.asarray(ds.friction_curve.values))
                 tm["store_open"] = time.perf_counter() - t
-                if extended:
-                    friction = _friction_curves(store_cases, client, tm)
+                if info.spec_hash != spec.hash:
+                    have = set(keys)
+                    new = [c for c in cases if case_key(c) not in have]
+                    friction = _extend_friction(store_cases, *friction, new, client, tm)
                     t = time.perf_counter()
-                    st.write_friction_curves(url, *friction, storage_options=so)
-                    st.consolidate(url, so)
+                    st.extend(url, cases, spec, friction=friction, storage_options=so)
+                    store_cases = store_cases + new
+                    ds = st.open_dataset(url, so)
                     tm["store_open"] += time.perf_counter() - t
+                n, chunk = ds.sizes["case"], st.sweep_info(ds).chunk_size
+                status = st.case_status(ds).copy()
             todo = st.pending(status, retry_failed=retry_failed)
             prog = Progress(spec.name, n, int(np.count_nonzero(status != st.PENDING)) - (
                 int(np.count_nonzero(status == st.FAILED)) if retry_failed else 0), stream=progress)
@@ -240,19 +270,39 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
 # --------------------------------------------------------------------------------------------------
 # internals
 
-def _adopt(url, spec, cases, extend, so) -> bool:
-    """Check an existing store against ``spec``: resume it, extend it (True), or refuse."""
-    info = st.sweep_info(st.open_dataset(url, so))
-    have = info.spec_hash
-    if have == spec.hash:
+def _note(text: str) -> None:
+    """A line for the operator (not progress: shown with --quiet too)."""
+    print(f"note: {text}", file=sys.stderr)
+
+
+def _repair(url, so) -> None:
+    """Verify the store; set the cases of damaged result chunks pending (they are recomputed)."""
+    ver = st.verify(url, so)
+    for line in ver.notes:
+        _note(line)
+    if ver.damage:
+        n = st.repair(url, ver.damage, so)
+        _note(f"{url}: {n} cases of damaged chunks are recomputed: " + "; ".join(str(d) for d in ver.damage))
+
+
+def _sees_lock(url, so, token) -> bool:
+    """On a worker: whether the store there is the coordinator's (its lock holds the same token)."""
+    import json  # noqa: PLC0415
+    try:
+        fs, root = st._fs_root(url, so)
+        return json.loads(fs.cat_file(f"{root}/{st.LOCK_NAME}")).get("token") == token
+    except (OSError, ValueError):
         return False
-    if not extend:
-        raise ValueError(
-            f"{spec.source}: store {url!r} holds sweep {info.spec_name!r} made from a "
-            f"different spec (spec_hash {str(have)[:12]}..., this spec {spec.hash[:12]}...); rerun with "
-            f"--extend to add this spec's new cases to it, or choose another --store")
-    st.extend(url, plan(cases), spec, storage_options=so)
-    return True
+
+
+def _check_workers_see(client, url, so, token) -> None:
+    """Refuse a store the scheduler's workers cannot reach (another machine's local path ...)."""
+    seen = client.run(_sees_lock, url, so, token)
+    blind = sorted(w for w, ok in seen.items() if not ok)
+    if blind:
+        raise ValueError(f"--store {url!r} is not allowed with --scheduler: the dask workers {blind} do not "
+                         "see this store there; give a path every worker mounts at the same place, or an "
+                         "object-store URL (s3://...)")
 
 
 def _units(todo, n, chunk, cases):
@@ -333,6 +383,25 @@ def _friction_curves(cases, client, tm):
     return [curves[j] for j in keep], remap[case_curve]
 
 
+def _extend_friction(store_cases, curves, case_curve, new, client, tm):
+    """The friction curves of the store extended by the cases ``new``: the stored curves keep their
+    rows (and the stored cases their indices); only the friction keys no stored case has are derived."""
+    from kernels.registry import CONTACT_MODELS  # noqa: PLC0415
+    known = {}
+    for c, k in zip(store_cases, np.asarray(case_curve)):
+        if k >= 0:
+            known.setdefault(c.friction_key, int(k))
+    need = [c for c in new if CONTACT_MODELS[c.model].friction_curve and c.friction_key not in known]
+    derived, index = _friction_curves(need, client, tm)
+    for c, k in zip(need, index):
+        if k >= 0:
+            known.setdefault(c.friction_key, len(curves) + int(k))
+    new_index = [known.get(c.friction_key, -1) if CONTACT_MODELS[c.model].friction_curve else -1
+                 for c in new]
+    return list(curves) + list(derived), np.r_[np.asarray(case_curve, np.int32),
+                                               np.asarray(new_index, np.int32)]
+
+
 def _curve_map(cases, curves, case_curve) -> dict:
     """friction_key -> FrictionCurve of the store's cases (what the kernels are handed)."""
     return {cases[i].friction_key: curves[k] for i, k in enumerate(np.asarray(case_curve)) if k >= 0}
@@ -359,8 +428,13 @@ def _concat(parts):
 
 
 def task_run_cases(cases, model, threads, tail, settings, friction):
-    """Dask task: run ``cases`` with ``model`` and return their results (the caller writes them)."""
-    return run_cases(cases, model, threads=threads, tail=tail, settings=settings, friction=friction)
+    """Dask task: run ``cases`` with ``model`` and return their results (the caller writes them).
+
+    The kernels' warning about a long CONTACT run is silenced: a sweep shows its progress."""
+    from kernels._validate import ExpensiveRunWarning  # noqa: PLC0415
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExpensiveRunWarning)
+        return run_cases(cases, model, threads=threads, tail=tail, settings=settings, friction=friction)
 
 
 def task_run_chunk(url, region, jobs, threads, tail, settings, storage_options, friction):
@@ -387,13 +461,15 @@ class _Writer:
     waited for the writer.
     """
 
-    def __init__(self, timings, depth: int = 2):
+    def __init__(self, timings, lock=None, depth: int = 2):
         from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
-        self.tm, self.depth = timings, depth
+        self.tm, self.depth, self.lock = timings, depth, lock
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="store-writer")
         self.queue = []
 
     def submit(self, name, fn, *args, then=None, **kw):
+        if self.lock is not None:
+            self.lock.check()  # a lost lease: stop writing
         def timed():
             t = time.perf_counter()
             out = fn(*args, **kw)

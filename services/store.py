@@ -16,10 +16,25 @@ Layout (dimension ``case``, one entry per simulated case, in run order)::
     attrs        spec_name, spec_text, spec_hash, spec_history, axes, settings, chunk_size, code_version,
                  created, machine, Conventions, title
 
-Concurrency contract (zarr has no locking and loses data silently when two writers share a chunk):
-the coordinator alone creates, extends and consolidates metadata; afterwards every write is a region
-write of one ``case`` chunk by that chunk's single owner (:func:`write_chunk`). ``status`` is written
-after the other variables of a chunk, so a writer killed half-way leaves its cases pending.
+Concurrency and integrity contract (zarr has no locking and loses data silently when two writers share
+a chunk):
+
+* one writer per store: :mod:`services.lock` (a lock object ``.squeal-lock.json`` inside the store);
+  the holder alone creates, extends, repairs and commits;
+* the **commit**: the consolidated metadata in the root ``zarr.json`` is the dataset every reader sees
+  (:func:`open_dataset` refuses a store without it), and only :func:`_commit` writes it, in one atomic
+  object write. :func:`create` writes everything first and commits last, so a kill leaves an
+  uncommitted store that the next run recreates; :func:`extend` only appends (resizes arrays, writes
+  entries past the committed length) before its commit, so a kill leaves the old dataset readable and
+  the extension to be redone;
+* results: every write is a region write of one ``case`` chunk by that chunk's single owner
+  (:func:`write_chunk`); ``status`` is written after the other variables of a chunk, so a writer
+  killed half-way leaves its cases pending; zarr's local store writes each chunk atomically
+  (temporary file + rename), an object store's PUT is atomic;
+* integrity: every chunk carries a CRC-32C checksum (zarr's ``crc32c`` codec, checked on every read);
+  :func:`verify` also checks what is marked done (its results present) and that every case's parameters
+  still hash to its ``case_key``; :func:`repair` sets the cases of damaged result chunks pending again,
+  so a resume recomputes them.
 """
 
 from __future__ import annotations
@@ -29,8 +44,10 @@ import datetime as _dt
 import json
 import os
 import platform
+import re
 import subprocess
 import time
+import uuid
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,17 +72,186 @@ FRICTION_VARS = ("friction_s", "friction_mu", "friction_coulomb_mu", "friction_s
 
 
 # --------------------------------------------------------------------------------------------------
-# creation and metadata (coordinator only)
+# URLs, objects, commit
+
+#: the writer lock object inside a store (:mod:`services.lock`); zarr ignores it (no zarr.json)
+LOCK_NAME = ".squeal-lock.json"
+
+
+class StoreDamaged(ValueError):
+    """A store file that cannot be read (the message names the file or the variable and cases)."""
+
+
+def resolve_url(url) -> str:
+    """``url`` with a local path made absolute (``~`` expanded): what workers in another folder need."""
+    url = str(url)
+    if "://" in url:
+        return url
+    return os.path.abspath(os.path.expanduser(url))
+
+
+def _fs_root(url, storage_options):
+    import fsspec  # noqa: PLC0415
+    fs, path = fsspec.core.url_to_fs(str(url), **(storage_options or {}))
+    return fs, path.rstrip("/")
+
+
+def _is_local(fs) -> bool:
+    from fsspec.implementations.local import LocalFileSystem  # noqa: PLC0415
+    return isinstance(fs, LocalFileSystem)
+
+
+def _read_json(fs, path, url):
+    """The JSON object at ``path``, or None when there is none; StoreDamaged names a broken file."""
+    try:
+        data = fs.cat_file(path)
+    except (FileNotFoundError, NotADirectoryError, IsADirectoryError):
+        return None
+    try:
+        doc = json.loads(data)
+    except (ValueError, UnicodeDecodeError) as e:
+        raise StoreDamaged(f"store {url!r}: {path} is damaged (not valid JSON: {e}); `squeal verify "
+                           f"{url}` lists what else is") from None
+    if not isinstance(doc, dict):
+        raise StoreDamaged(f"store {url!r}: {path} is damaged (a JSON {type(doc).__name__}, not an object)")
+    return doc
+
+
+def _put_atomic(fs, path, data: bytes) -> None:
+    """Replace one object at once: a local file through a temporary file and a rename, an object-store
+    object by one PUT (atomic there)."""
+    if _is_local(fs):
+        tmp = f"{path}.{uuid.uuid4().hex}.partial"
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    else:
+        fs.pipe_file(path, data)
+
 
 def exists(url: str, storage_options: dict | None = None) -> bool:
-    """Whether a zarr group exists at ``url``."""
-    import fsspec  # noqa: PLC0415
-    fs, path = fsspec.core.url_to_fs(url, **(storage_options or {}))
-    return fs.exists(f"{path.rstrip('/')}/zarr.json")
+    """Whether a zarr group (committed or not) exists at ``url``."""
+    fs, root = _fs_root(url, storage_options)
+    return fs.exists(f"{root}/zarr.json")
+
+
+def state(url, storage_options: dict | None = None) -> str:
+    """``"absent"`` (no zarr group), ``"incomplete"`` (a group never committed: its creation was
+    interrupted) or ``"committed"`` (consolidated metadata present: the dataset readers see).
+
+    Raises
+    ------
+    StoreDamaged
+        The root ``zarr.json`` is not valid JSON (the message names the file).
+    """
+    fs, root = _fs_root(url, storage_options)
+    doc = _read_json(fs, f"{root}/zarr.json", url)
+    if doc is None:
+        return "absent"
+    return "committed" if doc.get("consolidated_metadata") else "incomplete"
+
+
+def check_target(url, storage_options: dict | None = None) -> str:
+    """Check that a sweep may write its store at ``url`` before any work starts; return its :func:`state`.
+
+    Refused (ValueError naming the path): a local path that is a file or lies below one, a folder or
+    prefix holding other things than a zarr store, a committed zarr group that is not a sweep store.
+    """
+    url = str(url)
+    fs, root = _fs_root(url, storage_options)
+    if _is_local(fs):
+        p = Path(root)
+        for q in [p, *p.parents]:
+            if q.exists() and not q.is_dir():
+                raise ValueError(f"--store {url!r} is not allowed: {str(q)!r} is a file; a store is a "
+                                 "folder: give a new path or an existing store")
+            if q.exists():
+                break
+        if p.is_dir():
+            others = [n for n in os.listdir(p) if n not in (LOCK_NAME, "zarr.json")
+                      and not n.endswith(".partial")]
+            if others and not (p / "zarr.json").exists():
+                raise ValueError(f"--store {url!r} is not allowed: it is a folder holding other files "
+                                 f"({', '.join(sorted(others)[:5])}) and no zarr store; give a new path or "
+                                 "an existing store")
+        else:
+            q = next(q for q in p.parents if q.exists())
+            if not os.access(q, os.W_OK):
+                raise ValueError(f"--store {url!r} is not allowed: cannot create it, {str(q)!r} is not "
+                                 "writable")
+    else:
+        try:
+            listing = fs.ls(root, detail=False) if fs.exists(root) else []
+        except FileNotFoundError:
+            listing = []
+        names = [str(x).rstrip("/").rsplit("/", 1)[-1] for x in listing]
+        if names and "zarr.json" not in names and set(names) - {LOCK_NAME}:
+            raise ValueError(f"--store {url!r} is not allowed: it holds other objects "
+                             f"({', '.join(sorted(names)[:5])}) and no zarr store; give a new URL")
+    s = state(url, storage_options)
+    if s == "committed":
+        open_dataset(url, storage_options, load=False)  # a sweep store, not any zarr group
+    return s
+
+
+def _commit(url, storage_options=None, attrs: dict | None = None) -> None:
+    """Publish the store's current arrays (and ``attrs``, default the group's own) as the dataset:
+    one atomic write of the root ``zarr.json`` with consolidated metadata (zarr-python's inline
+    format, as ``zarr.consolidate_metadata`` writes it). The writer alone calls this, under the lock."""
+    fs, root = _fs_root(url, storage_options)
+    fs.invalidate_cache(root)
+    doc = _read_json(fs, f"{root}/zarr.json", url)
+    if doc is None:
+        raise ValueError(f"store {url!r} has no zarr.json: nothing to commit")
+    meta = {}
+    for entry in sorted(fs.ls(root, detail=False)):
+        name = str(entry).rstrip("/").rsplit("/", 1)[-1]
+        if name == "zarr.json" or name == LOCK_NAME or name.endswith(".partial"):
+            continue
+        m = _read_json(fs, f"{root}/{name}/zarr.json", url)
+        if m is not None and m.get("node_type") == "array":
+            meta[name] = m
+    out = {"attributes": doc.get("attributes", {}) if attrs is None else attrs, "zarr_format": 3,
+           "consolidated_metadata": {"kind": "inline", "must_understand": False, "metadata": meta},
+           "node_type": "group"}
+    _put_atomic(fs, f"{root}/zarr.json", json.dumps(out, indent=2).encode())
+
+
+def _discard_incomplete(url, storage_options=None) -> None:
+    """Remove an uncommitted sweep store (an interrupted creation) but its lock: it holds no results.
+
+    Refused when it is not a sweep store's group (no ``spec_hash`` attribute) or holds results (a
+    store that lost its commit, not an interrupted creation: left for a person to look at).
+    """
+    import zarr  # noqa: PLC0415
+    fs, root = _fs_root(url, storage_options)
+    doc = _read_json(fs, f"{root}/zarr.json", url) or {}
+    if "spec_hash" not in doc.get("attributes", {}):
+        raise ValueError(f"store {url!r} holds a zarr group that is neither committed nor a sweep store: "
+                         "refusing to touch it; give another --store")
+    try:
+        with quiet():
+            st = np.asarray(zarr.open_group(_zarr_store(url, storage_options), mode="r",
+                                            use_consolidated=False)["status"][:])
+        results = int(np.count_nonzero(st != PENDING))
+    except Exception:  # noqa: BLE001  (no status array yet, or unreadable: no results to lose)
+        results = 0
+    if results:
+        raise StoreDamaged(f"store {url!r} has no committed metadata (its zarr.json lost it) but holds "
+                           f"{results} results: refusing to recreate it; `squeal verify {url}` says more")
+    for entry in fs.ls(root, detail=False):
+        if str(entry).rstrip("/").rsplit("/", 1)[-1] != LOCK_NAME:
+            fs.rm(entry, recursive=True)
+    fs.invalidate_cache(root)
 
 
 def create(url: str, cases, spec, *, friction=None, storage_options: dict | None = None) -> None:
-    """Create the store for ``cases`` (all pending) from ``spec``; refuse if one exists at ``url``.
+    """Create the store for ``cases`` (all pending) from ``spec``, committed last; refuse if one exists.
+
+    An uncommitted store at ``url`` (a creation killed before its commit) is removed first. The caller
+    holds the store's writer lock (:mod:`services.lock`).
 
     Parameters
     ----------
@@ -78,9 +264,12 @@ def create(url: str, cases, spec, *, friction=None, storage_options: dict | None
     friction : (list of FrictionCurve, array of int), optional
         The SPOINT friction curves and each case's index into them (-1: none).
     """
-    if exists(url, storage_options):
+    s = state(url, storage_options)
+    if s == "committed":
         raise ValueError(f"store {url!r} already exists: resume it with the same spec, add cases with "
                          "--extend, or choose another --store")
+    if s == "incomplete":
+        _discard_incomplete(url, storage_options)
     ds = _case_block(cases, spec, start=0)
     if friction is not None:
         curves, case_curve = friction
@@ -90,91 +279,218 @@ def create(url: str, cases, spec, *, friction=None, storage_options: dict | None
     ds.attrs["chunk_size"] = int(spec.chunk)
     enc = _encoding(ds, spec.chunk)
     with quiet():
-        ds.to_zarr(url, mode="w-", zarr_format=3, consolidated=True, encoding=enc, compute=False,
+        # mode "a": the folder may exist already, holding the writer's lock
+        ds.to_zarr(url, mode="a", zarr_format=3, consolidated=False, encoding=enc, compute=False,
                    storage_options=storage_options)
+    _commit(url, storage_options)
 
 
-def extend(url: str, cases, spec, *, storage_options: dict | None = None) -> int:
+def extend(url: str, cases, spec, *, friction=None, storage_options: dict | None = None) -> int:
     """Append the ``cases`` not yet in the store (by ``case_key``) and adopt ``spec``'s provenance.
 
-    Returns the number of cases appended. Tail length and metric settings must equal the store's:
-    results computed with different settings do not belong in one dataset.
+    Append-only until the commit: arrays are resized and the new entries written past the committed
+    length, so a kill before the commit leaves the committed dataset as it was (readers see it) and a
+    rerun redoes the extension from there. Tail length and metric settings must equal the store's:
+    results computed with different settings do not belong in one dataset. The caller holds the lock.
+
+    Parameters
+    ----------
+    friction : (list of FrictionCurve, array of int), optional
+        The friction curves of the extended store -- the stored ones first, unchanged, then the new
+        ones -- and the curve index of every case of the extended store (old cases first).
+
+    Returns
+    -------
+    int
+        The number of cases appended.
     """
     import zarr  # noqa: PLC0415
     from kernels.params import case_key  # noqa: PLC0415
     ds = open_dataset(url, storage_options)
+    check_extend(ds, spec, url)
+    have = set(values(ds, "case_key").tolist())
+    new = [c for c in cases if case_key(c) not in have]
+    n_old = ds.sizes["case"]
+    n = n_old + len(new)
+    with quiet():
+        group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+    block = _case_block(new, spec, start=n_old) if new else None
+    for name in list(group.array_keys()):
+        arr = group[name]
+        dims = arr.metadata.dimension_names or ()
+        if not dims or dims[0] != "case":
+            continue
+        arr.resize((n,) + arr.shape[1:])
+        if block is None or name in TAILS:  # tails: the fill value (NaN) is what a pending case has
+            continue
+        v = np.asarray(block[name].values)
+        arr[n_old:n] = np.array([str(x) for x in v.ravel()], dtype=object).reshape(v.shape) \
+            if v.dtype.kind in "OTU" else v
+    if friction is not None:
+        _append_friction(group, *friction, n_old)
+    prov = _provenance(spec)
+    history = json.loads(ds.attrs.get("spec_history", "[]")) + [ds.attrs["spec_hash"]]
+    prov.pop("created")
+    prov["axes"] = json.dumps(list(dict.fromkeys(json.loads(ds.attrs["axes"]) + list(spec.axes))))
+    attrs = {**_root_attrs(url, storage_options), **prov, "spec_history": json.dumps(history),
+             "extended": _now()}
+    _commit(url, storage_options, attrs)
+    return len(new)
+
+
+def check_extend(ds, spec, url) -> None:
+    """Refuse to extend the store ``ds`` with ``spec`` unless their shared settings are equal."""
     settings = sweep_info(ds).settings
     if settings != spec.settings():
         diff = {k: (settings.get(k), v) for k, v in spec.settings().items() if settings.get(k) != v}
         raise ValueError(f"{spec.source}: cannot extend store {url!r}: settings differ (store, spec): "
                          f"{diff}; these must match to extend -- use another --store")
-    have = set(ds.case_key.values.tolist())
-    new = [c for c in cases if case_key(c) not in have]
-    n_old = ds.sizes["case"]
-    if new:
-        block = _case_block(new, spec, start=n_old).compute()  # one writer: no dask chunks
-        block.attrs = dict(ds.attrs)  # append rewrites the group's attributes from the dataset's
-        with quiet():
-            block.to_zarr(url, append_dim="case", consolidated=False, storage_options=storage_options)
-    group = zarr.open_group(_zarr_store(url, storage_options), mode="r+")
-    prov = _provenance(spec)
-    history = json.loads(group.attrs.get("spec_history", "[]")) + [ds.attrs["spec_hash"]]
-    prov.pop("created")
-    prov["axes"] = json.dumps(list(dict.fromkeys(json.loads(ds.attrs["axes"]) + list(spec.axes))))
-    group.attrs.update({**prov, "spec_history": json.dumps(history),
-                        "extended": _now()})
-    consolidate(url, storage_options)
-    return len(new)
 
 
-def consolidate(url: str, storage_options: dict | None = None) -> None:
-    """Consolidate the store's metadata (coordinator only; chunk writes do not change metadata)."""
-    import zarr  # noqa: PLC0415
-    with quiet():
-        zarr.consolidate_metadata(_zarr_store(url, storage_options))
+def _root_attrs(url, storage_options) -> dict:
+    fs, root = _fs_root(url, storage_options)
+    return dict((_read_json(fs, f"{root}/zarr.json", url) or {}).get("attributes", {}))
 
 
-def write_friction_curves(url: str, curves: list, case_curve: np.ndarray, *,
-                          storage_options: dict | None = None) -> None:
-    """Replace the store's SPOINT friction curves and each case's index into them (coordinator only:
-    after :func:`extend`, whose new cases may use more curves; then :func:`consolidate`).
+def _append_friction(group, curves, case_curve, n_old) -> None:
+    """Append friction curves past the stored ones (which keep their rows) and write every case's index.
 
-    ``curves`` are :class:`kernels.contact.friction.FrictionCurve`; ``case_curve[k]`` the curve of case k or -1.
+    ``curves`` holds the stored curves first; ``case_curve`` covers the extended store.
     """
-    import zarr  # noqa: PLC0415
-    group = zarr.open_group(_zarr_store(url, storage_options), mode="r+")
-    for name in FRICTION_VARS + ("curve", "curve_point"):
-        if name in group:
-            del group[name]
-    ds = _friction_dataset(curves)
-    ds.attrs = dict(group.attrs)  # mode "a" rewrites the group's attributes from the dataset's
-    with quiet():
-        ds.to_zarr(url, mode="a", consolidated=False, storage_options=storage_options)
-    group["friction_curve"][:] = np.asarray(case_curve, np.int32)
+    case_curve = np.asarray(case_curve, np.int32)
+    if np.any(case_curve[:n_old] != np.asarray(group["friction_curve"][:n_old])):
+        raise ValueError("extend: the curve indices of stored cases must not change")
+    new = _friction_dataset(curves)
+    n_c, m = new.sizes["curve"], new.sizes["curve_point"]
+    if "friction_s" not in group:
+        if n_c:
+            raise ValueError("extend: this store has no friction curve variables to append to")
+        group["friction_curve"][n_old:] = case_curve[n_old:]
+        return
+    c_old = group["friction_s"].shape[0]
+    if c_old == 0 or group["friction_s"].shape[1] == 0:  # nothing stored: zero-size chunks cannot grow
+        for name in ("curve", "curve_point") + FRICTION_VARS:
+            _recreate(group, name, np.asarray(new[name].values))
+        group["friction_curve"][n_old:] = case_curve[n_old:]
+        return
+    m = max(m, group["friction_s"].shape[1])
+    new = _friction_dataset(curves, width=m)
+    for name in ("curve", "curve_point") + FRICTION_VARS:
+        arr = group[name]
+        shape = (n_c,) if arr.ndim == 1 and name != "curve_point" else (m,) if name == "curve_point" \
+            else (n_c, m)
+        old_shape = arr.shape
+        arr.resize(shape)
+        v = np.asarray(new[name].values)
+        if v.dtype.kind in "OTU":
+            v = np.array([str(x) for x in v.ravel()], dtype=object).reshape(v.shape)
+        if name == "curve_point":
+            arr[old_shape[0]:] = v[old_shape[0]:]
+        elif arr.ndim == 1:
+            arr[c_old:] = v[c_old:]
+        else:  # new rows, and the new columns of the stored rows (NaN padding)
+            arr[c_old:, :] = v[c_old:, :]
+            if m > old_shape[1]:
+                arr[:c_old, old_shape[1]:] = v[:c_old, old_shape[1]:]
+    group["friction_curve"][n_old:] = case_curve[n_old:]
+
+
+def _recreate(group, name, v) -> None:
+    """Replace array ``name`` (an empty one) by ``v``, keeping its attributes, fill value and codecs."""
+    old = group[name]
+    kind = "str" if v.dtype.kind in "OTU" else None
+    arr = group.create_array(name, shape=v.shape, dtype=str if kind else old.dtype,
+                             chunks=tuple(max(1, k) for k in v.shape), fill_value=old.fill_value,
+                             compressors=_codecs(), attributes=dict(old.attrs),
+                             dimension_names=old.metadata.dimension_names, overwrite=True)
+    if v.size:
+        arr[...] = np.array([str(x) for x in v.ravel()], dtype=object).reshape(v.shape) if kind else v
 
 
 # --------------------------------------------------------------------------------------------------
 # reading
 
-def open_dataset(url, storage_options: dict | None = None):
-    """Open a sweep store lazily with xarray (consolidated metadata when present), read-only.
+def open_dataset(url, storage_options: dict | None = None, *, load: bool = True):
+    """Open a committed sweep store with xarray (its consolidated metadata), read-only.
+
+    Every variable but the force tails is loaded (``load=True``), so a damaged chunk fails here, with
+    the variable, the cases and the file named, not later in a figure.
 
     Raises
     ------
     ValueError
-        No store at ``url``, or something there that is not a sweep store (the message says what to do).
+        No store at ``url``, an uncommitted one (interrupted creation), or something there that is not
+        a sweep store (the message says what to do).
+    StoreDamaged
+        A file of the store cannot be read (a ValueError too).
     """
     import xarray as xr  # noqa: PLC0415
     url = str(url)
-    if not exists(url, storage_options):
+    s = state(url, storage_options)
+    if s == "absent":
         raise ValueError(f"no sweep store at {url!r}: give the path or URL of a store written by "
                          f"`squeal sweep SPEC --store {url}`")
-    with quiet():
-        ds = xr.open_zarr(url, consolidated=None, storage_options=storage_options, zarr_format=3)
+    if s == "incomplete":
+        raise ValueError(f"store {url!r} is incomplete: its creation was interrupted before its commit "
+                         "(zarr.json has no consolidated metadata), so it holds no results; "
+                         f"`squeal sweep SPEC --store {url}` creates it again")
+    try:
+        with quiet():
+            ds = xr.open_zarr(url, consolidated=True, storage_options=storage_options, zarr_format=3)
+    except (ValueError, KeyError, TypeError, OSError) as e:
+        raise StoreDamaged(f"store {url!r} cannot be opened ({type(e).__name__}: {e}); `squeal verify "
+                           f"{url}` lists the damage") from None
     if "case" not in ds.dims or "status" not in ds:
         raise ValueError(f"store {url!r} has no 'case' dimension and 'status' variable (dims: "
                          f"{dict(ds.sizes)}): it is not a sweep store of `squeal sweep`")
+    if load:
+        for name, var in ds.variables.items():
+            if "tail_step" not in var.dims:
+                try:
+                    with quiet():
+                        var.load()
+                except Exception as e:  # noqa: BLE001  (any decoding error: named, then re-raised)
+                    raise _damaged(url, name, e, storage_options) from e
     return ds
+
+
+def _chunk_key(name, k, ndim) -> str:
+    return f"{name}/c/{k}" + "/0" * (ndim - 1)
+
+
+def _damaged(url, name, err, storage_options) -> StoreDamaged:
+    """The error for an unreadable variable: the first bad chunk's cases and file."""
+    bad = _bad_chunks(url, name, storage_options)
+    where = f"cases {bad[0][0]}..{bad[0][1] - 1} (file {bad[0][2]})" if bad else "its chunks"
+    more = f" and {len(bad) - 1} more chunks" if len(bad) > 1 else ""
+    return StoreDamaged(f"store {url!r}: variable {name!r}, {where}{more} cannot be read "
+                        f"({type(err).__name__}: {err}); `squeal verify {url}` lists all damage, and "
+                        "`squeal sweep` on this store recomputes damaged results")
+
+
+def _committed_group(url, storage_options):
+    import zarr  # noqa: PLC0415
+    with quiet():
+        return zarr.open_group(_zarr_store(url, storage_options), mode="r", use_consolidated=True)
+
+
+def _bad_chunks(url, name, storage_options) -> list:
+    """[(start, stop, file)] of the case chunks of ``name`` that cannot be decoded."""
+    arr = _committed_group(url, storage_options)[name]
+    out = []
+    for k, (a, b) in enumerate(_spans(arr)):
+        try:
+            with quiet():
+                arr[a:b]
+        except Exception:  # noqa: BLE001
+            out.append((a, b, _chunk_key(name, k, arr.ndim)))
+    return out
+
+
+def _spans(arr) -> list:
+    """(start, stop) of the chunks of ``arr`` along its first dimension."""
+    n, c = arr.shape[0], max(1, arr.chunks[0])
+    return [(a, min(a + c, n)) for a in range(0, n, c)]
 
 
 @dataclass(frozen=True)
@@ -326,6 +642,282 @@ def _unique_rows(ds, dims) -> bool:
 
 
 # --------------------------------------------------------------------------------------------------
+# integrity
+
+@dataclass(frozen=True)
+class Damage:
+    """Damage found by :func:`verify`: a variable over a case range (chunk aligned), or a file.
+
+    Attributes
+    ----------
+    variable : str
+        The variable (``"zarr.json"`` for the root metadata).
+    start, stop : int or None
+        The cases ``start .. stop - 1``; None when the damage is not per case (a metadata file).
+    problem : str
+        What is wrong.
+    repairable : bool
+        A result that a resume recomputes (:func:`repair`); otherwise only a person can fix it.
+    files : tuple of str
+        The chunk files concerned, where known.
+    """
+
+    variable: str
+    start: int | None
+    stop: int | None
+    problem: str
+    repairable: bool
+    files: tuple = ()
+
+    def __str__(self) -> str:
+        where = "" if self.start is None else f" cases {self.start}..{self.stop - 1}"
+        files = f" [{', '.join(self.files[:3])}{' ...' if len(self.files) > 3 else ''}]" if self.files else ""
+        return f"{self.variable}{where}: {self.problem}{files}"
+
+
+@dataclass
+class Verification:
+    """What :func:`verify` found: ``damage`` (a list of :class:`Damage`) and ``notes`` (harmless)."""
+
+    url: str
+    n_cases: int
+    damage: list
+    notes: list
+
+    @property
+    def ok(self) -> bool:
+        return not self.damage
+
+
+def _result_vars() -> tuple:
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    return tuple(METRICS) + ("status", "reason", "runtime", "written_at") + TAILS
+
+
+def _read_spans(arr):
+    """All values of ``arr`` and the chunk spans [(start, stop, k, error)] that cannot be decoded
+    (read as NaN / '' there); one read when nothing is damaged."""
+    with quiet():
+        try:
+            return np.asarray(arr[...]), []
+        except Exception:  # noqa: BLE001  (find the chunks)
+            pass
+        parts, bad = [], []
+        for k, (a, b) in enumerate(_spans(arr)):
+            try:
+                parts.append(np.asarray(arr[a:b]))
+            except Exception as e:  # noqa: BLE001
+                bad.append((a, b, k, f"{type(e).__name__}: {e}"))
+                shape = (b - a,) + arr.shape[1:]
+                parts.append(np.full(shape, "" if arr.dtype.kind in "OTU" else np.nan, dtype=object
+                                     if arr.dtype.kind in "OTU" else float))
+        return np.concatenate(parts) if parts else np.asarray(arr[...]), bad
+
+
+def verify(url, storage_options: dict | None = None) -> Verification:
+    """Check a store's integrity without changing it.
+
+    Checks: the root and every array ``zarr.json`` (valid JSON, agreeing with the committed metadata),
+    every chunk decodes (CRC-32C and codecs), ``status`` holds valid codes, every case marked done has
+    all its results (metrics, tails, runtime, written_at: a lost chunk reads as NaN), every failed case a
+    reason, and every case's parameters rebuild a Case whose key is its ``case_key``. Damage is reported
+    per variable and chunk-aligned case range, merged across neighbouring chunks.
+    """
+    from kernels.params import case_from_record, case_key, parameter_attrs  # noqa: PLC0415
+    url = str(url)
+    fs, root = _fs_root(url, storage_options)
+    try:
+        s = state(url, storage_options)
+    except StoreDamaged as e:
+        return Verification(url, 0, [Damage("zarr.json", None, None, str(e), False)], [])
+    if s == "absent":
+        raise ValueError(f"no sweep store at {url!r}")
+    if s == "incomplete":
+        return Verification(url, 0, [Damage("zarr.json", None, None, "the store was never committed (its "
+                                            "creation was interrupted): `squeal sweep` creates it again",
+                                            False)], [])
+    cons = _read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
+    damage, notes = [], []
+    if "status" not in cons:
+        raise ValueError(f"store {url!r} has no 'status' variable: it is not a sweep store")
+    for name, meta in sorted(cons.items()):
+        try:
+            own = _read_json(fs, f"{root}/{name}/zarr.json", url)
+        except StoreDamaged:
+            own = "invalid"
+        if own is None or own == "invalid":
+            damage.append(Damage(name, None, None, f"{name}/zarr.json is "
+                                 f"{'missing' if own is None else 'not valid JSON'}", True, meta_file(name)))
+            continue
+        if own.get("shape") != meta.get("shape"):
+            grown = len(own["shape"]) == len(meta["shape"]) and all(
+                a >= b for a, b in zip(own["shape"], meta["shape"]))
+            if grown:
+                notes.append(f"{name}: {own['shape']} stored, {meta['shape']} committed -- an interrupted "
+                             "--extend; the committed cases are intact, rerun the --extend to finish it")
+            else:
+                damage.append(Damage(name, None, None, f"{name}/zarr.json has shape {own['shape']}, the "
+                                     f"committed metadata {meta['shape']}", True, meta_file(name)))
+        if not all(own.get(k) == meta.get(k) for k in ("data_type", "codecs", "chunk_grid", "fill_value")):
+            damage.append(Damage(name, None, None, f"{name}/zarr.json disagrees with the committed "
+                                 "metadata (data type, codecs, chunks or fill value)", True, meta_file(name)))
+    group = _committed_group(url, storage_options)
+    n = int(cons["status"]["shape"][0])
+    results = set(_result_vars())
+    arrays, undecodable = {}, {}  # undecodable: reported once, not again as missing values
+    for name in sorted(cons):  # the committed metadata (what readers use) describes the chunks
+        arr = group[name]
+        vals, bad = _read_spans(arr)
+        arrays[name] = vals
+        case_dim = (cons[name].get("dimension_names") or [None])[0] == "case"
+        if case_dim:
+            undecodable[name] = np.zeros(n, bool)
+        for a, b, k, why in bad:
+            if case_dim:
+                undecodable[name][a:b] = True
+            damage.append(Damage(name, a if case_dim else None, b if case_dim else None,
+                                 f"chunk cannot be decoded ({why})", name in results,
+                                 (_chunk_key(name, k, arr.ndim),)))
+    status = arrays.get("status")
+    if status is not None:
+        status = np.where(np.isfinite(status.astype(float)), status.astype(float), -1).astype(int)
+        damage += _per_chunk(~np.isin(status, (-1, PENDING, DONE, FAILED)), "status", group,
+                             "holds values that are not status codes", True)
+        known = ~undecodable.get("status", np.zeros(n, bool))
+        done, finished = (status == DONE) & known, np.isin(status, (DONE, FAILED)) & known
+        for name, vals in arrays.items():
+            if name not in results or name in ("status", "reason"):
+                continue
+            missing = np.isnan(vals.astype(float))
+            if missing.ndim > 1:
+                missing = missing.any(axis=tuple(range(1, missing.ndim)))
+            need = (finished if name == "written_at" else done) & ~undecodable.get(name, False)
+            damage += _per_chunk(need & missing, name, group, "cases marked done or failed have no value "
+                                 "(NaN): a lost or overwritten chunk" if name == "written_at" else
+                                 "cases marked done have no value (NaN): a lost or overwritten chunk", True)
+        if "reason" in arrays:
+            empty = np.array([str(x) in ("", "nan", "None") for x in arrays["reason"].ravel()])
+            damage += _per_chunk((status == FAILED) & empty & ~undecodable.get("reason", False), "reason", group,
+                                 "failed cases have no reason: a lost or overwritten chunk", True)
+    params = [p for p in parameter_attrs() if p in arrays]
+    if params and "case_key" in arrays:
+        bad_case, bad_var = np.zeros(n, bool), {}
+        keys = [str(k) for k in arrays["case_key"].ravel()]
+        for i in range(n):
+            rec = {p: (str(arrays[p][i]) if arrays[p].dtype.kind in "OTU" else arrays[p][i]) for p in params}
+            try:
+                ok = case_key(case_from_record(rec)) == keys[i]
+                var = "case_key"
+            except ValueError as e:
+                ok = False
+                m = re.search(r"(Case|Material|ContactGeometry)\.(\w+)", str(e))
+                var = {"Material": "material_", "ContactGeometry": "geometry_"}.get(m.group(1), "") + \
+                    m.group(2) if m else "case parameters"
+            if not ok:
+                bad_case[i] = True
+                bad_var.setdefault(var, np.zeros(n, bool))[i] = True
+        for var, mask in bad_var.items():
+            why = ("the case parameters do not hash to it: a parameter or key chunk damaged"
+                   if var == "case_key" else "not a valid value of the case parameter: a damaged chunk")
+            damage += _per_chunk(mask, var if var in group else "case_key", group, why, False)
+    if "case_key" in arrays:
+        keys = np.array([str(k) for k in arrays["case_key"].ravel()])
+        _, first = np.unique(keys, return_index=True)
+        dup = np.ones(n, bool)
+        dup[first] = False
+        damage += _per_chunk(dup, "case_key", group, "a case stored twice (its case_key occurs earlier): "
+                             "two writers extended the store at once", False)
+    if "case" in arrays and not np.array_equal(arrays["case"].astype(float), np.arange(n)):
+        damage += _per_chunk(arrays["case"].astype(float) != np.arange(n), "case", group,
+                             "case index is not 0..n-1: a damaged chunk", False)
+    return Verification(url, n, _merge(damage), notes)
+
+
+def meta_file(name) -> tuple:
+    """``files`` of a Damage to an array's own metadata (:func:`repair` restores it from the commit)."""
+    return (f"{name}/zarr.json",)
+
+
+def _per_chunk(mask, name, group, problem, repairable) -> list:
+    """One Damage per chunk of ``name`` where ``mask`` holds."""
+    if not np.any(mask):
+        return []
+    arr = group[name]
+    out = []
+    for k, (a, b) in enumerate(_spans(arr)):
+        m = int(np.count_nonzero(mask[a:b]))
+        if m:
+            out.append(Damage(name, a, b, problem, repairable, (_chunk_key(name, k, arr.ndim),)))
+    return out
+
+
+def _merge(damage) -> list:
+    """Neighbouring chunks with the same variable and problem as one Damage."""
+    out = []
+    for d in sorted(damage, key=lambda d: (d.variable, d.problem, -1 if d.start is None else d.start)):
+        last = out[-1] if out else None
+        if (last is not None and d.start is not None and last.start is not None
+                and (last.variable, last.problem) == (d.variable, d.problem) and last.stop == d.start):
+            out[-1] = Damage(d.variable, last.start, d.stop, d.problem, d.repairable, last.files + d.files)
+        else:
+            out.append(d)
+    return out
+
+
+def repair(url, damage, storage_options: dict | None = None) -> int:
+    """Make the cases of damaged result chunks pending again (the writer, under the lock), so a resume
+    recomputes them: ``status`` first, then each damaged chunk rewritten whole with its pending value.
+    A damaged array ``zarr.json`` is restored from the committed (consolidated) metadata.
+
+    Returns
+    -------
+    int
+        The number of cases set pending.
+
+    Raises
+    ------
+    StoreDamaged
+        Damage that recomputing results cannot repair (metadata, case parameters); nothing is changed.
+    """
+    import zarr  # noqa: PLC0415
+    hard = [d for d in damage if not d.repairable]
+    if hard:
+        raise StoreDamaged(f"store {url!r} is damaged where results cannot be recomputed: "
+                           + "; ".join(str(d) for d in hard) + " -- restore it from a copy, or start a new "
+                           "store")
+    if not damage:
+        return 0
+    fs, root = _fs_root(url, storage_options)
+    cons = _read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
+    for d in damage:
+        if d.start is None and d.files == meta_file(d.variable):  # the committed copy is the truth
+            _put_atomic(fs, f"{root}/{d.variable}/zarr.json", json.dumps(cons[d.variable], indent=2).encode())
+    damage = [d for d in damage if d.start is not None]
+    if not damage:
+        return 0
+    with quiet():
+        group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+    status = group["status"]
+    c = status.chunks[0]
+    reset = np.zeros(status.shape[0], bool)
+    for d in damage:
+        a, b = d.start // c * c, min(-(-d.stop // c) * c, status.shape[0])
+        reset[a:b] = True
+    for a, b in _spans(status):
+        if reset[a:b].any():
+            status[a:b] = np.full(b - a, PENDING, np.int8)
+    for d in damage:
+        if d.variable == "status":
+            continue
+        arr = group[d.variable]
+        ca = arr.chunks[0]
+        a, b = d.start // ca * ca, min(-(-d.stop // ca) * ca, arr.shape[0])
+        shape = (b - a,) + arr.shape[1:]
+        arr[a:b] = np.full(shape, "", dtype=object) if arr.dtype.kind in "OTU" else np.full(shape, np.nan)
+    return int(reset.sum())
+
+
+# --------------------------------------------------------------------------------------------------
 # chunk writes (one owner per chunk)
 
 def write_chunk(url: str, region: slice, results: dict, *, index=None,
@@ -358,11 +950,20 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
         raise ValueError(f"write_chunk: case indices {idx.min()}..{idx.max()} fall outside region "
                          f"{region.start}..{region.stop - 1}")
     # plain zarr: region writes need no xarray machinery, and this is the hot path of a sweep
-    with quiet():
-        group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+    try:
+        with quiet():
+            group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+    except (ValueError, KeyError, OSError) as e:  # also a broken root zarr.json
+        raise StoreDamaged(f"write_chunk: store {url!r} cannot be opened for writing "
+                           f"({type(e).__name__}: {e})") from e
     names = [n for n in results if n != "written_at"]
-    for n in names:
-        if n not in group:
+    for n in names + ["written_at"]:
+        try:
+            present = n in group
+        except (ValueError, KeyError) as e:  # a broken <variable>/zarr.json
+            raise StoreDamaged(f"write_chunk: store {url!r}: {n}/zarr.json cannot be read "
+                               f"({type(e).__name__}: {e}); `squeal verify {url}`") from e
+        if not present:
             raise ValueError(f"write_chunk: {n!r} is not a variable of store {url!r}")
     full = np.array_equal(idx, np.arange(region.start, region.stop))
     pos = idx - region.start
@@ -455,10 +1056,11 @@ def _case_block(cases, spec, start: int):
     return xr.Dataset(data, coords=coords)
 
 
-def _friction_dataset(curves):
-    """The friction curves as variables along (curve, curve_point), NaN-padded to the longest."""
+def _friction_dataset(curves, width: int = 0):
+    """The friction curves as variables along (curve, curve_point), NaN-padded to the longest (or to
+    ``width`` points)."""
     import xarray as xr  # noqa: PLC0415
-    m = max((len(c.s) for c in curves), default=0)
+    m = max([len(c.s) for c in curves] + [width])
     s = np.full((len(curves), m), np.nan)
     mu = np.full((len(curves), m), np.nan)
     for i, c in enumerate(curves):
@@ -481,13 +1083,21 @@ def _attrs(name):
     return {"units": u, "long_name": ln}
 
 
+def _codecs() -> tuple:
+    """The compressors of every array: zstd, then a CRC-32C checksum of the compressed chunk (zarr's
+    ``crc32c`` codec, verified on every read: a damaged chunk fails loudly instead of decoding wrong)."""
+    from zarr.codecs import Crc32cCodec, ZstdCodec  # noqa: PLC0415
+    return (ZstdCodec(), Crc32cCodec())
+
+
 def _encoding(ds, chunk):
     enc = {}
     for name, var in ds.variables.items():
+        enc[name] = {"compressors": _codecs()}
         if "case" in var.dims and name in ds.data_vars:
-            enc[name] = {"chunks": tuple(chunk if d == "case" else var.sizes[d] for d in var.dims)}
+            enc[name]["chunks"] = tuple(chunk if d == "case" else var.sizes[d] for d in var.dims)
     for name in TAILS:
-        if name in enc:
+        if name in ds:
             enc[name]["fill_value"] = np.nan
     return enc
 

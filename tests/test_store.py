@@ -190,7 +190,7 @@ class _Curve:
         self.s, self.mu, self.coulomb_mu, self.source = np.linspace(0, 1, n), mu * np.ones(n), mu, "test"
 
 
-def test_friction_curves_at_creation_and_replaced(tmp_path):
+def test_friction_curves_at_creation_and_appended_by_extend(tmp_path):
     spec = parse_spec(SPEC, "store-test.toml")
     cases = spec.cases()
     url = str(tmp_path / "f.zarr")
@@ -198,11 +198,18 @@ def test_friction_curves_at_creation_and_replaced(tmp_path):
     ds = xr.open_zarr(url)
     assert ds.friction_mu.shape == (1, 5) and (ds.friction_curve.values == 0).all()
     assert ds.friction_source.values[0] == "test"
-    st.write_friction_curves(url, [_Curve(0.3, 5), _Curve(0.4, 3)], np.arange(len(cases)) % 2)
-    st.consolidate(url)
+    bigger = parse_spec(SPEC.replace("mu = [0.3, 0.4, 0.5]", "mu = [0.3, 0.4, 0.5, 0.6]"), "bigger.toml")
+    n0 = len(cases)
+    new = [c for c in bigger.cases() if case_key(c) not in {case_key(k) for k in cases}]
+    index = np.r_[np.zeros(n0, int), np.ones(len(new), int)]
+    # the stored curve keeps its row; the new one (longer) is appended, the stored row NaN-padded
+    assert st.extend(url, bigger.cases(), bigger, friction=([_Curve(0.3, 5), _Curve(0.6, 7)], index)) == 5
     ds = xr.open_zarr(url)
-    assert ds.friction_mu.shape == (2, 5)
-    np.testing.assert_array_equal(ds.friction_coulomb_mu.values, [0.3, 0.4])
-    assert np.isnan(ds.friction_mu.values[1, 3:]).all() and (ds.friction_mu.values[1, :3] == 0.4).all()
-    np.testing.assert_array_equal(ds.friction_curve.values, np.arange(len(cases)) % 2)
-    assert ds.attrs["spec_name"] == "store-test"  # attributes survive
+    assert ds.friction_mu.shape == (2, 7)
+    np.testing.assert_array_equal(ds.friction_coulomb_mu.values, [0.3, 0.6])
+    assert np.isnan(ds.friction_mu.values[0, 5:]).all() and (ds.friction_mu.values[0, :5] == 0.3).all()
+    assert (ds.friction_mu.values[1] == 0.6).all()
+    np.testing.assert_array_equal(ds.friction_curve.values, index)
+    assert ds.attrs["spec_name"] == "store-test" and ds.attrs["spec_hash"] == bigger.hash
+    with pytest.raises(ValueError, match="must not change"):
+        st.extend(url, bigger.cases(), bigger, friction=([_Curve(0.3, 5)], np.ones(len(index), int)))
