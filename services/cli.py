@@ -1,8 +1,12 @@
 """The ``squeal`` command line.
 
-Subcommands: ``sweep``, ``status``, ``show``, ``demo`` (the README's main job), ``report``,
+Subcommands: ``sweep``, ``status``, ``verify``, ``show``, ``demo`` (the README's main job), ``report``,
 ``nightly``, ``export``, ``wheel-modes``. Everything heavy is imported inside the handlers, so
-``squeal --help`` stays fast.
+``squeal --help`` stays fast. Errors go to stderr.
+
+Exit codes (:data:`EXIT_CODES`): 0 done; 1 ``nightly`` found regressions or ``verify`` found damage;
+2 refused before any work (bad spec, argument or path, a store of another sweep, damage a resume
+cannot repair); 3 the store is being written by another sweep (its lock); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -10,11 +14,21 @@ from __future__ import annotations
 import argparse
 import sys
 
+#: exit code -> meaning (README, Reliability)
+EXIT_CODES = {0: "done", 1: "nightly: regressions; verify: damage found",
+              2: "refused before any work: bad spec, argument or path; a store of another sweep; damage "
+                 "a resume cannot repair",
+              3: "the store is being written by another sweep (its lock)", 130: "interrupted"}
+
 
 def _add_run_options(p):
     p.add_argument("--scheduler", metavar="ADDR",
-                   help="address of a running dask scheduler (tcp://host:port); default: run here, "
-                        "with a local cluster for CONTACT cases")
+                   help="address of a running dask scheduler (tls://host:port, or tcp:// on a trusted "
+                        "network: dask pickles task arguments); default: run here, with a local cluster "
+                        "for CONTACT cases")
+    p.add_argument("--tls-ca-file", metavar="PEM", help="CA certificate that signed the scheduler's")
+    p.add_argument("--tls-cert", metavar="PEM", help="this client's certificate (for --scheduler tls://)")
+    p.add_argument("--tls-key", metavar="PEM", help="this client's private key (if not in --tls-cert)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: CPUs)")
     p.add_argument("--threads", type=int, metavar="N", help="Taichi threads per process")
     p.add_argument("--extend", action="store_true",
@@ -26,7 +40,8 @@ def _add_run_options(p):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``squeal``."""
     ap = argparse.ArgumentParser(prog="squeal", description="Railway curve squeal sweeps: SPOINT and "
-                                 "FASTSIM Taichi batches, CONTACT on dask, results in one zarr store.")
+                                 "FASTSIM Taichi batches, CONTACT on dask, results in one zarr store.",
+                                 epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()))
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("sweep", help="run, resume or extend a sweep into a store")
@@ -38,6 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("status", help="cases done / failed / pending of a store")
     p.add_argument("store", metavar="STORE")
     p.set_defaults(handler=_status)
+
+    p = sub.add_parser("verify", help="check a store's integrity: damaged chunks by variable and cases "
+                                      "(exit 1 if any)")
+    p.add_argument("store", metavar="STORE")
+    p.set_defaults(handler=_verify)
 
     p = sub.add_parser("show", help="one case's parameters and metrics")
     p.add_argument("store", metavar="STORE")
@@ -68,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="copy a finished store to any fsspec URL")
     p.add_argument("store", metavar="STORE")
     p.add_argument("url", metavar="URL")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace URL if it holds a sweep store (anything else is never deleted)")
+    p.add_argument("--allow-partial", action="store_true", help="copy a store with pending cases too")
     p.set_defaults(handler=_delegate("export"))
 
     p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes")
@@ -77,27 +100,53 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``squeal``; returns the exit code (2 for a bad spec, store or argument)."""
+    """Entry point of ``squeal``; returns the exit code (:data:`EXIT_CODES`)."""
+    import warnings  # noqa: PLC0415
     args = build_parser().parse_args(argv)
-    try:
-        return int(args.handler(args) or 0)
-    except ValueError as e:
-        print(f"squeal {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"squeal {args.command}: interrupted; finished chunks are kept, rerun to resume",
-              file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():
+        warnings.showwarning = _warning_line(args.command)
+        try:
+            return int(args.handler(args) or 0)
+        except ValueError as e:
+            print(f"squeal {args.command}: error: {e}", file=sys.stderr)
+            return 3 if type(e).__name__ == "StoreLocked" else 2
+        except KeyboardInterrupt:
+            print(f"squeal {args.command}: interrupted; finished chunks are kept, rerun to resume",
+                  file=sys.stderr)
+            return 130
+
+
+def _warning_line(command):
+    """Warnings of the spec checks (implausible values) as one line on stderr, like the errors."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"squeal {command}: warning: {message}", file=sys.stderr)
+    return show
+
+
+def check_out_dir(path) -> None:
+    """Refuse an output folder that cannot be one (a file, or below a file) before any work."""
+    from pathlib import Path  # noqa: PLC0415
+    p = Path(path)
+    for q in [p, *p.parents]:
+        if q.exists():
+            if not q.is_dir():
+                raise ValueError(f"--out {str(path)!r} is not allowed: {str(q)!r} is a file; the output "
+                                 "is a folder")
+            return
 
 
 # --------------------------------------------------------------------------------------------------
 # handlers
 
 def _run(args, spec, store):
+    from .cluster import security  # noqa: PLC0415
     from .runner import run_sweep  # noqa: PLC0415
+    sec = security(args.tls_ca_file, args.tls_cert, args.tls_key)
+    if sec is not None and not args.scheduler:
+        raise ValueError("--tls-ca-file/--tls-cert/--tls-key need --scheduler (the local cluster needs none)")
     s = run_sweep(spec, store, scheduler=args.scheduler, workers=args.workers, threads=args.threads,
                   extend=args.extend, retry_failed=args.retry_failed,
-                  progress=None if args.quiet else sys.stderr)
+                  progress=None if args.quiet else sys.stderr, security=sec)
     t = s.timings
     print(f"{s.spec_name}: {s.done} done, {s.failed} failed, {s.pending} pending of {s.total} cases "
           f"in {s.store} ({s.ran} run now, {t.get('wall', 0):.1f} s; kernels "
@@ -112,6 +161,7 @@ def _sweep(args):
 
 def _demo(args):
     import importlib.util  # noqa: PLC0415
+    check_out_dir(args.out)
     _run(args, "demo", args.store)
     if importlib.util.find_spec("services.report") is None:
         print("services.report is not available: report skipped", file=sys.stderr)
@@ -140,15 +190,40 @@ def _status(args):
         print(f"  {m:15s} {s.size:6d} cases, {np.count_nonzero(s == st.DONE)} done, "
               f"{np.count_nonzero(s == st.FAILED)} failed")
     if "squeal" in ds:
-        sq = np.asarray(ds.squeal.values)
-        print(f"squealing  {int(np.nansum(sq[status == st.DONE]))} of the done cases")
-    runtime = np.asarray(ds.runtime.values)
+        print(f"squealing  {int(np.count_nonzero(st.flags(ds)[status == st.DONE]))} of the done cases")
+    runtime = st.values(ds, "runtime").astype(float)
     if np.isfinite(runtime).any():
         print(f"kernel     {np.nansum(runtime):.1f} s in total")
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    lacking = (status == st.DONE) & np.isnan(np.column_stack([st.values(ds, m).astype(float) for m in METRICS
+                                                             if m in ds])).any(axis=1)
+    if lacking.any():
+        print(f"damaged    {np.count_nonzero(lacking)} done cases have lost results (cases "
+              f"{np.flatnonzero(lacking)[:10].tolist()}): `squeal verify {args.store}` lists the chunks, and "
+              "`squeal sweep` on this store recomputes them")
     reasons = st.values(ds, "reason")[status == st.FAILED]
     for r in sorted(set(reasons))[:5]:
         print(f"failed     {np.count_nonzero(reasons == r)} x {r}")
     return 0
+
+
+def _verify(args):
+    from . import store as st  # noqa: PLC0415
+    ver = st.verify(args.store)
+    print(f"store      {args.store}: {ver.n_cases} cases")
+    for line in ver.notes:
+        print(f"note       {line}")
+    if ver.ok:
+        print("verified   no damage: every chunk decodes, every done case has its results, every case "
+              "its key")
+        return 0
+    for d in ver.damage:
+        print(f"damaged    {d}")
+    if all(d.repairable for d in ver.damage):
+        print("repair     `squeal sweep SPEC --store STORE` (same spec) recomputes the damaged cases")
+    else:
+        print("repair     not all of it can be recomputed: restore the store from a copy, or start a new one")
+    return 1
 
 
 def _show(args):
@@ -201,6 +276,8 @@ def _select(ds, where) -> int:
 def _delegate(module):
     def handler(args):
         import importlib  # noqa: PLC0415
+        if getattr(args, "out", None):
+            check_out_dir(args.out)
         try:
             mod = importlib.import_module(f"services.{module}")
         except ModuleNotFoundError as e:

@@ -2,7 +2,9 @@
 
 The copy is a plain zarr (v3) group written by xarray with consolidated metadata, so a colleague opens
 it with xarray alone (``xr.open_zarr(url)``), no project install needed. An existing destination is
-never overwritten unless asked (``overwrite=True``); the source is only read.
+never overwritten unless asked (``overwrite=True``, ``--overwrite``), and then only when it is a sweep
+store of this project that no sweep is writing: anything else there is never deleted. The source is
+only read.
 """
 
 from __future__ import annotations
@@ -28,6 +30,24 @@ def _occupied(url, storage_options: dict | None = None) -> bool:
         return False
 
 
+def _check_replaceable(url, storage_options) -> None:
+    """Refuse to delete ``url`` unless it holds a sweep store of this project that nobody writes."""
+    from . import lock  # noqa: PLC0415
+    fs, root = st._fs_root(url, storage_options)
+    try:
+        doc = st._read_json(fs, f"{root}/zarr.json", str(url))
+    except st.StoreDamaged:
+        doc = None
+    attrs = (doc or {}).get("attributes", {})
+    if not (doc and doc.get("node_type") == "group" and "spec_hash" in attrs and "spec_name" in attrs):
+        raise ValueError(f"dst_url {str(url)!r} holds something that is not a sweep store of curve-squeal "
+                         "(no zarr group with spec_name and spec_hash): refusing to delete it, even with "
+                         "--overwrite; remove it yourself or choose another URL")
+    held = lock.holder(url, storage_options)
+    if held:
+        raise ValueError(f"dst_url {str(url)!r} cannot be overwritten now: {held['message']}")
+
+
 def export(src_url, dst_url, *, overwrite: bool = False, allow_partial: bool = False,
            src_storage_options: dict | None = None, dst_storage_options: dict | None = None) -> None:
     """Copy the results dataset at ``src_url`` to ``dst_url`` (zarr v3, consolidated metadata).
@@ -49,8 +69,9 @@ def export(src_url, dst_url, *, overwrite: bool = False, allow_partial: bool = F
     FileExistsError
         ``dst_url`` holds data and ``overwrite`` is False.
     ValueError
-        Source and destination are the same, or the source has pending cases and ``allow_partial``
-        is False.
+        Source and destination are the same; the source has pending cases and ``allow_partial`` is
+        False; ``dst_url`` holds something else than a sweep store, or one a sweep is writing
+        (refused even with ``overwrite``).
     """
     sfs, spath = _fs_path(src_url, src_storage_options)
     dfs, dpath = _fs_path(dst_url, dst_storage_options)
@@ -66,6 +87,7 @@ def export(src_url, dst_url, *, overwrite: bool = False, allow_partial: bool = F
         if not overwrite:
             raise FileExistsError(f"dst_url {str(dst_url)!r} already exists: choose a new URL or pass "
                                   "overwrite=True (`--overwrite`) to replace it")
+        _check_replaceable(dst_url, dst_storage_options)
         dfs.rm(dpath, recursive=True)  # a clean group: no stale arrays of an older dataset survive
     with st.quiet():
         ds.to_zarr(str(dst_url), mode="w-", zarr_format=3, consolidated=True,

@@ -25,6 +25,7 @@ import dataclasses
 import datetime as _dt
 import json
 import math
+import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -270,17 +271,61 @@ def _run_sweep(spec: str, store_url: str) -> None:
     runner.run_sweep(spec, store_url)
 
 
+def _refuse(message: str) -> int:
+    print(f"squeal nightly: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _check_inputs(spec_name, baseline, store, out, update):
+    """Everything checked before the sweep runs or ``out`` is made; returns the spec's name.
+
+    The baseline must be a committed sweep store of the same sweep (its ``spec_name``), or -- with
+    ``update`` -- absent and creatable; ``store`` a creatable store path; ``out`` no file.
+    """
+    from sweeps.spec import load_spec  # noqa: PLC0415
+    for q in [out, *out.parents]:
+        if q.exists():
+            if not q.is_dir():
+                raise ValueError(f"--out {str(out)!r} is not allowed: {str(q)!r} is a file; the report "
+                                 "is a folder")
+            break
+    name = load_spec(spec_name).name
+    if st.exists(baseline):
+        try:
+            have = str(st.open_dataset(baseline).attrs.get("spec_name", ""))
+        except ValueError as e:
+            raise ValueError(f"--baseline {baseline!r} is not allowed: {e}") from None
+        if have != name:
+            raise ValueError(f"--baseline {baseline!r} is not allowed: it is a store of sweep {have!r}, not "
+                             f"of {name!r} (--spec {spec_name}); give the baseline of {name!r}")
+    elif not update:
+        fs, root = st._fs_root(baseline, None)
+        if fs.exists(root):
+            raise ValueError(f"--baseline {baseline!r} is not allowed: it holds no sweep store (no zarr.json)")
+        raise ValueError(f"baseline {baseline!r} does not exist; create it with "
+                         f"`squeal nightly --baseline {baseline} --update-baseline`")
+    else:
+        try:
+            st.check_target(baseline)  # a folder holding other things is no baseline to create
+        except ValueError as e:
+            raise ValueError(str(e).replace("--store", "--baseline", 1)) from None
+    st.check_target(store)
+    return name
+
+
 def main(args) -> int:
     """CLI entry of ``squeal nightly``.
 
     ``args`` (argparse Namespace): ``baseline`` (URL), ``spec`` (default ``nightly``), ``store``
     (default a fresh ``current-<UTC time>.zarr`` under ``out``), ``out`` (default ``nightly-report``),
-    ``update_baseline`` (bool).
+    ``update_baseline`` (bool). The spec, the baseline (a store of the same sweep), the store and
+    ``out`` are checked before the sweep runs and before ``out`` is created.
 
     Returns
     -------
     int
-        0 no regression (or accepted with ``--update-baseline``), 1 regressions, 2 usage error.
+        0 no regression (or accepted with ``--update-baseline``), 1 regressions, 2 refused (errors on
+        stderr).
     """
     from . import export as ex  # noqa: PLC0415
     from . import report as rp  # noqa: PLC0415
@@ -294,20 +339,18 @@ def main(args) -> int:
     update = bool(getattr(args, "update_baseline", False))
     baseline = args.baseline
     if not baseline:
-        print("squeal nightly: error: --baseline URL is required (the store to compare with)")
-        return 2
+        return _refuse("--baseline URL is required (the store to compare with)")
+    try:
+        _check_inputs(spec, baseline, store, out, update)
+    except ValueError as err:
+        return _refuse(str(err))
     have_baseline = st.exists(baseline)
-    if not have_baseline and not update:
-        print(f"squeal nightly: error: baseline {baseline!r} does not exist; create it with "
-              f"`squeal nightly --baseline {baseline} --update-baseline`")
-        return 2
     out.mkdir(parents=True, exist_ok=True)
     print(f"nightly: running sweep {spec!r} into {store}")
     try:
         _run_sweep(spec, store)
-    except ValueError as err:  # bad spec, or a store of another spec: nothing ran
-        print(f"squeal nightly: error: {err}")
-        return 2
+    except ValueError as err:  # e.g. the store is another sweep's, or locked: nothing ran
+        return _refuse(str(err))
     comparison = None
     if have_baseline:
         comparison = compare(st.open_dataset(baseline), st.open_dataset(store))
@@ -324,7 +367,10 @@ def main(args) -> int:
         if len(comparison.regressions) > 20:
             print(f"  ... {len(comparison.regressions) - 20} more in {index}")
     if update:
-        ex.export(store, baseline, overwrite=True)
+        try:
+            ex.export(store, baseline, overwrite=True)
+        except (FileExistsError, ValueError) as err:
+            return _refuse(f"baseline not updated: {err}")
         print(f"baseline updated: {store} -> {baseline}")
         return 0
     return 0 if comparison.ok else 1

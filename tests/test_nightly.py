@@ -90,8 +90,11 @@ def fake_sweep(monkeypatch):
     holder = {}
 
     def run(spec, store):
+        from sweeps import load_spec
         holder["spec"] = spec
-        write_store(holder["ds"], store)
+        ds = holder["ds"].copy()
+        ds.attrs["spec_name"] = load_spec(spec).name  # a store of the sweep that ran
+        write_store(ds, store)
 
     monkeypatch.setattr(nightly, "_run_sweep", run)
     return holder
@@ -109,10 +112,11 @@ def test_main_exit_codes_and_report(tmp_path, fake_sweep, capsys):
     base = synthetic_results(failed=[3])
     # no baseline yet: refused, then created with --update-baseline
     assert nightly.main(_args(tmp_path)) == 2
-    assert "--update-baseline" in capsys.readouterr().out
+    assert "--update-baseline" in capsys.readouterr().err
     fake_sweep["ds"] = base
     assert nightly.main(_args(tmp_path, update_baseline=True)) == 0
-    xr.testing.assert_identical(xr.open_zarr(tmp_path / "baseline.zarr").load(), base)
+    xr.testing.assert_identical(xr.open_zarr(tmp_path / "baseline.zarr").load(),
+                                base.assign_attrs(spec_name="nightly"))
     # identical results: exit 0
     assert nightly.main(_args(tmp_path, store=str(tmp_path / "same.zarr"))) == 0
     assert "PASS" in capsys.readouterr().out
@@ -136,3 +140,33 @@ def test_main_exit_codes_and_report(tmp_path, fake_sweep, capsys):
     assert nightly.main(_args(tmp_path, store=str(tmp_path / "changed.zarr"), update_baseline=True)) == 0
     assert nightly.main(_args(tmp_path, store=str(tmp_path / "again.zarr"))) == 0
     assert fake_sweep["spec"] == "nightly"
+
+
+# ----------------------------------------------------- inputs checked before the sweep runs ----
+
+@pytest.mark.parametrize("kind", ["other sweep", "plain folder", "out is a file", "foreign folder update"])
+def test_bad_baseline_or_out_refused_before_anything_runs(tmp_path, fake_sweep, capsys, kind):
+    """Was: nightly created --out before failing and took any non-empty folder as a baseline."""
+    base = tmp_path / "baseline.zarr"
+    kw = {}
+    if kind == "other sweep":
+        write_store(synthetic_results().assign_attrs(spec_name="demo"), base)
+        want = "it is a store of sweep 'demo', not of 'nightly'"
+    elif kind in ("plain folder", "foreign folder update"):
+        base.mkdir()
+        (base / "notes.txt").write_text("keep me")
+        want = "holding other files" if kind == "foreign folder update" else "holds no sweep store"
+        kw = {"update_baseline": kind == "foreign folder update"}
+    else:
+        write_store(synthetic_results().assign_attrs(spec_name="nightly"), base)
+        (tmp_path / "out").write_text("a file")
+        want = "is a file; the report is a folder"
+    fake_sweep["ds"] = synthetic_results()
+    assert nightly.main(_args(tmp_path, **kw)) == 2
+    err = capsys.readouterr().err
+    assert want in err, err
+    assert "spec" not in fake_sweep  # the sweep never ran
+    if kind != "out is a file":
+        assert not (tmp_path / "out").exists()
+    if kind.endswith("folder") or kind.endswith("update"):
+        assert (base / "notes.txt").read_text() == "keep me"
