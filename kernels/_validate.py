@@ -23,11 +23,13 @@ def real(name: str, value, *, lo: float | None = None, hi: float | None = None,
     """
     if isinstance(value, (str, bytes)):
         _fail(name, value, "must be a real number, not a string")
+    if isinstance(value, (bool, np.bool_)):
+        _fail(name, value, "must be a real number, not a bool")
     try:
         x = float(value)
     except (TypeError, ValueError):
         _fail(name, value, "must be a real number")
-    if isinstance(value, (bool, np.bool_)) or not math.isfinite(x):
+    if not math.isfinite(x):
         _fail(name, value, "must be a finite real number")
     lo_txt = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
     hi_txt = "" if hi is None else (f"< {hi:g}" if hi_open else f"<= {hi:g}")

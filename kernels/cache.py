@@ -24,6 +24,7 @@ import inspect
 import json
 import os
 import warnings
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -122,7 +123,7 @@ def npz_cached(kind: str, key, build: Callable[[], dict], code: Callable) -> dic
                     if "__sha256__" in f.files and str(f["__sha256__"]) == content_hash(data):
                         return data
                     why = "its arrays do not match their content hash"
-        except (OSError, ValueError, KeyError, EOFError) as e:  # a truncated or foreign file
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:  # truncated or foreign
             why = f"it cannot be read ({type(e).__name__}: {e})"
         if why:
             warnings.warn(f"cache entry {path} is unusable: {why}; recomputing it", CacheWarning,

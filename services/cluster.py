@@ -64,6 +64,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, securi
     if scheduler:
         try:
             client = Client(scheduler, timeout="20s", security=security)
+        except TypeError as e:  # distributed's word for a tls:// address without credentials
+            raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there without "
+                             f"TLS credentials ({e}); give --tls-ca-file/--tls-cert/--tls-key") from None
         except (OSError, TimeoutError) as e:
             raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there "
                              f"({type(e).__name__}: {e}); start one with `dask scheduler` (with TLS: give "

@@ -312,10 +312,11 @@ def extend(url: str, cases, spec, *, friction=None, storage_options: dict | None
     new = [c for c in cases if case_key(c) not in have]
     n_old = ds.sizes["case"]
     n = n_old + len(new)
-    with quiet():
+    with quiet():  # listing meets the lock object: zarr notes that it is no zarr node
         group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+        names = list(group.array_keys())
     block = _case_block(new, spec, start=n_old) if new else None
-    for name in list(group.array_keys()):
+    for name in names:
         arr = group[name]
         dims = arr.metadata.dimension_names or ()
         if not dims or dims[0] != "case":
@@ -368,6 +369,9 @@ def _append_friction(group, curves, case_curve, n_old) -> None:
         group["friction_curve"][n_old:] = case_curve[n_old:]
         return
     c_old = group["friction_s"].shape[0]
+    if n_c == c_old:  # no new curve
+        group["friction_curve"][n_old:] = case_curve[n_old:]
+        return
     if c_old == 0 or group["friction_s"].shape[1] == 0:  # nothing stored: zero-size chunks cannot grow
         for name in ("curve", "curve_point") + FRICTION_VARS:
             _recreate(group, name, np.asarray(new[name].values))
@@ -740,6 +744,7 @@ def verify(url, storage_options: dict | None = None) -> Verification:
     damage, notes = [], []
     if "status" not in cons:
         raise ValueError(f"store {url!r} has no 'status' variable: it is not a sweep store")
+    grown = []
     for name, meta in sorted(cons.items()):
         try:
             own = _read_json(fs, f"{root}/{name}/zarr.json", url)
@@ -750,17 +755,20 @@ def verify(url, storage_options: dict | None = None) -> Verification:
                                  f"{'missing' if own is None else 'not valid JSON'}", True, meta_file(name)))
             continue
         if own.get("shape") != meta.get("shape"):
-            grown = len(own["shape"]) == len(meta["shape"]) and all(
-                a >= b for a, b in zip(own["shape"], meta["shape"]))
-            if grown:
-                notes.append(f"{name}: {own['shape']} stored, {meta['shape']} committed -- an interrupted "
-                             "--extend; the committed cases are intact, rerun the --extend to finish it")
+            if len(own["shape"]) == len(meta["shape"]) and all(
+                    a >= b for a, b in zip(own["shape"], meta["shape"])):
+                grown.append((name, own["shape"], meta["shape"]))  # an extension, not yet committed
             else:
                 damage.append(Damage(name, None, None, f"{name}/zarr.json has shape {own['shape']}, the "
                                      f"committed metadata {meta['shape']}", True, meta_file(name)))
-        if not all(own.get(k) == meta.get(k) for k in ("data_type", "codecs", "chunk_grid", "fill_value")):
+        elif not all(own.get(k) == meta.get(k) for k in ("data_type", "codecs", "chunk_grid", "fill_value")):
             damage.append(Damage(name, None, None, f"{name}/zarr.json disagrees with the committed "
                                  "metadata (data type, codecs, chunks or fill value)", True, meta_file(name)))
+    if grown:
+        name, own, meta = next((g for g in grown if g[0] == "status"), grown[0])
+        notes.append(f"an interrupted --extend: {len(grown)} arrays hold more entries than committed "
+                     f"({name}: {own[0]} stored, {meta[0]} committed); the committed cases are intact, and "
+                     "rerunning the --extend finishes it")
     group = _committed_group(url, storage_options)
     n = int(cons["status"]["shape"][0])
     results = set(_result_vars())

@@ -91,3 +91,33 @@ def test_export_to_s3_read_back_with_xarray_alone(tmp_path, s3, monkeypatch):  #
     monkeypatch.setenv("AWS_SECRET_ACCESS_KEY", s3["secret"])
     assert ex.main(argparse.Namespace(store=src, url="s3://bucket/cli/run.zarr")) == 0
     xr.testing.assert_identical(_open("s3://bucket/cli/run.zarr", storage_options=s3), _open(src))
+
+
+def test_overwrite_replaces_only_a_sweep_store(tmp_path, capsys):
+    """Was: export(..., overwrite=True) deleted any destination (a folder that was no zarr store lost
+    its files), also through `nightly --update-baseline`; the CLI refused the --overwrite it advertised."""
+    src = write_store(synthetic_results(models=("spoint",)), tmp_path / "src.zarr")
+    folder = tmp_path / "thesis"
+    folder.mkdir()
+    (folder / "chapter1.tex").write_text("months of work")
+    import zarr
+    other = tmp_path / "other.zarr"
+    zarr.open_group(str(other), mode="w").attrs["owner"] = "somebody else"
+    for dst in (folder, other):
+        with pytest.raises(ValueError, match="not a sweep store of curve-squeal .* refusing to delete it"):
+            ex.export(src, dst, overwrite=True)
+        assert cli_main(["export", src, str(dst), "--overwrite"]) == 2
+        assert "refusing to delete it, even with --overwrite" in capsys.readouterr().err
+    assert (folder / "chapter1.tex").read_text() == "months of work"
+    assert zarr.open_group(str(other), mode="r").attrs["owner"] == "somebody else"
+    dst = tmp_path / "shared.zarr"
+    assert cli_main(["export", src, str(dst)]) == 0
+    assert cli_main(["export", src, str(dst)]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert cli_main(["export", src, str(dst), "--overwrite"]) == 0  # the flag it advertises exists
+    xr.testing.assert_identical(_open(dst), _open(src))
+
+
+def cli_main(argv):
+    from services import cli
+    return cli.main(argv)

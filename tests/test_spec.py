@@ -150,3 +150,42 @@ def test_missing_spec_lists_shipped():
     with pytest.raises(ValueError, match="shipped specs: .*demo"):
         load_spec("no-such-sweep")
     assert math.isclose(load_spec("demo").duration, 0.5)
+
+
+def test_speed_in_kmh_is_stored_in_si_bit_for_bit():
+    from kernels.params import KMH
+    spec = parse_spec(BASE + "\n[fixed]\nspeed_kmh = 50\n")
+    assert {c.speed for c in spec.cases()} == {default_case().speed}  # the shipped Green's functions match
+    spec = parse_spec(BASE.replace("mu = [0.3, 0.4]", "mu = [0.3, 0.4]\nspeed_kmh = {start = 30, stop = 50, "
+                                   "step = 20}") + '\n[[reference]]\nmodel = "contact"\nspeed_kmh = [30]\n'
+                      "cases = [{speed_kmh = 30, mu = 0.4}]\n")
+    assert list(spec.axes) == ["mu", "speed", "gy"] and spec.axes["speed"] == (30 * KMH, 50 * KMH)
+    contact = [(c.mu, c.speed) for c in spec.cases() if c.model == "contact"]
+    assert contact == [(0.4, 30 * KMH)] * 3  # the point, at each gy
+    with pytest.raises(ValueError, match=r"\[axes\] speed = \[10.0\] .* already an axis \(as speed_kmh\)"):
+        parse_spec(BASE.replace("mu = [0.3, 0.4]", "mu = [0.3, 0.4]\nspeed_kmh = [30]\nspeed = [10.0]"))
+    with pytest.raises(ValueError, match=r"\[reference\] speed_kmh = 40 .* not a value of the axis \(\[30.0, 50.0\]\)"):
+        parse_spec(BASE.replace("mu = [0.3, 0.4]", "mu = [0.3, 0.4]\nspeed_kmh = [30, 50]")
+                   + '\n[[reference]]\nspeed_kmh = [40]\n')
+
+
+@pytest.mark.parametrize("change, fragment", [
+    ("speed = [80.0]", r"speed = \[80.0\] is outside 0..55.5556 m/s, .* a speed in km/h is written speed_kmh"),
+    ("speed_kmh = [250]", r"speed_kmh = \[250.0\] is outside 0..200 km/h"),
+    ("preload = [500e3]", r"preload = \[500000.0\] is outside 1000..250000 N"),
+    ("gy = [-0.3]", r"gy = \[-0.3\] is outside -0.1..0.1"),
+])
+def test_implausible_values_are_warned_about(change, fragment):
+    from sweeps.spec import ImplausibleValueWarning
+    text = BASE.replace("gy = {start = 0.0, stop = -0.02, num = 3}", change if change.startswith("gy") else
+                        "gy = [-0.01]\n" + change)
+    with pytest.warns(ImplausibleValueWarning, match=fragment):
+        parse_spec(text, "w.toml")
+
+
+def test_shipped_specs_are_plausible():
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in shipped_specs():
+            load_spec(name)
