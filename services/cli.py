@@ -123,18 +123,6 @@ def _warning_line(command):
     return show
 
 
-def check_out_dir(path) -> None:
-    """Refuse an output folder that cannot be one (a file, or below a file) before any work."""
-    from pathlib import Path  # noqa: PLC0415
-    p = Path(path)
-    for q in [p, *p.parents]:
-        if q.exists():
-            if not q.is_dir():
-                raise ValueError(f"--out {str(path)!r} is not allowed: {str(q)!r} is a file; the output "
-                                 "is a folder")
-            return
-
-
 # --------------------------------------------------------------------------------------------------
 # handlers
 
@@ -161,7 +149,9 @@ def _sweep(args):
 
 def _demo(args):
     import importlib.util  # noqa: PLC0415
-    check_out_dir(args.out)
+
+    from . import store as st  # noqa: PLC0415
+    st.check_out_dir(args.out)
     _run(args, "demo", args.store)
     if importlib.util.find_spec("services.report") is None:
         print("services.report is not available: report skipped", file=sys.stderr)
@@ -276,8 +266,10 @@ def _select(ds, where) -> int:
 def _delegate(module):
     def handler(args):
         import importlib  # noqa: PLC0415
+
+        from . import store as st  # noqa: PLC0415
         if getattr(args, "out", None):
-            check_out_dir(args.out)
+            st.check_out_dir(args.out)
         try:
             mod = importlib.import_module(f"services.{module}")
         except ModuleNotFoundError as e:

@@ -33,9 +33,9 @@ def _occupied(url, storage_options: dict | None = None) -> bool:
 def _check_replaceable(url, storage_options) -> None:
     """Refuse to delete ``url`` unless it holds a sweep store of this project that nobody writes."""
     from . import lock  # noqa: PLC0415
-    fs, root = st._fs_root(url, storage_options)
+    fs, root = st.fs_root(url, storage_options)
     try:
-        doc = st._read_json(fs, f"{root}/zarr.json", str(url))
+        doc = st.read_json(fs, f"{root}/zarr.json", str(url))
     except st.StoreDamaged:
         doc = None
     attrs = (doc or {}).get("attributes", {})

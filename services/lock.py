@@ -47,7 +47,7 @@ def _info(token: str, lease_s: float) -> dict:
             "lease_s": lease_s, "command": " ".join(sys.argv)[:300]}
 
 
-def _describe(info: dict | None) -> str:
+def describe(info: dict | None) -> str:
     if not info:
         return "another process (its lock has no details yet)"
     since = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(info.get("started", 0)))
@@ -73,7 +73,7 @@ class StoreLock:
     def check(self) -> None:
         """Raise :class:`StoreLocked` if the lock was lost (a remote lease taken over)."""
         if self._lost:
-            raise StoreLocked(f"store {self.url!r}: lost its writer lock to {_describe(self._lost)}; "
+            raise StoreLocked(f"store {self.url!r}: lost its writer lock to {describe(self._lost)}; "
                               "this run stopped writing")
 
     def release(self) -> None:
@@ -144,9 +144,9 @@ def acquire(url, storage_options: dict | None = None, *, lease_s: float = LEASE_
     StoreLocked
         Another live writer holds it (the message names host, PID, start and command).
     """
-    fs, root = st._fs_root(url, storage_options)
+    fs, root = st.fs_root(url, storage_options)
     token = uuid.uuid4().hex
-    if st._is_local(fs):
+    if st.is_local(fs):
         return _acquire_local(str(url), root, token)
     return _acquire_lease(str(url), storage_options, fs, root, token, lease_s)
 
@@ -163,7 +163,7 @@ def _acquire_local(url, root, token) -> StoreLock:
         except BlockingIOError:
             info = _read_fd(fd)
             os.close(fd)
-            raise StoreLocked(f"store {url!r} is being written by {_describe(info)}: one writer per store; "
+            raise StoreLocked(f"store {url!r} is being written by {describe(info)}: one writer per store; "
                               "wait for it to finish (`squeal status` shows its progress) or stop it, "
                               f"then rerun; its lock is {path}") from None
         try:
@@ -204,7 +204,7 @@ def _acquire_lease(url, so, fs, root, token, lease_s) -> StoreLock:
     refused = f"store {url!r} is being written by {{}}: one writer per store; wait for it to finish " \
               f"or stop it (a lock without heartbeat is stale after {lease_s:g} s); its lock is {path}"
     if cur and time.time() - float(cur.get("heartbeat", 0)) < float(cur.get("lease_s", lease_s)):
-        raise StoreLocked(refused.format(_describe(cur)))
+        raise StoreLocked(refused.format(describe(cur)))
     if cur is None:
         try:
             fs.pipe_file(path, json.dumps(mine).encode(), mode="create")
@@ -219,7 +219,7 @@ def _acquire_lease(url, so, fs, root, token, lease_s) -> StoreLock:
     except (FileNotFoundError, ValueError):
         now = None
     if not now or now.get("token") != token:
-        raise StoreLocked(refused.format(_describe(now)))
+        raise StoreLocked(refused.format(describe(now)))
     lock = _LeaseLock(url, so, fs, path, token, lease_s)
     lock.taken_over = cur or None
     return lock

@@ -283,12 +283,7 @@ def _check_inputs(spec_name, baseline, store, out, update):
     ``update`` -- absent and creatable; ``store`` a creatable store path; ``out`` no file.
     """
     from sweeps.spec import load_spec  # noqa: PLC0415
-    for q in [out, *out.parents]:
-        if q.exists():
-            if not q.is_dir():
-                raise ValueError(f"--out {str(out)!r} is not allowed: {str(q)!r} is a file; the report "
-                                 "is a folder")
-            break
+    st.check_out_dir(out)
     name = load_spec(spec_name).name
     if st.exists(baseline):
         try:
@@ -299,7 +294,7 @@ def _check_inputs(spec_name, baseline, store, out, update):
             raise ValueError(f"--baseline {baseline!r} is not allowed: it is a store of sweep {have!r}, not "
                              f"of {name!r} (--spec {spec_name}); give the baseline of {name!r}")
     elif not update:
-        fs, root = st._fs_root(baseline, None)
+        fs, root = st.fs_root(baseline, None)
         if fs.exists(root):
             raise ValueError(f"--baseline {baseline!r} is not allowed: it holds no sweep store (no zarr.json)")
         raise ValueError(f"baseline {baseline!r} does not exist; create it with "

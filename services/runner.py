@@ -201,7 +201,7 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
         ctx = dask_client(scheduler, security=security)
     with lk.writer_lock(url, so) as lock, ctx as client:
         if lock.taken_over:
-            _note(f"took over the lock of {url} left by {lk._describe(lock.taken_over)}, which is gone")
+            _note(f"took over the lock of {url} left by {lk.describe(lock.taken_over)}, which is gone")
         if client is not None:
             _check_workers_see(client, url, so, lock.token)
         writer = _Writer(tm, lock)
@@ -289,7 +289,7 @@ def _sees_lock(url, so, token) -> bool:
     """On a worker: whether the store there is the coordinator's (its lock holds the same token)."""
     import json  # noqa: PLC0415
     try:
-        fs, root = st._fs_root(url, so)
+        fs, root = st.fs_root(url, so)
         return json.loads(fs.cat_file(f"{root}/{st.LOCK_NAME}")).get("token") == token
     except (OSError, ValueError):
         return False

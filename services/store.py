@@ -90,18 +90,20 @@ def resolve_url(url) -> str:
     return os.path.abspath(os.path.expanduser(url))
 
 
-def _fs_root(url, storage_options):
+def fs_root(url, storage_options):
+    """(fsspec filesystem, path without trailing slash) of a store URL or local path."""
     import fsspec  # noqa: PLC0415
     fs, path = fsspec.core.url_to_fs(str(url), **(storage_options or {}))
     return fs, path.rstrip("/")
 
 
-def _is_local(fs) -> bool:
+def is_local(fs) -> bool:
+    """Whether ``fs`` is the local filesystem (file locks, atomic renames)."""
     from fsspec.implementations.local import LocalFileSystem  # noqa: PLC0415
     return isinstance(fs, LocalFileSystem)
 
 
-def _read_json(fs, path, url):
+def read_json(fs, path, url):
     """The JSON object at ``path``, or None when there is none; StoreDamaged names a broken file."""
     try:
         data = fs.cat_file(path)
@@ -120,7 +122,7 @@ def _read_json(fs, path, url):
 def _put_atomic(fs, path, data: bytes) -> None:
     """Replace one object at once: a local file through a temporary file and a rename, an object-store
     object by one PUT (atomic there)."""
-    if _is_local(fs):
+    if is_local(fs):
         tmp = f"{path}.{uuid.uuid4().hex}.partial"
         with open(tmp, "wb") as f:
             f.write(data)
@@ -133,7 +135,7 @@ def _put_atomic(fs, path, data: bytes) -> None:
 
 def exists(url: str, storage_options: dict | None = None) -> bool:
     """Whether a zarr group (committed or not) exists at ``url``."""
-    fs, root = _fs_root(url, storage_options)
+    fs, root = fs_root(url, storage_options)
     return fs.exists(f"{root}/zarr.json")
 
 
@@ -146,8 +148,8 @@ def state(url, storage_options: dict | None = None) -> str:
     StoreDamaged
         The root ``zarr.json`` is not valid JSON (the message names the file).
     """
-    fs, root = _fs_root(url, storage_options)
-    doc = _read_json(fs, f"{root}/zarr.json", url)
+    fs, root = fs_root(url, storage_options)
+    doc = read_json(fs, f"{root}/zarr.json", url)
     if doc is None:
         return "absent"
     return "committed" if doc.get("consolidated_metadata") else "incomplete"
@@ -160,8 +162,8 @@ def check_target(url, storage_options: dict | None = None) -> str:
     prefix holding other things than a zarr store, a committed zarr group that is not a sweep store.
     """
     url = str(url)
-    fs, root = _fs_root(url, storage_options)
-    if _is_local(fs):
+    fs, root = fs_root(url, storage_options)
+    if is_local(fs):
         p = Path(root)
         for q in [p, *p.parents]:
             if q.exists() and not q.is_dir():
@@ -196,13 +198,25 @@ def check_target(url, storage_options: dict | None = None) -> str:
     return s
 
 
+def check_out_dir(path) -> None:
+    """Refuse an output folder (``--out`` of a report) that cannot be one -- a file, or below a file --
+    before any work."""
+    p = Path(path)
+    for q in [p, *p.parents]:
+        if q.exists():
+            if not q.is_dir():
+                raise ValueError(f"--out {str(path)!r} is not allowed: {str(q)!r} is a file; the output "
+                                 "is a folder")
+            return
+
+
 def _commit(url, storage_options=None, attrs: dict | None = None) -> None:
     """Publish the store's current arrays (and ``attrs``, default the group's own) as the dataset:
     one atomic write of the root ``zarr.json`` with consolidated metadata (zarr-python's inline
     format, as ``zarr.consolidate_metadata`` writes it). The writer alone calls this, under the lock."""
-    fs, root = _fs_root(url, storage_options)
+    fs, root = fs_root(url, storage_options)
     fs.invalidate_cache(root)
-    doc = _read_json(fs, f"{root}/zarr.json", url)
+    doc = read_json(fs, f"{root}/zarr.json", url)
     if doc is None:
         raise ValueError(f"store {url!r} has no zarr.json: nothing to commit")
     meta = {}
@@ -210,7 +224,7 @@ def _commit(url, storage_options=None, attrs: dict | None = None) -> None:
         name = str(entry).rstrip("/").rsplit("/", 1)[-1]
         if name == "zarr.json" or name == LOCK_NAME or name.endswith(".partial"):
             continue
-        m = _read_json(fs, f"{root}/{name}/zarr.json", url)
+        m = read_json(fs, f"{root}/{name}/zarr.json", url)
         if m is not None and m.get("node_type") == "array":
             meta[name] = m
     out = {"attributes": doc.get("attributes", {}) if attrs is None else attrs, "zarr_format": 3,
@@ -226,8 +240,8 @@ def _discard_incomplete(url, storage_options=None) -> None:
     store that lost its commit, not an interrupted creation: left for a person to look at).
     """
     import zarr  # noqa: PLC0415
-    fs, root = _fs_root(url, storage_options)
-    doc = _read_json(fs, f"{root}/zarr.json", url) or {}
+    fs, root = fs_root(url, storage_options)
+    doc = read_json(fs, f"{root}/zarr.json", url) or {}
     if "spec_hash" not in doc.get("attributes", {}):
         raise ValueError(f"store {url!r} holds a zarr group that is neither committed nor a sweep store: "
                          "refusing to touch it; give another --store")
@@ -278,11 +292,16 @@ def create(url: str, cases, spec, *, friction=None, storage_options: dict | None
     ds.attrs.update(_provenance(spec))
     ds.attrs["chunk_size"] = int(spec.chunk)
     enc = _encoding(ds, spec.chunk)
+    import zarr  # noqa: PLC0415
     with quiet():
-        # mode "a": the folder may exist already, holding the writer's lock
+        # the group with its attributes first: an interrupted creation is recognisably a sweep's
+        zarr.open_group(_zarr_store(url, storage_options), mode="a", zarr_format=3,
+                        attributes=dict(ds.attrs))
+        # mode "a": the folder exists already, holding the writer's lock
         ds.to_zarr(url, mode="a", zarr_format=3, consolidated=False, encoding=enc, compute=False,
                    storage_options=storage_options)
     _commit(url, storage_options)
+
 
 
 def extend(url: str, cases, spec, *, friction=None, storage_options: dict | None = None) -> int:
@@ -349,8 +368,8 @@ def check_extend(ds, spec, url) -> None:
 
 
 def _root_attrs(url, storage_options) -> dict:
-    fs, root = _fs_root(url, storage_options)
-    return dict((_read_json(fs, f"{root}/zarr.json", url) or {}).get("attributes", {}))
+    fs, root = fs_root(url, storage_options)
+    return dict((read_json(fs, f"{root}/zarr.json", url) or {}).get("attributes", {}))
 
 
 def _append_friction(group, curves, case_curve, n_old) -> None:
@@ -729,7 +748,7 @@ def verify(url, storage_options: dict | None = None) -> Verification:
     """
     from kernels.params import case_from_record, case_key, parameter_attrs  # noqa: PLC0415
     url = str(url)
-    fs, root = _fs_root(url, storage_options)
+    fs, root = fs_root(url, storage_options)
     try:
         s = state(url, storage_options)
     except StoreDamaged as e:
@@ -740,14 +759,14 @@ def verify(url, storage_options: dict | None = None) -> Verification:
         return Verification(url, 0, [Damage("zarr.json", None, None, "the store was never committed (its "
                                             "creation was interrupted): `squeal sweep` creates it again",
                                             False)], [])
-    cons = _read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
+    cons = read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
     damage, notes = [], []
     if "status" not in cons:
         raise ValueError(f"store {url!r} has no 'status' variable: it is not a sweep store")
     grown = []
     for name, meta in sorted(cons.items()):
         try:
-            own = _read_json(fs, f"{root}/{name}/zarr.json", url)
+            own = read_json(fs, f"{root}/{name}/zarr.json", url)
         except StoreDamaged:
             own = "invalid"
         if own is None or own == "invalid":
@@ -895,8 +914,8 @@ def repair(url, damage, storage_options: dict | None = None) -> int:
                            "store")
     if not damage:
         return 0
-    fs, root = _fs_root(url, storage_options)
-    cons = _read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
+    fs, root = fs_root(url, storage_options)
+    cons = read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
     for d in damage:
         if d.start is None and d.files == meta_file(d.variable):  # the committed copy is the truth
             _put_atomic(fs, f"{root}/{d.variable}/zarr.json", json.dumps(cons[d.variable], indent=2).encode())

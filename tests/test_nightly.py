@@ -160,7 +160,7 @@ def test_bad_baseline_or_out_refused_before_anything_runs(tmp_path, fake_sweep, 
     else:
         write_store(synthetic_results().assign_attrs(spec_name="nightly"), base)
         (tmp_path / "out").write_text("a file")
-        want = "is a file; the report is a folder"
+        want = "is a file; the output is a folder"
     fake_sweep["ds"] = synthetic_results()
     assert nightly.main(_args(tmp_path, **kw)) == 2
     err = capsys.readouterr().err

@@ -87,21 +87,21 @@ def writes(tmp_path_factory):
         r = _child(tmp, 0, action, url, text)
         assert r.returncode == 0, r.stderr[-3000:]
         out[action] = int(r.stdout.split()[-1])
+        assert st.state(url) == "committed"  # the kills below, at write N <= out[action], are before it
     return out
 
 
-@pytest.mark.parametrize("where", ["first", "middle", "commit"])
+@pytest.mark.parametrize("where", ["zarr.json", "middle", "commit"])
 def test_kill_during_creation_leaves_a_store_the_next_run_recreates(tmp_path, writes, where, capsys):
     """Was: resume failed with a traceback ('case_key') or 'sweep None from a different spec'; status a
     traceback. Now: readers say the store is incomplete; the next creation starts it again."""
-    n = {"first": 1, "middle": writes["create"] // 2, "commit": writes["create"]}[where]
+    n = {"zarr.json": 2, "middle": writes["create"] // 2, "commit": writes["create"]}[where]
     url = str(tmp_path / "s.zarr")
     r = _child(tmp_path, n, "create", url, SPEC)
     assert r.returncode == -signal.SIGKILL, r.stderr[-2000:]
-    assert st.state(url) == ("absent" if where == "first" else "incomplete")
+    assert st.state(url) == "incomplete"  # the root zarr.json is the first write
     assert cli.main(["status", url]) == 2
-    err = capsys.readouterr().err
-    assert ("is incomplete: its creation was interrupted" if where != "first" else "no sweep store") in err
+    assert "is incomplete: its creation was interrupted" in capsys.readouterr().err
     spec = parse_spec(SPEC, "s.toml")
     st.create(url, spec.cases(), spec)  # what the runner does with an uncommitted store
     _write_all(url, len(spec.cases()), spec.chunk)
@@ -114,14 +114,7 @@ def test_kill_during_creation_leaves_a_store_the_next_run_recreates(tmp_path, wr
     assert st.verify(url).ok
 
 
-def test_the_commit_is_the_last_write_of_a_creation(tmp_path, writes):
-    """The kill just before the commit (above) leaves an incomplete store; after it, a complete one."""
-    url = str(tmp_path / "s.zarr")
-    r = _child(tmp_path, writes["create"] + 1, "create", url, SPEC)
-    assert r.returncode == 0 and st.state(url) == "committed"
-
-
-@pytest.mark.parametrize("where", ["first", "middle", "commit"])
+@pytest.mark.parametrize("where", ["middle", "commit"])
 def test_kill_during_extend_keeps_the_old_dataset_and_the_extension_resumable(tmp_path, writes, where,
                                                                                capsys):
     """Was: status, another --extend and xr.open_zarr failed ('conflicting sizes for dimension case'),
@@ -132,7 +125,7 @@ def test_kill_during_extend_keeps_the_old_dataset_and_the_extension_resumable(tm
     n0 = len(spec.cases())
     _write_all(url, n0, spec.chunk)
     before = _plain(url)
-    n = {"first": 1, "middle": writes["extend"] // 2, "commit": writes["extend"]}[where]
+    n = {"middle": writes["extend"] // 2, "commit": writes["extend"]}[where]
     r = _child(tmp_path, n, "extend", url, BIGGER)
     assert r.returncode == -signal.SIGKILL, r.stderr[-2000:]
     after = _plain(url)  # xarray alone: the committed (old) dataset

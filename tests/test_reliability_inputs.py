@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kernels import Case, default_case
+from kernels import default_case
 from kernels._validate import ExpensiveRunWarning, warn_expensive
 from services import cli, runner
 from services import store as st
