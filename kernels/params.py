@@ -59,11 +59,11 @@ class Material:
     rho: float = _field(7860.0, "kg/m3", "density of wheel and rail")
 
     def __post_init__(self):
-        # physical ranges of wheel and rail materials (steels: ~210 GPa, ~7800 kg/m^3), so a unit slip
-        # (GPa for Pa, g/cm^3 for kg/m^3) fails here instead of as an unsolvable case
-        v.real("Material.E", self.E, lo=1e9, hi=1e12)
+        # solids from rubber (rail pads: 4.8 MPa) to diamond, so a modulus in GPa or MPa given for Pa
+        # fails here instead of as an unsolvable case; densities up to osmium's
+        v.real("Material.E", self.E, lo=1e5, hi=1.2e12)
         v.real("Material.nu", self.nu, lo=0.0, hi=0.5, hi_open=True)
-        v.real("Material.rho", self.rho, lo=1e3, hi=2e4)
+        v.real("Material.rho", self.rho, lo=0.0, lo_open=True, hi=2.3e4)
         _floats(self)
 
     @property

@@ -758,7 +758,7 @@ def verify(url, storage_options: dict | None = None) -> Verification:
     if s == "incomplete":
         return Verification(url, 0, [Damage("zarr.json", None, None, "the store was never committed (its "
                                             "creation was interrupted): `squeal sweep` creates it again",
-                                            False)], [])
+                                            True)], [])
     cons = read_json(fs, f"{root}/zarr.json", url)["consolidated_metadata"]["metadata"]
     damage, notes = [], []
     if "status" not in cons:
