@@ -62,12 +62,15 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, securi
     from distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
+        before = dask.config.get("scheduler", None)
         try:
             client = Client(scheduler, timeout="20s", security=security)
-        except TypeError as e:  # distributed's word for a tls:// address without credentials
-            raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there without "
-                             f"TLS credentials ({e}); give --tls-ca-file/--tls-cert/--tls-key") from None
-        except (OSError, TimeoutError) as e:
+        except (TypeError, OSError, TimeoutError) as e:
+            dask.config.set(scheduler=before)  # a Client that failed to start stays the default otherwise
+            if isinstance(e, TypeError):  # distributed's word for a tls:// address without credentials
+                raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there "
+                                 f"without TLS credentials ({e}); give --tls-ca-file/--tls-cert/--tls-key") \
+                    from None
             raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there "
                              f"({type(e).__name__}: {e}); start one with `dask scheduler` (with TLS: give "
                              "--tls-ca-file/--tls-cert/--tls-key) or leave --scheduler out") from None

@@ -303,7 +303,6 @@ def create(url: str, cases, spec, *, friction=None, storage_options: dict | None
     _commit(url, storage_options)
 
 
-
 def extend(url: str, cases, spec, *, friction=None, storage_options: dict | None = None) -> int:
     """Append the ``cases`` not yet in the store (by ``case_key``) and adopt ``spec``'s provenance.
 
@@ -467,13 +466,17 @@ def open_dataset(url, storage_options: dict | None = None, *, load: bool = True)
         raise ValueError(f"store {url!r} has no 'case' dimension and 'status' variable (dims: "
                          f"{dict(ds.sizes)}): it is not a sweep store of `squeal sweep`")
     if load:
+        import dask  # noqa: PLC0415
         for name, var in ds.variables.items():
             if "tail_step" not in var.dims:
-                try:
-                    with quiet():
+                try:  # here, whatever dask scheduler is active: these are small reads
+                    with quiet(), dask.config.set(scheduler="synchronous"):
                         var.load()
-                except Exception as e:  # noqa: BLE001  (any decoding error: named, then re-raised)
-                    raise _damaged(url, name, e, storage_options) from e
+                except Exception as e:  # noqa: BLE001  (named if a chunk is damaged, else re-raised)
+                    damaged = _damaged(url, name, e, storage_options)
+                    if damaged is None:
+                        raise
+                    raise damaged from e
     return ds
 
 
@@ -481,10 +484,13 @@ def _chunk_key(name, k, ndim) -> str:
     return f"{name}/c/{k}" + "/0" * (ndim - 1)
 
 
-def _damaged(url, name, err, storage_options) -> StoreDamaged:
-    """The error for an unreadable variable: the first bad chunk's cases and file."""
+def _damaged(url, name, err, storage_options) -> StoreDamaged | None:
+    """The error for an unreadable variable, naming the first bad chunk's cases and file; None when
+    every chunk reads (the error was not the store's)."""
     bad = _bad_chunks(url, name, storage_options)
-    where = f"cases {bad[0][0]}..{bad[0][1] - 1} (file {bad[0][2]})" if bad else "its chunks"
+    if not bad:
+        return None
+    where = f"cases {bad[0][0]}..{bad[0][1] - 1} (file {bad[0][2]})"
     more = f" and {len(bad) - 1} more chunks" if len(bad) > 1 else ""
     return StoreDamaged(f"store {url!r}: variable {name!r}, {where}{more} cannot be read "
                         f"({type(err).__name__}: {err}); `squeal verify {url}` lists all damage, and "
