@@ -165,9 +165,13 @@ def test_scheduler_with_tls(tmp_path, fake):  # noqa: F811
         s = runner.run_sweep(parse_spec(SPEC, "s.toml"), str(tmp_path / "tls.zarr"), scheduler=addr,
                              security=cli_sec, progress=None)
         assert (s.done, s.pending) == (6, 0)
+        import dask
+        before = dask.config.get("scheduler", None)
         with pytest.raises(ValueError, match="cannot connect to a dask scheduler there"):
             runner.run_sweep(parse_spec(SPEC, "s.toml"), str(tmp_path / "plain.zarr"), scheduler=addr,
                              progress=None)
+        # the failed Client does not stay dask's default scheduler (it did: every later compute failed)
+        assert dask.config.get("scheduler", None) == before
 
 
 @pytest.mark.slow
