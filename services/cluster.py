@@ -7,6 +7,7 @@ thread each: a worker runs one task at a time, and a Taichi batch task uses its 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 
 
@@ -75,6 +76,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, securi
                              f"({type(e).__name__}: {e}); start one with `dask scheduler` (with TLS: give "
                              "--tls-ca-file/--tls-cert/--tls-key) or leave --scheduler out") from None
         with client:
+            _forward_kernel_logs(client)
             yield client
         return
     n = workers or os.cpu_count() or 1
@@ -85,7 +87,19 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, securi
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                           dashboard_address=None, env=env, silence_logs=50) as cluster, \
                 Client(cluster) as client:
+            _forward_kernel_logs(client)
             yield client
+
+
+def _kernels_at_info():
+    logging.getLogger("kernels").setLevel(logging.INFO)
+
+
+def _forward_kernel_logs(client):
+    """The kernels' records on the workers (a CONTACT case's progress every 10 %, at INFO) reach this
+    process' ``kernels`` logger, where the CLI's ``-v``/``--log-file`` handlers are."""
+    client.run(_kernels_at_info)
+    client.forward_logging("kernels", level=logging.INFO)
 
 
 def lost_worker_errors() -> tuple:

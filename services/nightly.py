@@ -140,8 +140,7 @@ class _Labels:
         self.cols = {k: st.values(ds, k) for k in ["model", "mu", "gy"] + keys if k in ds.variables}
 
     def __call__(self, i: int) -> str:
-        return " ".join(str(v[i]) if k == "model" else f"{k}={v[i]:.4g}" if v.dtype.kind == "f"
-                        else f"{k}={v[i]}" for k, v in self.cols.items())
+        return ", ".join(fg.label(k, v[i]) for k, v in self.cols.items())
 
 
 def compare(baseline_ds: xr.Dataset, current_ds: xr.Dataset, *, tol_db: float = TOL_DB,

@@ -41,7 +41,7 @@ def test_shift_and_flip_are_both_reported():
     assert got == {("L_F2", keys[SHIFTED]), ("verdict", keys[FLIPPED])}
     shift = [f for f in cmp.regressions if f.kind == "L_F2"][0]
     assert shift.current - shift.baseline == pytest.approx(6.0)
-    assert shift.where == f"spoint mu={base.mu.values[SHIFTED]:.4g} gy={base.gy.values[SHIFTED]:.4g}"
+    assert shift.where == f"SPOINT, μ = {base.mu.values[SHIFTED]:.4g}, γ2 = {base.gy.values[SHIFTED]:.4g}"
     assert cmp.kinds() == {"verdict": 1, "L_F2": 1}
     assert "2 regressions" in cmp.summary()
 

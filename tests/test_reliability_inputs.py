@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kernels import default_case
+from kernels import simulate_batch, default_case
 from kernels._validate import ExpensiveRunWarning, warn_expensive
 from services import cli, runner
 from services import store as st
@@ -124,9 +124,19 @@ def test_relative_store_made_absolute(tmp_path, monkeypatch, fake):  # noqa: F81
     assert s.store == str(tmp_path / "rel.zarr") and s.done == 6
 
 
-def test_expensive_contact_run_is_announced():
-    """simulate_batch(cases, "contact") ran CONTACT for minutes without a word; the estimate
-    (kernels._validate.warn_expensive) is what the kernels say first (wiring: see the README)."""
+def test_expensive_contact_run_is_announced(monkeypatch):
+    """simulate_batch(cases, "contact") ran CONTACT for minutes without a word; now the estimate
+    (kernels._validate.warn_expensive) is what it says first, before any step runs."""
+    import kernels.squeal.simulate as sim
+
+    def no_step(*a, **k):
+        raise AssertionError("a CONTACT case started before the warning")
+
+    monkeypatch.setattr(sim, "simulate", no_step)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ExpensiveRunWarning)
+        with pytest.raises(ExpensiveRunWarning, match="3 cases"):
+            simulate_batch([default_case(model="contact")] * 3, "contact")
     cases = [default_case(model="contact", duration=0.5)] * 3  # 3 x 13 889 steps at ~10 ms
     with pytest.warns(ExpensiveRunWarning, match=r"3 cases, 41667 time steps .* about 7 min"):
         est = warn_expensive(cases, "contact")

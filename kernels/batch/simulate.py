@@ -20,6 +20,7 @@ import numpy as np
 
 from ..contact.global_friction import check_friction, friction_curve_for
 from ..dynamics.case import Dynamics, case_dynamics
+from .._validate import warn_expensive
 from ..errors import SolveError
 from ..params import Case
 from ..registry import CONTACT_MODELS, load
@@ -152,6 +153,8 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
     entry = CONTACT_MODELS[model]
     fr_of = _friction_of(friction) if entry.friction_curve else (lambda c: None)
     thresholds = dict(level_db=squeal_level_db, tonality_db=squeal_tonality_db)
+    if not entry.batch:  # minutes per case in numpy: say so before the first step
+        warn_expensive(cases, model)
     t0 = time.perf_counter()
     if entry.batch:
         out = _run_batch(load(entry.batch), cases, threads, tail, n_window, hist_ids, dyn_of, fr_of,
