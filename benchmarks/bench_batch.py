@@ -1,10 +1,22 @@
-"""Throughput of the Taichi batch kernels (issue 7) against the single-case numpy reference.
+"""Throughput of the Taichi batch kernels against the machine's limit and the pre-issue-20 kernels.
 
-    python benchmarks/bench_batch.py [--cases 10000] [--duration 0.5] [--threads 2] [--model spoint] [--rail wfe]
+    python benchmarks/bench_batch.py [--model spoint|fastsim] [--cases 2000] [--duration 0.5] [--threads 2]
+                                     [--rail wfe] [--baseline] [--repeats 3] [--reference-cases 1]
+                                     [--scaling 100 1000] [--modes 0 8 16 31]
 
-Prints case-steps per second, the wall time of the whole batch, the speed-up over the numpy reference
-measured in the same run (on a few cases), and the scaling with batch size. Cases form a mu x gy grid
-(4 friction coefficients, so 4 CONTACT-derived friction curves) at the default dynamics.
+Prints, for the batch kernel of ``--model`` on the default dynamics (mu x gy grid, 4 friction
+coefficients, so 4 CONTACT-derived friction curves):
+
+* the machine-limit probe: a Taichi kernel of independent f64 FMA chains on the same threads (GFLOP/s);
+* the kernel's flop count per case-step (counted from the kernel code, see ``flops_per_step``) and
+  the fraction of the probe it reaches;
+* case-steps per second (wall and per CPU-second, ``time.process_time`` of all threads) of the batch
+  kernel and, with ``--baseline``, of the pre-issue-20 kernels (:mod:`kernels.batch.baseline`) on the same
+  cases, alternated in the same run, min of ``--repeats``, and their ratio;
+* the load average (the machine may be shared) and the speed-up over the numpy reference.
+
+The kernels are timed through their runners (``run_batch``: packing + kernel + reading), the same path
+``simulate_batch`` takes; compilation is outside the timing (offline cache).
 """
 
 import argparse
@@ -18,68 +30,229 @@ os.environ.setdefault("CURVE_SQUEAL_TI_DEBUG", "0")
 import numpy as np  # noqa: E402
 
 from kernels import (Dynamics, ModalWheel, case_dynamics, default_case, default_wheel,  # noqa: E402
-                     friction_curve_for, simulate, simulate_batch)
+                     friction_curve_for, simulate)
 from kernels.params import RAIL_MODELS  # noqa: E402
+from kernels.registry import CONTACT_MODELS, load  # noqa: E402
+
+#: flops of one recursion term per case-step (kernels.batch.common.advance_lanes): the state update
+#: z q + dF for two input directions (2 x (4 mul + 3 add)) and the history Re(zR q) for two outputs
+#: (2 x (4 mul + 4 add))
+FLOPS_PER_TERM = 30
+#: flops of one SPOINT residual evaluation with its Newton correction per lane (kernels.batch.spoint.step,
+#: counted line by line: trial point 8, displacement and slip 22, friction look-up and PCHIP 15, mu/s and
+#: directions 8, residual and |r|^2 17, Jacobian 22, 3 x 3 solve 28, sqrt and division counted as 1;
+#: the line-search and convergence bookkeeping (selects, compares) not counted)
+FLOPS_PER_SPOINT_PASS = 135
+#: flops per element of a transient FASTSIM step (kernels.batch.fastsim._march): bound shape 3, travel
+#: and rigid slip 6, trial traction 6, |p*| 4, projection 5, u = L p 2, force sums 2
+FLOPS_PER_FASTSIM_ELEMENT = 28
+#: flops per element of the load normalisation sum (kernels.batch.fastsim._march, first loop)
+FLOPS_PER_FASTSIM_TOTAL = 3
 
 
-def grid(n, duration, rail_model):
+def grid(n, duration, rail_model, model):
     mus = (0.3, 0.4, 0.5, 0.6)
     gys = np.linspace(-0.05, -0.001, int(np.ceil(n / len(mus))))
-    return [default_case(mu=mu, gy=float(gy), duration=duration, rail_model=rail_model)
+    return [default_case(mu=mu, gy=float(gy), duration=duration, rail_model=rail_model, model=model)
             for mu in mus for gy in gys][:n]
+
+
+def probe_kernel():
+    """The machine-limit probe: per block 64 independent chains x <- x a + c (FMA), f64."""
+    import taichi as ti
+
+    @ti.kernel
+    def fma_chains(out: ti.types.ndarray(dtype=ti.f64, ndim=1), n: ti.i32):
+        for b in range(out.shape[0]):
+            x = ti.Vector([1.0 + 1e-3 * j + b for j in ti.static(range(64))])
+            a = 0.999999
+            c = 1e-7
+            for _ in range(n):
+                x = x * a + c
+            s = 0.0
+            for j in ti.static(range(64)):
+                s += x[j]
+            out[b] = s
+
+    return fma_chains
+
+
+def run_probe(threads, repeats):
+    """GFLOP/s of the probe (min time over ``repeats``; 2 flops per FMA)."""
+    fma_chains = probe_kernel()
+    out = np.zeros(16 * threads)
+    n = 2_000_000
+    fma_chains(out, 10)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fma_chains(out, n)
+        best = min(best, time.perf_counter() - t0)
+    return 2 * 64 * n * len(out) / best / 1e9
+
+
+def spoint_passes(cases, dyn):
+    """Mean residual evaluations per step of the numpy reference (= kernel passes per lane) on ``cases``."""
+    import kernels.contact.spoint as sp
+
+    count = {"res": 0}
+    original = sp._residual
+
+    def counted(*args):
+        count["res"] += 1
+        return original(*args)
+
+    sp._residual = counted
+    try:
+        steps = 0
+        for c in cases:
+            simulate(c, "spoint", dynamics=dyn)
+            steps += c.n_steps
+    finally:
+        sp._residual = original
+    return count["res"] / steps
+
+
+def fastsim_elements(case):
+    """(grid elements, computed elements) per step of the FASTSIM kernel at the preload (rows and
+    4-strip chunks that touch the contact ellipse are computed, the rest cleared)."""
+    from kernels.batch.fastsim import _CHUNKS, NY
+    from kernels.squeal.multipoint import fastsim_grid
+
+    hz, _, xmax, ymax, nx = fastsim_grid(case)
+    x = xmax - (np.arange(nx) + 0.5) * case.dx
+    dy = 2 * ymax / NY
+    y = -ymax + (np.arange(NY) + 0.5) * dy
+    xa2 = (x / hz.a) ** 2
+    computed = 0
+    for j0, j1, jc in _CHUNKS:
+        computed += (j1 - j0) * np.count_nonzero((xa2 < 1) & (xa2 + (y[jc] / hz.b) ** 2 < 1))
+    return nx * NY, computed, np.count_nonzero(xa2 < 1) * NY
+
+
+def flops_per_step(model, cases, dyn, reference_cases):
+    """(flops per case-step, how it was counted)."""
+    terms = dyn.total.n_terms
+    rec = FLOPS_PER_TERM * terms
+    if model == "spoint":
+        sample = [c.replace(duration=min(c.duration, 0.1)) for c in cases[:: max(1, len(cases) // 4)][:4]]
+        passes = spoint_passes(sample, dyn) if reference_cases else 2.7
+        return (rec + FLOPS_PER_SPOINT_PASS * passes,
+                f"{terms} terms x {FLOPS_PER_TERM} + {passes:.2f} residual evaluations x {FLOPS_PER_SPOINT_PASS}"
+                + (" (numpy reference, 4 cases x 0.1 s)" if reference_cases else " (assumed)"))
+    full, computed, rows = fastsim_elements(cases[0])
+    return (rec + FLOPS_PER_FASTSIM_ELEMENT * computed + FLOPS_PER_FASTSIM_TOTAL * rows,
+            f"{terms} terms x {FLOPS_PER_TERM} + {computed} of {full} elements x {FLOPS_PER_FASTSIM_ELEMENT} "
+            f"+ {rows} x {FLOPS_PER_FASTSIM_TOTAL} (normalisation)")
+
+
+def time_runner(runner, cases, dyns, frs, threads):
+    t0, w0 = time.process_time(), time.perf_counter()
+    run = runner(cases, dyns, frs, 1000, [], threads)
+    return time.process_time() - t0, time.perf_counter() - w0, run
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=10000)
+    ap.add_argument("--model", default="spoint", choices=("spoint", "fastsim"))
+    ap.add_argument("--cases", type=int, default=2000)
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--threads", type=int, default=os.cpu_count())
-    ap.add_argument("--model", default="spoint", choices=("spoint", "fastsim"))
     ap.add_argument("--rail", default=default_case().rail_model, choices=RAIL_MODELS)
-    ap.add_argument("--reference-cases", type=int, default=2)
-    ap.add_argument("--scaling", type=int, nargs="*", default=[100, 1000])
+    ap.add_argument("--baseline", action="store_true",
+                    help="also time the pre-issue-20 kernels (kernels.batch.baseline), alternated in the same run")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--reference-cases", type=int, default=1)
+    ap.add_argument("--scaling", type=int, nargs="*", default=[])
     ap.add_argument("--modes", type=int, nargs="*", default=[],
                     help="also time the whole batch with only the first K wheel modes (rail unchanged)")
     args = ap.parse_args()
 
-    cases = grid(args.cases, args.duration, args.rail)
-    dyn = case_dynamics(cases[0])
-    for c in cases[:: max(1, len(cases) // 4)]:
-        friction_curve_for(c)  # derived once and cached: not kernel time
-    steps = cases[0].n_steps
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"threads = {args.threads}; model = {args.model}; rail = {args.rail}; modes/terms: wheel {dyn.wheel.n_terms}, "
-          f"rail {dyn.rail.n_terms}; steps per case = {steps}")
-    simulate_batch(cases[:2], args.model, threads=args.threads)  # compile (offline cache afterwards)
+    from kernels.batch.runtime import ensure_taichi, taichi_config
 
-    for n in sorted(set(args.scaling + [len(cases)])):
+    cases = grid(args.cases, args.duration, args.rail, args.model)
+    dyn = case_dynamics(cases[0])
+    curves = {mu: friction_curve_for(default_case(mu=mu)) for mu in sorted({c.mu for c in cases})}
+    dyns = [dyn] * len(cases)
+    frs = [curves[c.mu] if CONTACT_MODELS[args.model].friction_curve else None for c in cases]
+    steps = sum(c.n_steps for c in cases)
+    ensure_taichi(args.threads)
+    print(f"machine: {platform.processor() or platform.machine()} ({_cpu_name()}), {os.cpu_count()} cores; "
+          f"threads = {args.threads}; arch = {taichi_config()['arch']}; model = {args.model}; "
+          f"rail = {args.rail}: wheel {dyn.wheel.n_terms} + rail {dyn.rail.n_terms} terms; "
+          f"{len(cases)} cases x {cases[0].n_steps} steps; load average {_load()}")
+
+    probe = run_probe(args.threads, args.repeats)
+    flops, how = flops_per_step(args.model, cases, dyn, args.reference_cases)
+    print(f"probe (independent f64 FMA chains, {args.threads} threads): {probe:.1f} GFLOP/s")
+    print(f"flops per case-step: {flops:.0f} ({how})")
+
+    runners = {"kernel": load(CONTACT_MODELS[args.model].batch)}
+    if args.baseline:
+        from kernels.batch.baseline import BASELINE_RUNNERS
+        runners["baseline"] = BASELINE_RUNNERS[args.model]
+    for r in runners.values():  # compile (or load from the offline cache) outside the timing
+        r(cases[:2], dyns[:2], frs[:2], 1000, [], args.threads)
+    times = {name: [] for name in runners}
+    runs = {}
+    for _ in range(args.repeats):
+        for name, r in runners.items():
+            cpu, wall, runs[name] = time_runner(r, cases, dyns, frs, args.threads)
+            times[name].append((cpu, wall))
+    best = {}
+    for name, t in times.items():
+        cpu, wall = min(x[0] for x in t), min(x[1] for x in t)
+        best[name] = cpu, wall
+        rate = steps / wall
+        print(f"{name:8s}: wall {wall:7.2f} s  cpu {cpu:7.2f} s  {rate / 1e6:6.2f} M case-steps/s  "
+              f"({steps / cpu / 1e6:.2f} M per CPU-second)  {flops * rate / 1e9:6.2f} GFLOP/s = "
+              f"{flops * rate / 1e9 / probe:.1%} of the probe  failed {int((runs[name].status != 1).sum())}")
+    if args.baseline:
+        (kc, kw), (bc, bw) = best["kernel"], best["baseline"]
+        same = np.abs(runs["kernel"].tail[..., :3] - runs["baseline"].tail[..., :3]).max() \
+            / np.abs(runs["baseline"].tail[..., :3]).max()
+        print(f"kernel / baseline: {bc / kc:.2f}x CPU time, {bw / kw:.2f}x wall time (min of {args.repeats}, "
+              f"alternated); tails agree to {same:.1e} of the largest force")
+    print(f"load average after: {_load()}")
+
+    for n in sorted(set(args.scaling)):
         sub = cases[:n]
-        t0 = time.perf_counter()
-        out = simulate_batch(sub, args.model, threads=args.threads)
-        wall = time.perf_counter() - t0
-        print(f"batch {n:6d} cases: {wall:8.2f} s  {n * steps / wall / 1e6:7.2f} M case-steps/s  "
-              f"squeal {int(out['squeal'].sum())}/{n}  failed {int((out['status'] != 1).sum())}")
-    rate_batch = n * steps / wall
+        cpu, wall, _ = time_runner(runners["kernel"], sub, dyns[:n], frs[:n], args.threads)
+        k = sum(c.n_steps for c in sub)
+        print(f"batch {n:6d} cases: wall {wall:7.2f} s  {k / wall / 1e6:6.2f} M case-steps/s")
 
     for k in args.modes:
         wheel = default_wheel()
         keep = np.flatnonzero(np.any(wheel.shape[:, 1:] != 0, axis=1))[:k]  # modes seen in (2, 3)
         sub_wheel = ModalWheel(wheel.frequency_hz[keep], wheel.damping_ratio[keep], wheel.shape[keep])
         d = Dynamics(sub_wheel.exponential(cases[0].dt), dyn.rail)
-        t0 = time.perf_counter()
-        simulate_batch(cases, args.model, threads=args.threads, dynamics=d)
-        wall = time.perf_counter() - t0
-        print(f"wheel modes {len(keep):3d} (+ rail {dyn.rail.n_terms} terms): {wall:8.2f} s  "
-              f"{len(cases) * steps / wall / 1e6:7.2f} M case-steps/s")
+        cpu, wall, _ = time_runner(runners["kernel"], cases, [d] * len(cases), frs, args.threads)
+        print(f"wheel modes {len(keep):3d} (+ rail {dyn.rail.n_terms} terms): wall {wall:7.2f} s  "
+              f"{steps / wall / 1e6:6.2f} M case-steps/s")
 
-    if args.reference_cases < 1:
-        return
-    t0 = time.perf_counter()
-    for c in cases[: args.reference_cases]:
-        simulate(c, args.model, dynamics=dyn)
-    ref = (time.perf_counter() - t0) / args.reference_cases
-    print(f"numpy reference: {ref:.2f} s per case ({steps / ref / 1e3:.1f} k steps/s); "
-          f"batch speed-up {rate_batch / (steps / ref):.0f}x")
+    if args.reference_cases > 0:
+        t0 = time.process_time()
+        for c in cases[: args.reference_cases]:
+            simulate(c, args.model, dynamics=dyn)
+        ref = (time.process_time() - t0) / args.reference_cases
+        kc = best["kernel"][0]
+        print(f"numpy reference: {ref:.2f} CPU-s per case ({cases[0].n_steps / ref / 1e3:.1f} k steps/s); "
+              f"kernel speed-up {ref / (kc / len(cases)):.0f}x per CPU-second")
+
+
+def _cpu_name():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
+def _load():
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
 if __name__ == "__main__":

@@ -1,73 +1,184 @@
-"""Pieces shared by the Taichi batch kernels: the recursive-convolution state update and the output
-records. Layouts are set by :mod:`kernels.batch.simulate` (the packer) and documented here once.
+r"""What every Taichi batch kernel shares: blocks of cases, the recursive convolution, the time loop.
 
-* ``terms[group, TERM_COLUMNS * p + ...]``: per Green's-function term ``p`` of wheel + rail,
-  ``z`` (re, im), then ``z R`` row by row (re, im) for (0,0), (0,1), (1,0), (1,1) — flat rows keep the
-  inner loop to unit-stride loads;
-* ``q[case, 4 p + (re_2, im_2, re_3, im_3)]``: the complex state per term and input direction;
+A batch model (:mod:`kernels.batch.spoint`, :mod:`kernels.batch.fastsim`) is one contact step written for
+a block of ``LANES`` cases at once plus its packer; :func:`batch_kernel` wraps it in the one time loop
+(state reset, step, commit of the force change to the recursion state, contact openings, records) and
+:func:`run_model` packs, runs and reads a batch. Outermost loop over blocks (parallel over threads), time
+loop inside, f64.
+
+Layouts (packed by the functions below and the models' packers):
+
+* blocks: cases sharing one set of Green's functions (a dynamics group) are cut into blocks of ``LANES``;
+  lane ``l`` of block ``b`` runs case ``lane_case[b, l]``; the spare lanes of a group's last block repeat
+  its last case (same work, so no lane waits for them) and are not recorded (``lane_real[b, l] = 0``).
+  Lanes never mix: every lane runs the same instructions on its own data, so a case's numbers do not
+  depend on its neighbours, its lane, the batch or the thread count;
+* ``prm[case, j]`` (f64) and ``iprm[case, j]`` (i32): per-case parameters, the columns named once by the
+  model's ``PRM`` / ``IPRM`` tuples (:class:`Columns`), read by name in the kernels;
+* ``terms[group, TERM_COLUMNS * p + ...]``: per Green's-function term ``p`` of wheel + rail, ``z``
+  (re, im), then ``z R`` row by row (re, im) for (0,0), (0,1), (1,0), (1,1);
+* the recursion state, per term and input direction the complex :math:`q_{p,j}` of every lane, lives
+  in the kernel's local memory for the whole run (``(4 p + (re_2, im_2, re_3, im_3)) * LANES + l``):
+  it never makes a round trip through global memory;
 * ``tail[case, k, :]`` = (F1, F2, F3, s1, s2, full_slip, open) of the last steps; ``hist[h, k, :]`` =
   (F1, F2, F3, s1, s2) over the whole run for the cases with ``hist_index >= 0``.
+
+A model namespace provides ``NAME``, ``LANES``, ``PRM``, ``IPRM``, ``STATE(dims)`` (size of its local
+state for the static sizes ``dims``) and two ``ti.func``\ s on lane vectors:
+``init(cst, icst, ms, ftab, itab, dims)`` -> static forces (F2, F3) per lane (2 x LANES), and
+``step(cst, icst, ms, h, active, ftab, itab, dims)`` -> (F1, F2, F3, s1, s2, full_slip, ok) per lane
+(7 x LANES), given the history response ``h`` (2 x LANES) of wheel + rail at the step; ``ok = 0`` fails
+the lane (its case is reported failed at this step).
 """
 
 import taichi as ti
 
 TERM_COLUMNS = 10
+#: columns of ``tail`` and the first five of ``hist`` (kernels.batch.simulate.TAIL_COLUMNS)
+RECORD = ("F1", "F2", "F3", "s1", "s2", "full_slip", "open")
+#: terms are padded to a multiple of this, so that few kernel variants are compiled
+TERM_PAD = 8
+
+
+class Columns:
+    """Column index by name, from a model's column tuple: ``Columns(("V", "dt")).dt == 1``."""
+
+    def __init__(self, names):
+        if len(set(names)) != len(names):
+            raise ValueError(f"column names {names} are not unique")
+        self.names = tuple(names)
+        for i, n in enumerate(self.names):
+            setattr(self, n, i)
+
+    def __len__(self):
+        return len(self.names)
 
 
 @ti.func
-def advance_state(q: ti.template(), terms: ti.template(), c: ti.i32, gi: ti.i32, nt: ti.i32, d2: ti.f64,
-                  d3: ti.f64):
-    r"""Commit the force change (d2, d3) of this step: :math:`q_p \leftarrow z_p q_p + \Delta F`, and return
-    the history response of the next step, :math:`\mathrm{Re}\sum_p z_p R_p q_p` (one pass over the terms)."""
-    h0 = 0.0
-    h1 = 0.0
+def lanes_of(cst: ti.template(), j: ti.template()):
+    """Row ``j`` (a static column index) of a (columns x lanes) constant matrix, as a lane vector."""
+    return ti.Vector([cst[j, l] for l in ti.static(range(cst.m))])
+
+
+@ti.func
+def advance_lanes(q: ti.template(), terms: ti.template(), gi: ti.i32, nt: ti.i32, d2, d3):
+    r"""Commit the force changes (d2, d3) of this step of every lane, :math:`q_p \leftarrow z_p q_p + \Delta F`,
+    and return the history response of the next step, :math:`\mathrm{Re}\sum_p z_p R_p q_p` (2 x lanes).
+
+    The exact recursion of :class:`kernels.dynamics.greens.RecursiveConvolution`, one pass over the terms
+    with the lanes innermost (a term's loads and stores are contiguous over lanes).
+    """
+    W = ti.static(d2.n)
+    h0 = ti.Vector([0.0] * W)
+    h1 = ti.Vector([0.0] * W)
     for p in range(nt):
         t0 = TERM_COLUMNS * p
         zr = terms[gi, t0]
         zi = terms[gi, t0 + 1]
-        qa0 = q[c, 4 * p]
-        qb0 = q[c, 4 * p + 1]
-        qa1 = q[c, 4 * p + 2]
-        qb1 = q[c, 4 * p + 3]
-        n0 = zr * qa0 - zi * qb0 + d2
-        m0 = zr * qb0 + zi * qa0
-        n1 = zr * qa1 - zi * qb1 + d3
-        m1 = zr * qb1 + zi * qa1
-        q[c, 4 * p] = n0
-        q[c, 4 * p + 1] = m0
-        q[c, 4 * p + 2] = n1
-        q[c, 4 * p + 3] = m1
-        h0 += terms[gi, t0 + 2] * n0 - terms[gi, t0 + 3] * m0 + terms[gi, t0 + 4] * n1 - terms[gi, t0 + 5] * m1
-        h1 += terms[gi, t0 + 6] * n0 - terms[gi, t0 + 7] * m0 + terms[gi, t0 + 8] * n1 - terms[gi, t0 + 9] * m1
-    return ti.Vector([h0, h1])
+        a00r = terms[gi, t0 + 2]
+        a00i = terms[gi, t0 + 3]
+        a01r = terms[gi, t0 + 4]
+        a01i = terms[gi, t0 + 5]
+        a10r = terms[gi, t0 + 6]
+        a10i = terms[gi, t0 + 7]
+        a11r = terms[gi, t0 + 8]
+        a11i = terms[gi, t0 + 9]
+        base = 4 * W * p
+        for l in ti.static(range(W)):
+            qa0 = q[base + l]
+            qb0 = q[base + W + l]
+            qa1 = q[base + 2 * W + l]
+            qb1 = q[base + 3 * W + l]
+            n0 = zr * qa0 - zi * qb0 + d2[l]
+            m0 = zr * qb0 + zi * qa0
+            n1 = zr * qa1 - zi * qb1 + d3[l]
+            m1 = zr * qb1 + zi * qa1
+            q[base + l] = n0
+            q[base + W + l] = m0
+            q[base + 2 * W + l] = n1
+            q[base + 3 * W + l] = m1
+            h0[l] += a00r * n0 - a00i * m0 + a01r * n1 - a01i * m1
+            h1[l] += a10r * n0 - a10i * m0 + a11r * n1 - a11i * m1
+    return ti.Matrix.rows([h0, h1])
 
 
-@ti.func
-def reset_state(q: ti.template(), c: ti.i32, nt: ti.i32):
-    for p in range(4 * nt):
-        q[c, p] = 0.0
+def batch_kernel(model):
+    """The Taichi kernel of ``model`` (module docstring): one time loop for every batch model."""
+    W = model.LANES
+    C, IC = Columns(model.PRM), Columns(model.IPRM)
 
+    @ti.kernel
+    def run(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            prm: ti.types.ndarray(dtype=ti.f64, ndim=2),
+            iprm: ti.types.ndarray(dtype=ti.i32, ndim=2),
+            lane_case: ti.types.ndarray(dtype=ti.i32, ndim=2),
+            lane_real: ti.types.ndarray(dtype=ti.i32, ndim=2),
+            block_group: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            n_terms: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            terms: ti.types.ndarray(dtype=ti.f64, ndim=2),
+            ftab: ti.types.ndarray(dtype=ti.f64, ndim=2),
+            itab: ti.types.ndarray(dtype=ti.i32, ndim=2),
+            tail: ti.types.ndarray(dtype=ti.f64, ndim=3),
+            hist_index: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            hist: ti.types.ndarray(dtype=ti.f64, ndim=3),
+            n_open: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            status: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            max_terms: ti.template(), dims: ti.template()):
+        for b in range(lane_case.shape[0]):
+            gi = block_group[b]
+            nt = n_terms[gi]
+            case = ti.Vector([lane_case[b, l] for l in ti.static(range(W))])
+            cst = ti.Matrix([[prm[case[l], j] for l in ti.static(range(W))] for j in ti.static(range(len(C)))])
+            icst = ti.Matrix([[iprm[case[l], j] for l in ti.static(range(W))] for j in ti.static(range(len(IC)))])
+            ns = ti.Vector([n_steps[case[l]] for l in ti.static(range(W))])
+            real = ti.Vector([lane_real[b, l] for l in ti.static(range(W))])
+            q = ti.Vector.zero(ti.f64, 4 * max_terms * W)
+            ms = ti.Vector.zero(ti.f64, ti.static(model.STATE(dims)))
+            static = model.init(cst, icst, ms, ftab, itab, dims)
+            h = ti.Matrix.zero(ti.f64, 2, W)
+            alive = ti.Vector([1] * W)
+            was_open = ti.Vector([0] * W)
+            opened = ti.Vector([0] * W)
+            n_max = 0
+            for l in ti.static(range(W)):
+                n_max = ti.max(n_max, ns[l])
+            for k in range(n_max):
+                active = alive * ti.cast(ns > k, ti.i32)
+                r = model.step(cst, icst, ms, h, active, ftab, itab, dims)
+                d2 = ti.Vector([r[1, l] - static[0, l] for l in ti.static(range(W))])
+                d3 = ti.Vector([r[2, l] - static[1, l] for l in ti.static(range(W))])
+                if k == 0:
+                    d2 += lanes_of(cst, C.seed)
+                h = advance_lanes(q, terms, gi, nt, d2, d3)
+                for l in ti.static(range(W)):
+                    if active[l] == 1:
+                        if r[6, l] == 0.0:
+                            alive[l] = 0
+                            if real[l] == 1:
+                                fail_step[case[l]] = k
+                        else:
+                            is_open = 1 if r[2, l] <= 0.0 else 0
+                            if is_open == 1 and was_open[l] == 0:
+                                opened[l] += 1
+                            was_open[l] = is_open
+                            if real[l] == 1:
+                                c = case[l]
+                                kt = k - (ns[l] - tail.shape[1])
+                                if kt >= 0:
+                                    for j in ti.static(range(6)):
+                                        tail[c, kt, j] = r[j, l]
+                                    tail[c, kt, 6] = ti.cast(is_open, ti.f64)
+                                hi = hist_index[c]
+                                if hi >= 0:
+                                    for j in ti.static(range(5)):
+                                        hist[hi, k, j] = r[j, l]
+            for l in ti.static(range(W)):
+                if real[l] == 1:
+                    n_open[case[l]] = opened[l]
+                    status[case[l]] = 1 if alive[l] == 1 else 2
 
-@ti.func
-def record(tail: ti.template(), hist: ti.template(), hist_index: ti.template(), c: ti.i32, k: ti.i32,
-           ns: ti.i32, F, s1: ti.f64, s2: ti.f64, slip: ti.f64, is_open: ti.i32):
-    """Write step ``k`` of case ``c`` into the tail (last ``tail.shape[1]`` steps) and, if kept, its history."""
-    kt = k - (ns - tail.shape[1])
-    if kt >= 0:
-        tail[c, kt, 0] = F[0]
-        tail[c, kt, 1] = F[1]
-        tail[c, kt, 2] = F[2]
-        tail[c, kt, 3] = s1
-        tail[c, kt, 4] = s2
-        tail[c, kt, 5] = slip
-        tail[c, kt, 6] = ti.cast(is_open, ti.f64)
-    hi = hist_index[c]
-    if hi >= 0:
-        hist[hi, k, 0] = F[0]
-        hist[hi, k, 1] = F[1]
-        hist[hi, k, 2] = F[2]
-        hist[hi, k, 3] = s1
-        hist[hi, k, 4] = s2
+    return run
 
 
 # -- numpy side: packing the inputs, allocating and reading the outputs --------------------------------
@@ -76,7 +187,8 @@ def pack_dynamics(dynamics):
     """Group index per case and the padded term arrays ``(n_terms, terms)`` of the distinct dynamics.
 
     ``dynamics``: one :class:`kernels.dynamics.case.Dynamics` per case; cases holding the same object
-    share a group (one ExponentialGreen of wheel + rail each).
+    share a group (one ExponentialGreen of wheel + rail each). Returns ``group, (n_terms, terms), P``
+    with ``P`` the largest term count padded to a multiple of :data:`TERM_PAD`.
     """
     import numpy as np
 
@@ -88,6 +200,7 @@ def pack_dynamics(dynamics):
         group[i] = dyn_index[id(d)]
     totals = [d.total for d in dyn_list]
     P = max(1, max(g.n_terms for g in totals))
+    P = -(-P // TERM_PAD) * TERM_PAD
     n_terms = np.array([g.n_terms for g in totals], np.int32)
     # flat rows (one per group) keep the kernel's inner loop to unit-stride loads
     terms = np.zeros((len(totals), TERM_COLUMNS * P))
@@ -100,10 +213,32 @@ def pack_dynamics(dynamics):
     return group, (n_terms, terms), P
 
 
+def pack_blocks(group, lanes: int, key=None):
+    """Blocks of ``lanes`` cases of one dynamics group each: ``(lane_case, lane_real, block_group)``.
+
+    Cases are taken in order within a group, after sorting by ``key`` (e.g. the step count, so that the
+    lanes of a block finish together); a group's last block is filled with its last case (not recorded).
+    """
+    import numpy as np
+
+    group = np.asarray(group)
+    order = np.lexsort((np.arange(len(group)),) + (() if key is None else (np.asarray(key),)) + (group,))
+    lane_case, lane_real, block_group = [], [], []
+    for g in np.unique(group):
+        idx = order[group[order] == g]
+        nb = -(-len(idx) // lanes)
+        pad = nb * lanes - len(idx)
+        lane_case.append(np.concatenate([idx, np.full(pad, idx[-1])]).reshape(nb, lanes))
+        lane_real.append(np.concatenate([np.ones(len(idx)), np.zeros(pad)]).reshape(nb, lanes))
+        block_group.append(np.full(nb, g))
+    return (np.concatenate(lane_case).astype(np.int32), np.concatenate(lane_real).astype(np.int32),
+            np.concatenate(block_group).astype(np.int32))
+
+
 class KernelOutputs:
     """The output arrays every batch kernel fills (layout in the module docstring), and their reading."""
 
-    def __init__(self, cases, n_tail: int, hist_ids, n_state: int):
+    def __init__(self, cases, n_tail: int, hist_ids):
         import numpy as np
 
         n = len(cases)
@@ -113,8 +248,7 @@ class KernelOutputs:
         for j, h in enumerate(self.hist_ids):
             self.hist_index[h] = j
         self.hist = np.zeros((max(1, len(self.hist_ids)), int(self.n_steps.max()) if self.hist_ids else 1, 5))
-        self.tail = np.zeros((n, n_tail, 7))
-        self.q = np.zeros((n, n_state))
+        self.tail = np.zeros((n, n_tail, len(RECORD)))
         self.n_open = np.zeros(n, np.int32)
         self.status = np.zeros(n, np.int32)
         self.fail_step = np.full(n, -1, np.int32)
@@ -134,3 +268,38 @@ class KernelOutputs:
         hist = {h: self.hist[j, :self.n_steps[h]].copy() for j, h in enumerate(self.hist_ids)
                 if self.status[h] == 1}
         return BatchRun(self.status, reason, self.tail, self.n_open, hist)
+
+
+def pack_columns(rows, names, dtype):
+    """``rows`` (one dict per case) as an array with the columns ``names``; a missing or extra name raises."""
+    import numpy as np
+
+    out = np.zeros((len(rows), max(1, len(names))), dtype)
+    for i, row in enumerate(rows):
+        if set(row) != set(names):
+            raise ValueError(f"parameter row has columns {sorted(row)}, the kernel reads {sorted(names)}")
+        out[i, :len(names)] = [row[n] for n in names]
+    return out
+
+
+_KERNELS: dict = {}
+
+
+def run_model(model, cases, dynamics, prm, iprm, ftab, itab, dims, n_tail, hist_ids, threads, why: str,
+              key=None):
+    """Run ``model``'s kernel on ``cases`` (packed parameters ``prm``/``iprm``, tables ``ftab``/``itab``,
+    static sizes ``dims``) and return the :class:`kernels.batch.simulate.BatchRun`."""
+    import numpy as np
+
+    from .runtime import ensure_taichi
+
+    group, (n_terms, terms), P = pack_dynamics(dynamics)
+    lane_case, lane_real, block_group = pack_blocks(group, model.LANES, key)
+    out = KernelOutputs(cases, n_tail, hist_ids)
+    ensure_taichi(threads)
+    if model.NAME not in _KERNELS:
+        _KERNELS[model.NAME] = batch_kernel(model)
+    _KERNELS[model.NAME](out.n_steps, np.ascontiguousarray(prm), np.ascontiguousarray(iprm), lane_case,
+                         lane_real, block_group, n_terms, terms, np.ascontiguousarray(ftab),
+                         np.ascontiguousarray(itab), *out.arrays, P, tuple(int(d) for d in dims))
+    return out.result(cases, why)

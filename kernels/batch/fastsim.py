@@ -1,213 +1,229 @@
-r"""Taichi batch kernel: many independent transient-FASTSIM squeal time histories at once.
+r"""Transient FASTSIM as a batch model (:mod:`kernels.batch.common`): many squeal time histories at once.
 
 Loop for loop the algorithm of :func:`kernels.contact.fastsim.fastsim_transient` (uniform grid, three
 flexibilities, parabolic bound, radial return; module docstring there) inside the squeal loop of
-:mod:`kernels.squeal.multipoint` (dynamics one step behind, Hertz ellipse following the load). The
-numpy reference :func:`kernels.squeal.simulate.simulate` with ``model="fastsim"`` is the ground truth.
-Outermost loop over cases (parallel), time loop inside; each case's displacement field lives in its
-row of ``u``. Elements are updated from the trailing edge forward so that the shift by one element
-(the contact rolls dx per step) can be done in place.
+:mod:`kernels.squeal.multipoint` (dynamics one step behind, Hertz ellipse following the load,
+:math:`N = C_H \langle\delta\rangle^{3/2}`, :math:`a, b \propto (N/N_0)^{1/3}`). The numpy reference
+:func:`kernels.squeal.simulate.simulate` with ``model="fastsim"`` is the ground truth.
+
+One case per block (``LANES = 1``); the SIMD width is the strips: the ``FASTSIM_NY`` strips of an
+element row are independent (the transient memory of element (i, j) is element (i - 1, j) of the previous
+step), so each row is one straight line of strip-wise arithmetic the compiler vectorises. The
+displacement field lives in the kernel's local memory, ``u[(2 (i + 1) + component) * NY + j]`` after a
+row of zeros (the fresh material ahead of the leading edge, so no row needs a branch), and rows are
+updated from the trailing edge forward so that the shift by one element (the contact rolls dx per step)
+is done in place.
 """
 
 import taichi as ti
 
-from .common import advance_state, record, reset_state
+from ..squeal.multipoint import FASTSIM_NY
+from .common import Columns
 
-#: column layout of the per-case parameter array
+NAME = "fastsim"
+LANES = 1
+NY = FASTSIM_NY
+#: per-case parameter columns (f64), from kernels.squeal.multipoint.fastsim_grid
 PRM = ("V", "dt", "gx", "gy", "gw", "mu", "N0", "delta0", "C_H", "a0", "b0", "G", "C11", "C22", "C23",
        "xmax", "ymax", "seed", "dx")
-NPRM = len(PRM)
+#: per-case integer columns: elements along rolling
+IPRM = ("nx",)
+C = Columns(PRM)
+IC = Columns(IPRM)
+#: grid rows are padded to a multiple of this (the static size of the local field)
+NX_PAD = 8
+#: the local state after the field: the previous step's lateral displacement x2
+_X2 = 0
+#: strips per SIMD chunk of a row
+CHUNK = 4
+#: (first strip, end, the strip nearest the centre line) of each chunk: a chunk is inside the ellipse
+#: somewhere iff that strip is
+_CHUNKS = tuple((j0, min(j0 + CHUNK, NY), min(range(j0, min(j0 + CHUNK, NY)), key=lambda j: abs(2 * j + 1 - NY)))
+                for j0 in range(0, NY, CHUNK))
+
+
+def STATE(dims):
+    return 2 * (dims[0] + 1) * NY + 1
 
 
 @ti.func
-def fastsim_step(c, u: ti.template(), nx: ti.i32, ny: ti.i32, N: ti.f64, N0: ti.f64, a0: ti.f64,
-                 b0: ti.f64, G: ti.f64, C11: ti.f64, C22: ti.f64, C23: ti.f64, mu: ti.f64, gx: ti.f64,
-                 gy: ti.f64, gw: ti.f64, dx: ti.f64, xmax: ti.f64, ymax: ti.f64):
-    """One transient FASTSIM step of case ``c`` in place on ``u[c]``; returns (F1, F2, adhesion count)."""
+def _pos(v):
+    """max(v, 0) elementwise (as numpy's clip at 0 for finite v)."""
+    return ti.select(v > 0.0, v, 0.0 * v)
+
+
+@ti.func
+def _march(ms: ti.template(), nx: ti.i32, N: ti.f64, N0: ti.f64, a0: ti.f64, b0: ti.f64, G: ti.f64,
+           C11: ti.f64, C22: ti.f64, C23: ti.f64, mu: ti.f64, gx: ti.f64, gy: ti.f64, gw: ti.f64, dx: ti.f64,
+           xmax: ti.f64, ymax: ti.f64):
+    """One transient FASTSIM step in place on the field in ``ms``; returns (F1, F2, adhesion count).
+
+    Chunks of strips of a row entirely outside the ellipse hold no traction (the bound is 0 there), so
+    they are only cleared.
+    """
     scale = ti.pow(N / N0, 1.0 / 3.0)
     a = a0 * scale
     b = b0 * scale
     L1 = 8.0 * a / (3.0 * C11 * G)
     L2 = 8.0 * a / (3.0 * C22 * G)
     L3 = ti.math.pi * a * ti.sqrt(a / b) / (4.0 * C23 * G)
-    dy = 2.0 * ymax / ny
+    iL1 = 1.0 / L1
+    iL2 = 1.0 / L2
+    dy = 2.0 * ymax / NY
     dA = dx * dy
+    y = ti.Vector([-ymax + (j + 0.5) * dy for j in ti.static(range(NY))])
+    yb2 = (y / b) ** 2
+    aj = a * ti.sqrt(_pos(1.0 - yb2))
+    w1 = gx - gw * y * (L1 / L3)
+    zero = ti.Vector([0.0] * NY)
+    tot = zero
+    for i in range(nx):
+        xa2 = ((xmax - (i + 0.5) * dx) / a) ** 2
+        if xa2 < 1.0:
+            tot += _pos(1.0 - xa2 - yb2)
     total = 0.0
-    for j in range(ny):
-        yj = -ymax + (j + 0.5) * dy
-        for i in range(nx):
-            xi = xmax - (i + 0.5) * dx
-            total += ti.max(1.0 - (xi / a) ** 2 - (yj / b) ** 2, 0.0) * dA
-    F1 = 0.0
-    F2 = 0.0
-    n_adh = 0
-    for j in range(ny):
-        yj = -ymax + (j + 0.5) * dy
-        aj = a * ti.sqrt(ti.max(1.0 - (yj / b) ** 2, 0.0))
-        w1 = gx - gw * yj * (L1 / L3)
-        for ii in range(nx):
-            i = nx - 1 - ii
-            xi = xmax - (i + 0.5) * dx
-            shp = ti.max(1.0 - (xi / a) ** 2 - (yj / b) ** 2, 0.0)
-            up1 = 0.0
-            up2 = 0.0
-            if i > 0:
-                up1 = u[c, i - 1, j, 0]
-                up2 = u[c, i - 1, j, 1]
-            ell = 0.0
-            if shp > 0.0:
-                ell = ti.min(ti.max(aj - xi, 0.0), dx)
-            xm = xi + 0.5 * ell
-            w2 = gy + gw * xm * (L2 / L3)
-            pt1 = (up1 - ell * w1) / L1
-            pt2 = (up2 - ell * w2) / L2
-            bound = mu * shp * (N / total)
-            mag = ti.sqrt(pt1 * pt1 + pt2 * pt2)
-            k = 1.0
-            if mag > bound:
-                k = bound / mag
-            elif shp > 0.0:
-                n_adh += 1
-            p1 = k * pt1
-            p2 = k * pt2
-            u[c, i, j, 0] = L1 * p1
-            u[c, i, j, 1] = L2 * p2
-            F1 += p1 * dA
-            F2 += p2 * dA
-    return ti.Vector([F1, F2, ti.cast(n_adh, ti.f64)])
+    for j in ti.static(range(NY)):
+        total += tot[j]
+    total *= dA
+    pscale = mu * (N / total)
+    gw2 = gw * (L2 / L3)
+    F1 = zero  # per strip: independent sums
+    F2 = zero
+    n_adh = ti.Vector([0] * NY)
+    for ii in range(nx):
+        i = nx - 1 - ii
+        xi = xmax - (i + 0.5) * dx
+        xa2 = (xi / a) ** 2
+        row = 2 * NY * (i + 1)
+        for cs in ti.static(_CHUNKS):
+            js = ti.static(range(cs[0], cs[1]))
+            # a chunk of strips with no element inside the ellipse holds no traction: only cleared
+            if xa2 < 1.0 and xa2 + yb2[cs[2]] < 1.0:
+                up1 = ti.Vector([ms[row - 2 * NY + j] for j in js])
+                up2 = ti.Vector([ms[row - NY + j] for j in js])
+                shp = _pos(1.0 - xa2 - ti.Vector([yb2[j] for j in js]))
+                inside = shp > 0.0
+                ell = ti.select(inside, ti.min(_pos(ti.Vector([aj[j] for j in js]) - xi), dx), 0.0 * shp)
+                w2 = gy + (xi + 0.5 * ell) * gw2
+                pt1 = (up1 - ell * ti.Vector([w1[j] for j in js])) * iL1
+                pt2 = (up2 - ell * w2) * iL2
+                bound = pscale * shp
+                mag = ti.sqrt(pt1 * pt1 + pt2 * pt2)
+                slide = mag > bound
+                k = ti.select(slide, bound / mag, 0.0 * mag + 1.0)
+                adh = ti.select(slide, 0, inside)
+                p1 = k * pt1
+                p2 = k * pt2
+                for m in ti.static(range(len(js))):
+                    ms[row + cs[0] + m] = L1 * p1[m]
+                for m in ti.static(range(len(js))):
+                    ms[row + NY + cs[0] + m] = L2 * p2[m]
+                for m in ti.static(range(len(js))):
+                    F1[cs[0] + m] += p1[m]
+                    F2[cs[0] + m] += p2[m]
+                    n_adh[cs[0] + m] += adh[m]
+            else:
+                for j in ti.static(js):
+                    ms[row + j] = 0.0
+                    ms[row + NY + j] = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    adh = 0
+    for j in ti.static(range(NY)):
+        s1 += F1[j]
+        s2 += F2[j]
+        adh += n_adh[j]
+    return ti.Vector([s1 * dA, s2 * dA, ti.cast(adh, ti.f64)])
 
 
-@ti.kernel
-def fastsim_batch(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                  prm: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                  grid_n: ti.types.ndarray(dtype=ti.i32, ndim=2),
-                  group: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                  n_terms: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                  terms: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                  q: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                  u: ti.types.ndarray(dtype=ti.f64, ndim=4),
-                  tail: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                  hist_index: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                  hist: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                  n_open: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                  status: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                  fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """Run every case (status 1 done, 2 failed: the load grew the contact beyond its grid)."""
-    for c in range(n_steps.shape[0]):
-        V = prm[c, 0]
-        gx = prm[c, 2]
-        gy = prm[c, 3]
-        gw = prm[c, 4]
-        mu = prm[c, 5]
-        N0 = prm[c, 6]
-        delta0 = prm[c, 7]
-        C_H = prm[c, 8]
-        a0 = prm[c, 9]
-        b0 = prm[c, 10]
-        G = prm[c, 11]
-        C11 = prm[c, 12]
-        C22 = prm[c, 13]
-        C23 = prm[c, 14]
-        xmax = prm[c, 15]
-        ymax = prm[c, 16]
-        dx = prm[c, 18]
-        nx = grid_n[c, 0]
-        ny = grid_n[c, 1]
-        gi = group[c]
-        nt = n_terms[gi]
-        ns = n_steps[c]
-        reset_state(q, c, nt)
-        for i in range(nx):
-            for j in range(ny):
-                u[c, i, j, 0] = 0.0
-                u[c, i, j, 1] = 0.0
-        # static start: roll over the grid once at the preload and the rigid creepage
-        Fs = ti.Vector([0.0, 0.0, 0.0])
-        for _ in range(nx + 1):
-            Fs = fastsim_step(c, u, nx, ny, N0, N0, a0, b0, G, C11, C22, C23, mu, gx, gy, gw, dx, xmax, ymax)
-        Fs2 = Fs[1]
-        xp0 = 0.0
-        was_open = 0
-        opened = 0
-        st = 1
-        h0 = 0.0  # history response at the coming step (zero state)
-        h1 = 0.0
-        for k in range(ns):
-            x0 = h0
-            x1 = h1
-            dx2 = x0 - xp0
-            delta = delta0 - x1
-            N = 0.0
-            if delta > 0.0:
-                N = C_H * delta * ti.sqrt(delta)
-            F = ti.Vector([0.0, 0.0, 0.0])
-            slip = 0.0
-            if N > 0.0:
-                scale = ti.pow(N / N0, 1.0 / 3.0)
-                if a0 * scale > xmax or b0 * scale > ymax:
-                    st = 2
-                    fail_step[c] = k
-                    break
-                r = fastsim_step(c, u, nx, ny, N, N0, a0, b0, G, C11, C22, C23, mu, gx, gy + dx2 / dx, gw,
-                                 dx, xmax, ymax)
+@ti.func
+def _reset_field(ms: ti.template(), nx: ti.i32):
+    for e in range(2 * NY, 2 * NY * (nx + 1)):
+        ms[e] = 0.0
+
+
+@ti.func
+def _march_case(cst: ti.template(), ms: ti.template(), nx: ti.i32, N: ti.f64, gy: ti.f64):
+    return _march(ms, nx, N, cst[C.N0, 0], cst[C.a0, 0], cst[C.b0, 0], cst[C.G, 0], cst[C.C11, 0],
+                  cst[C.C22, 0], cst[C.C23, 0], cst[C.mu, 0], cst[C.gx, 0], gy, cst[C.gw, 0], cst[C.dx, 0],
+                  cst[C.xmax, 0], cst[C.ymax, 0])
+
+
+@ti.func
+def init(cst: ti.template(), icst: ti.template(), ms: ti.template(), ftab: ti.template(), itab: ti.template(),
+         dims: ti.template()):
+    """Static start: roll over the grid once at the preload and the rigid creepage; return (F2, F3) of it."""
+    nx = icst[IC.nx, 0]
+    Fs = ti.Vector([0.0, 0.0, 0.0])
+    for _ in range(nx + 1):
+        Fs = _march_case(cst, ms, nx, cst[C.N0, 0], cst[C.gy, 0])
+    ms[2 * (dims[0] + 1) * NY + _X2] = 0.0
+    return ti.Matrix([[Fs[1]], [cst[C.N0, 0]]])
+
+
+@ti.func
+def step(cst: ti.template(), icst: ti.template(), ms: ti.template(), h, active, ftab: ti.template(),
+         itab: ti.template(), dims: ti.template()):
+    """One squeal-loop step (kernels.squeal.multipoint): the dynamics one step late, then FASTSIM."""
+    nx = icst[IC.nx, 0]
+    xs = 2 * (dims[0] + 1) * NY + _X2
+    x0 = h[0, 0]
+    dx2 = x0 - ms[xs]
+    delta = cst[C.delta0, 0] - h[1, 0]
+    N = 0.0
+    if delta > 0.0:
+        N = cst[C.C_H, 0] * delta * ti.sqrt(delta)
+    F = ti.Vector([0.0, 0.0, 0.0])
+    slip = 0.0
+    ok = 1.0
+    gy = cst[C.gy, 0] + dx2 / cst[C.dx, 0]
+    if active[0] == 1:
+        if N > 0.0:
+            scale = ti.pow(N / cst[C.N0, 0], 1.0 / 3.0)
+            if cst[C.a0, 0] * scale > cst[C.xmax, 0] or cst[C.b0, 0] * scale > cst[C.ymax, 0]:
+                ok = 0.0
+            else:
+                r = _march_case(cst, ms, nx, N, gy)
                 F = ti.Vector([r[0], r[1], N])
                 if r[2] == 0.0:
                     slip = 1.0
-            else:
-                for i in range(nx):
-                    for j in range(ny):
-                        u[c, i, j, 0] = 0.0
-                        u[c, i, j, 1] = 0.0
-            d2 = F[1] - Fs2
-            d3 = F[2] - N0
-            if k == 0:
-                d2 += prm[c, 17]
-            h = advance_state(q, terms, c, gi, nt, d2, d3)
-            h0 = h[0]
-            h1 = h[1]
-            is_open = 1 if F[2] <= 0.0 else 0
-            if is_open == 1 and was_open == 0:
-                opened += 1
-            was_open = is_open
-            s1 = V * gx
-            s2 = V * (gy + dx2 / dx)
-            record(tail, hist, hist_index, c, k, ns, F, s1, s2, slip, is_open)
-            xp0 = x0
-        n_open[c] = opened
-        status[c] = st
+        else:
+            _reset_field(ms, nx)
+        ms[xs] = x0
+    V = cst[C.V, 0]
+    return ti.Matrix([[F[0]], [F[1]], [F[2]], [V * cst[C.gx, 0]], [V * gy], [slip], [ok]])
 
 
 # -- packer ------------------------------------------------------------------------------------------
 
 def pack_parameters(cases):
-    """The per-case parameter array (columns :data:`PRM`) and the grid sizes (nx, ny) per case."""
+    """The per-case parameter arrays (columns :data:`PRM`, :data:`IPRM`) and the padded grid length."""
     import numpy as np
 
-    from ..squeal.multipoint import FASTSIM_NY, fastsim_grid
+    from ..squeal.multipoint import fastsim_grid
+    from .common import pack_columns
 
-    prm = np.zeros((len(cases), NPRM))
-    grid_n = np.zeros((len(cases), 2), np.int32)
-    for i, c in enumerate(cases):
+    rows, irows = [], []
+    for c in cases:
         hz, (C11, C22, C23), xmax, ymax, nx = fastsim_grid(c)
-        row = {"V": c.speed, "dt": c.dt, "gx": c.gx, "gy": c.gy, "gw": c.gw, "mu": c.mu, "N0": c.preload,
-               "delta0": hz.delta, "C_H": hz.C_H, "a0": hz.a, "b0": hz.b, "G": c.material.G, "C11": C11,
-               "C22": C22, "C23": C23, "xmax": xmax, "ymax": ymax, "seed": c.seed_force, "dx": c.dx}
-        prm[i] = [row[name] for name in PRM]
-        grid_n[i] = nx, FASTSIM_NY
-    return prm, grid_n
+        rows.append({"V": c.speed, "dt": c.dt, "gx": c.gx, "gy": c.gy, "gw": c.gw, "mu": c.mu, "N0": c.preload,
+                     "delta0": hz.delta, "C_H": hz.C_H, "a0": hz.a, "b0": hz.b, "G": c.material.G, "C11": C11,
+                     "C22": C22, "C23": C23, "xmax": xmax, "ymax": ymax, "seed": c.seed_force, "dx": c.dx})
+        irows.append({"nx": nx})
+    iprm = pack_columns(irows, IPRM, np.int32)
+    nx_max = -(-int(iprm[:, IC.nx].max()) // NX_PAD) * NX_PAD
+    return pack_columns(rows, PRM, np.float64), iprm, nx_max
 
 
 def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads):
     """Run transient-FASTSIM ``cases`` (with their dynamics; no friction curve) as one Taichi kernel call."""
+    import sys
+
     import numpy as np
 
-    from .runtime import ensure_taichi
-    from .common import KernelOutputs, pack_dynamics
+    from .common import run_model
 
-    group, dyn_arrays, P = pack_dynamics(dynamics)
-    prm, grid_n = pack_parameters(cases)
-    out = KernelOutputs(cases, n_tail, hist_ids, 4 * P)
-    u = np.zeros((len(cases), int(grid_n[:, 0].max()), int(grid_n[:, 1].max()), 2))
-    ensure_taichi(threads)
-    fastsim_batch(out.n_steps, prm, grid_n, group, *dyn_arrays, out.q, u, *out.arrays)
-    return out.result(cases, "FASTSIM: the normal load grew the contact beyond its grid")
+    prm, iprm, nx_max = pack_parameters(cases)
+    none_f, none_i = np.zeros((1, 1)), np.zeros((1, 1), np.int32)
+    return run_model(sys.modules[__name__], cases, dynamics, prm, iprm, none_f, none_i, (nx_max,), n_tail,
+                     hist_ids, threads, "FASTSIM: the normal load grew the contact beyond its grid")

@@ -1,305 +1,241 @@
-r"""Taichi batch kernel: many independent SPOINT time histories at once.
+r"""SPOINT as a batch model (:mod:`kernels.batch.common`): many independent SPOINT time histories at once.
 
-Loop structure: the outermost loop runs over cases (parallel over CPU threads); the time loop and the
-Newton iteration of each case run serially inside, in f64, with the recursive-convolution state of the
-case in its own row of ``q``. The step is the same as :func:`kernels.contact.spoint.spoint_step` (which is the
-ground truth this kernel is tested against), the friction curve is evaluated from its PCHIP Hermite
-table, and the Green's functions of wheel + rail enter as one :class:`~kernels.dynamics.greens.ExponentialGreen`
-per dynamics group.
+The step is :func:`kernels.contact.spoint.spoint_step` (the ground truth this kernel is tested against):
+Newton-Raphson on the residual of paper eqs. (3.3)-(3.4) with the analytic Jacobian, started from the
+previous step's forces, a backtracking line search on :math:`|r|` (full step first, accepted when
+:math:`|r_{new}| < (1 - 10^{-4}\lambda)|r|`, halved up to ``LINE_SEARCH_HALVINGS`` times, the last trial
+taken anyway), converged when the full correction is below ``NEWTON_RTOL * max(N0, 1)``, failed after
+``NEWTON_MAX_ITER`` corrections; 3 x 3 solve by Gaussian elimination with partial pivoting.
+
+Written for ``LANES`` cases at once: every lane runs the same residual evaluations in lock step, each
+pass one trial point per lane, and a lane's Newton/line-search bookkeeping decides by selection what it
+keeps; a lane that has converged keeps its solution while the others finish. So the arithmetic of a lane
+is that of the scalar iteration (the same sequence of trial points), and the compiler can put the lanes
+into SIMD registers. The friction curve is the numpy reference's PCHIP with an O(1) interval look-up
+(:mod:`kernels.batch.friction_table`).
 """
-
 
 import taichi as ti
 
-from .common import advance_state, record, reset_state
-
 from ..contact.spoint import LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS
+from .common import Columns, lanes_of
+from .friction_table import friction_lanes
 
-#: column layout of the per-case parameter array
+NAME = "spoint"
+#: cases per block (two AVX2 / one AVX-512 register of f64)
+LANES = 8
+#: per-case parameter columns (f64), from kernels.squeal.simulate.spoint_constants
 PRM = ("V", "dt", "g1", "g2", "K", "N0", "delta0", "C_H", "Fs1", "Fs2", "Fs3",
        "g00", "g01", "g10", "g11", "mu_max", "seed")
-NPRM = len(PRM)
+#: per-case integer columns: the row of the case's friction curve in the tables
+IPRM = ("curve",)
+C = Columns(PRM)
+IC = Columns(IPRM)
 #: SPOINT full slip: mu(s) within this fraction of the plateau (kernels.squeal.simulate.full_slip_flag)
 FULL_SLIP_FRACTION = 1.0 - 1e-3
+#: line search: sufficient decrease of |r| per unit step length (kernels.contact.spoint.spoint_step)
+SUFFICIENT_DECREASE = 1e-4
+#: the local state per lane: previous forces F1, F2, F3 and relative lateral displacement x2
+_F1, _F2, _F3, _X2 = 0, 1, 2, 3
+
+
+def STATE(dims):
+    return 4 * LANES
 
 
 @ti.func
-def pchip_eval(cs: ti.template(), cm: ti.template(), cd: ti.template(), cn: ti.template(), ic: ti.i32,
-               s: ti.f64):
-    """(mu, dmu/ds) of curve ``ic`` at slip speed ``s >= 0``: cubic Hermite on its nodes, flat beyond."""
-    n = cn[ic]
-    mu = 0.0
-    dmu = 0.0
-    if s >= cs[ic, n - 1]:
-        mu = cm[ic, n - 1]
-    else:
-        lo = 0
-        hi = n - 1
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if cs[ic, mid] <= s:
-                lo = mid
-            else:
-                hi = mid
-        h = cs[ic, hi] - cs[ic, lo]
-        t = (s - cs[ic, lo]) / h
-        y0 = cm[ic, lo]
-        y1 = cm[ic, hi]
-        d0 = cd[ic, lo] * h
-        d1 = cd[ic, hi] * h
-        t2 = t * t
-        t3 = t2 * t
-        mu = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * d1
-        dmu = ((6 * t2 - 6 * t) * y0 + (3 * t2 - 4 * t + 1) * d0 + (-6 * t2 + 6 * t) * y1
-               + (3 * t2 - 2 * t) * d1) / h
-    return ti.Vector([mu, dmu])
+def init(cst: ti.template(), icst: ti.template(), ms: ti.template(), ftab: ti.template(), itab: ti.template(),
+         dims: ti.template()):
+    """Start every lane in its static state (steady creep forces, preload); return (F2, F3) of it."""
+    for l in ti.static(range(LANES)):
+        ms[_F1 * LANES + l] = cst[C.Fs1, l]
+        ms[_F2 * LANES + l] = cst[C.Fs2, l]
+        ms[_F3 * LANES + l] = cst[C.Fs3, l]
+        ms[_X2 * LANES + l] = 0.0
+    return ti.Matrix.rows([lanes_of(cst, C.Fs2), lanes_of(cst, C.Fs3)])
 
 
 @ti.func
-def solve3(J, r):
-    """x with J x = r, Gaussian elimination with partial pivoting (as LAPACK getrf/getrs).
+def _state(ms: ti.template(), j: ti.template()):
+    return ti.Vector([ms[j * LANES + l] for l in ti.static(range(LANES))])
 
-    Only static indices are used (row swaps are unrolled), so no dynamic matrix indexing is needed.
+
+@ti.func
+def solve_jacobian(j00, j01, j02, j10, j11, j12, j21, j22, b0, b1, b2):
+    r"""x with J x = b for the SPOINT Jacobian of every lane (lane vectors; :math:`J_{20} = 0`).
+
+    The normal row is eliminated first, :math:`x_2 = (b_2 - J_{21} x_1)/J_{22}`, which is safe because
+    :math:`J_{22} = 1 + \tfrac32 C_H \sqrt{\delta}\, g_{0,33} \ge 1` (the instantaneous vertical
+    flexibility :math:`g_{0,33} \ge 0`, checked by the packer); the remaining 2 x 2 system is solved by
+    Cramer's rule, forward stable for n = 2 (Higham, *Accuracy and Stability of Numerical Algorithms*,
+    2002, sec. 1.10.1). One division on the critical path instead of the six of an LU solve; the Newton
+    iteration's fixed point does not depend on how the correction is computed.
     """
-    A = J
-    b = r
-    for col in ti.static(range(3)):
-        piv = col
-        best = ti.abs(A[col, col])
-        for row in ti.static(range(col + 1, 3)):
-            if ti.abs(A[row, col]) > best:
-                piv = row
-                best = ti.abs(A[row, col])
-        for row in ti.static(range(col + 1, 3)):
-            if piv == row:
-                for k in ti.static(range(3)):
-                    tmp = A[col, k]
-                    A[col, k] = A[row, k]
-                    A[row, k] = tmp
-                tmpb = b[col]
-                b[col] = b[row]
-                b[row] = tmpb
-        for row in ti.static(range(col + 1, 3)):
-            f = A[row, col] / A[col, col]
-            for k in ti.static(range(col, 3)):
-                A[row, k] -= f * A[col, k]
-            b[row] -= f * b[col]
-    x = ti.Vector([0.0, 0.0, 0.0])
-    for ii in ti.static(range(3)):
-        i = ti.static(2 - ii)
-        acc = b[i]
-        for k in ti.static(range(i + 1, 3)):
-            acc -= A[i, k] * x[k]
-        x[i] = acc / A[i, i]
-    return x
+    w = 1.0 / j22
+    a01 = j01 - j02 * j21 * w
+    a11 = j11 - j12 * j21 * w
+    c0 = b0 - j02 * b2 * w
+    c1 = b1 - j12 * b2 * w
+    idet = 1.0 / (j00 * a11 - a01 * j10)
+    x0 = (c0 * a11 - a01 * c1) * idet
+    x1 = (j00 * c1 - j10 * c0) * idet
+    return ti.Matrix.rows([x0, x1, (b2 - j21 * x1) * w])
 
 
 @ti.func
-def spoint_residual(F, Fp, h0: ti.f64, h1: ti.f64, xp0: ti.f64, V: ti.f64, dt: ti.f64, g1: ti.f64,
-                    g2: ti.f64, a: ti.f64, delta0: ti.f64, C_H: ti.f64, Fs1: ti.f64, Fs2: ti.f64,
-                    G00: ti.f64, G01: ti.f64, G10: ti.f64, G11: ti.f64, cs: ti.template(), cm: ti.template(),
-                    cd: ti.template(), cn: ti.template(), ic: ti.i32):
-    """[J | r | x | s] (3 x 6) of the SPOINT equations at F, as kernels.contact.spoint._residual."""
-    d2 = F[1] - Fs1
-    d3 = F[2] - Fs2
-    x0 = h0 + G00 * d2 + G01 * d3
-    x1 = h1 + G10 * d2 + G11 * d3
-    delta = delta0 - x1
-    s1 = V * g1 + a * (F[0] - Fp[0])
-    s2 = V * g2 + (x0 - xp0) / dt + a * (F[1] - Fp[1])
-    s = ti.sqrt(s1 * s1 + s2 * s2)
-    q = 0.0
-    dq = 0.0
-    if s < S_EPS:
-        q = pchip_eval(cs, cm, cd, cn, ic, 0.0)[1]
-    else:
-        md = pchip_eval(cs, cm, cd, cn, ic, s)
-        q = md[0] / s
-        dq = md[1] - md[0] / s
-    f1 = q * s1
-    f2 = q * s2
-    dp = ti.max(delta, 0.0)
-    D00 = q
-    D01 = 0.0
-    D11 = q
-    if s >= S_EPS:
-        e1 = s1 / s
-        e2 = s2 / s
-        D00 += dq * e1 * e1
+def step(cst: ti.template(), icst: ti.template(), ms: ti.template(), h, active, ftab: ti.template(),
+         itab: ti.template(), dims: ti.template()):
+    """One SPOINT step of every lane (module docstring); commits F and x2 of the active lanes to ``ms``."""
+    V = lanes_of(cst, C.V)
+    dt = lanes_of(cst, C.dt)
+    a = lanes_of(cst, C.K) / dt
+    Vg1 = V * lanes_of(cst, C.g1)
+    Vg2 = V * lanes_of(cst, C.g2)
+    delta0 = lanes_of(cst, C.delta0)
+    C_H = lanes_of(cst, C.C_H)
+    Fs2 = lanes_of(cst, C.Fs2)
+    Fs3 = lanes_of(cst, C.Fs3)
+    g00 = lanes_of(cst, C.g00)
+    g01 = lanes_of(cst, C.g01)
+    g10 = lanes_of(cst, C.g10)
+    g11 = lanes_of(cst, C.g11)
+    tol = NEWTON_RTOL * ti.max(lanes_of(cst, C.N0), 1.0)
+    curve = ti.Vector([icst[IC.curve, l] for l in ti.static(range(LANES))])
+    d0 = ti.Vector([ftab[curve[l], 3] for l in ti.static(range(LANES))])  # mu'(0)
+    h0 = ti.Vector([h[0, l] for l in ti.static(range(LANES))])
+    h1 = ti.Vector([h[1, l] for l in ti.static(range(LANES))])
+    Fp1 = _state(ms, _F1)
+    Fp2 = _state(ms, _F2)
+    Fp3 = _state(ms, _F3)
+    xp0 = _state(ms, _X2)
+    # ds/dF = [[a, 0, 0], [0, g00/dt + a, g01/dt]]
+    idt = 1.0 / dt
+    S11 = g00 * idt + a
+    S12 = g01 * idt
+    one = ti.Vector([1.0] * LANES)
+    zero = ti.Vector([0.0] * LANES)
+    # the accepted point, its residual, Jacobian row data, displacement, slip, mu; the correction
+    F1, F2, F3 = Fp1, Fp2, Fp3
+    x0, s1, s2, mu_acc = zero, zero, zero, zero
+    st0, st1, st2 = zero, zero, zero
+    norm0 = zero
+    lam = one
+    trials = ti.Vector([0] * LANES)  # failed trials of the running line search
+    solves = ti.Vector([0] * LANES)
+    done = 1 - active
+    ok = ti.Vector([1] * LANES)
+    first = 1
+    while True:
+        # trial point (the first pass: the previous step's forces)
+        T1 = F1 + lam * st0
+        T2 = F2 + lam * st1
+        T3 = ti.max(F3 + lam * st2, 0.0)
+        d2 = T2 - Fs2
+        d3 = T3 - Fs3
+        tx0 = h0 + g00 * d2 + g01 * d3
+        tx1 = h1 + g10 * d2 + g11 * d3
+        delta = delta0 - tx1
+        ts1 = Vg1 + a * (T1 - Fp1)
+        ts2 = Vg2 + (tx0 - xp0) * idt + a * (T2 - Fp2)
+        s = ti.sqrt(ts1 * ts1 + ts2 * ts2)
+        small = s < S_EPS
+        md = friction_lanes(ftab, itab, curve, ti.select(small, zero, s), dims[0])
+        mu = ti.Vector([md[0, l] for l in ti.static(range(LANES))])
+        dmu = ti.Vector([md[1, l] for l in ti.static(range(LANES))])
+        i_s = ti.select(small, zero, 1.0 / ti.select(small, one, s))
+        q = ti.select(small, d0, mu * i_s)
+        dq = ti.select(small, zero, dmu - q)
+        f1 = q * ts1
+        f2 = q * ts2
+        dp = ti.max(delta, 0.0)
+        sdp = ti.sqrt(dp)
+        e1 = ts1 * i_s
+        e2 = ts2 * i_s
+        D00 = q + dq * e1 * e1
         D01 = dq * e1 * e2
-        D11 += dq * e2 * e2
-    # ds/dF = [[a, 0, 0], [0, G00/dt + a, G01/dt]]
-    S11 = G00 / dt + a
-    S12 = G01 / dt
-    sq = 1.5 * C_H * ti.sqrt(dp)
-    M = ti.Matrix([[0.0] * 6 for _ in ti.static(range(3))])
-    M[0, 0] = F[2] * D00 * a + 1.0
-    M[0, 1] = F[2] * D01 * S11
-    M[0, 2] = F[2] * D01 * S12 + f1
-    M[1, 0] = F[2] * D01 * a
-    M[1, 1] = F[2] * D11 * S11 + 1.0
-    M[1, 2] = F[2] * D11 * S12 + f2
-    M[2, 1] = sq * G10
-    M[2, 2] = 1.0 + sq * G11
-    M[0, 3] = F[0] + F[2] * f1
-    M[1, 3] = F[1] + F[2] * f2
-    M[2, 3] = F[2] - C_H * dp * ti.sqrt(dp)
-    M[0, 4] = x0
-    M[1, 4] = x1
-    M[0, 5] = s1
-    M[1, 5] = s2
-    return M
-
-
-@ti.kernel
-def spoint_batch(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 prm: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                 group: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 curve: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 n_terms: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 terms: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                 cs: ti.types.ndarray(dtype=ti.f64, ndim=2), cm: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                 cd: ti.types.ndarray(dtype=ti.f64, ndim=2), cn: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 q: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                 tail: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                 hist_index: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 hist: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                 n_open: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 status: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    """Run every case; per case write the last ``tail.shape[1]`` steps of (F1, F2, F3, s1, s2,
-    full_slip, open) into ``tail``, full histories for ``hist_index >= 0``, contact openings, status
-    (1 done, 2 failed) and the failing step."""
-    for c in range(n_steps.shape[0]):
-        V = prm[c, 0]
-        dt = prm[c, 1]
-        g1 = prm[c, 2]
-        g2 = prm[c, 3]
-        a = prm[c, 4] / dt
-        N0 = prm[c, 5]
-        delta0 = prm[c, 6]
-        C_H = prm[c, 7]
-        Fs1 = prm[c, 9]
-        Fs2 = prm[c, 10]
-        G00 = prm[c, 11]
-        G01 = prm[c, 12]
-        G10 = prm[c, 13]
-        G11 = prm[c, 14]
-        mu_max = prm[c, 15]
-        gi = group[c]
-        ic = curve[c]
-        nt = n_terms[gi]
-        ns = n_steps[c]
-        scale = ti.max(N0, 1.0)
-        reset_state(q, c, nt)
-        Fp = ti.Vector([prm[c, 8], Fs1, Fs2])
-        xp0 = 0.0
-        was_open = 0
-        opened = 0
-        st = 1
-        h0 = 0.0  # history response at the coming step (zero state)
-        h1 = 0.0
-        for k in range(ns):
-            F = Fp
-            done = 0
-            M = spoint_residual(F, Fp, h0, h1, xp0, V, dt, g1, g2, a, delta0, C_H, Fs1, Fs2, G00, G01, G10, G11,
-                                cs, cm, cd, cn, ic)
-            for it in range(NEWTON_MAX_ITER):
-                J = ti.Matrix([[M[i, j] for j in ti.static(range(3))] for i in ti.static(range(3))])
-                r = ti.Vector([M[0, 3], M[1, 3], M[2, 3]])
-                step = solve3(J, -r)
-                if ti.max(ti.abs(step[0]), ti.abs(step[1]), ti.abs(step[2])) <= NEWTON_RTOL * scale:
-                    done = 1
-                    break
-                norm0 = r.norm()
-                lam = 1.0
-                Fn = F
-                for _ls in range(LINE_SEARCH_HALVINGS + 1):
-                    Fn = F + lam * step
-                    if Fn[2] < 0.0:
-                        Fn[2] = 0.0
-                    M = spoint_residual(Fn, Fp, h0, h1, xp0, V, dt, g1, g2, a, delta0, C_H, Fs1, Fs2, G00, G01,
-                                        G10, G11, cs, cm, cd, cn, ic)
-                    rn = ti.Vector([M[0, 3], M[1, 3], M[2, 3]])
-                    if rn.norm() < (1.0 - 1e-4 * lam) * norm0:
-                        break
-                    lam *= 0.5
-                F = Fn
-            x0 = M[0, 4]
-            x1 = M[1, 4]
-            s1 = M[0, 5]
-            s2 = M[1, 5]
-            if done == 0:
-                st = 2
-                fail_step[c] = k
-                break
-            d2 = F[1] - Fs1
-            d3 = F[2] - Fs2
-            if k == 0:
-                d2 += prm[c, 16]
-            h = advance_state(q, terms, c, gi, nt, d2, d3)
-            h0 = h[0]
-            h1 = h[1]
-            is_open = 1 if F[2] <= 0.0 else 0
-            if is_open == 1 and was_open == 0:
-                opened += 1
-            was_open = is_open
-            smag = ti.sqrt(s1 * s1 + s2 * s2)
-            slip = 1.0 if pchip_eval(cs, cm, cd, cn, ic, smag)[0] >= FULL_SLIP_FRACTION * mu_max else 0.0
-            record(tail, hist, hist_index, c, k, ns, F, s1, s2, slip, is_open)
-            Fp = F
-            xp0 = x0
-        n_open[c] = opened
-        status[c] = st
+        D11 = q + dq * e2 * e2
+        tr0 = T1 + T3 * f1
+        tr1 = T2 + T3 * f2
+        tr2 = T3 - C_H * dp * sdp
+        nrm2 = tr0 * tr0 + tr1 * tr1 + tr2 * tr2
+        sq = 1.5 * C_H * sdp
+        # accept: the first pass, a sufficient decrease |r| < (1 - c lam) |r_0| (as squares), or the last halving
+        shrink = 1.0 - SUFFICIENT_DECREASE * lam
+        acc = (1 - done) * ti.cast((nrm2 < shrink * shrink * norm0) | (trials == LINE_SEARCH_HALVINGS), ti.i32)
+        if first == 1:
+            acc = 1 - done
+            first = 0
+        take = acc == 1
+        F1 = ti.select(take, T1, F1)
+        F2 = ti.select(take, T2, F2)
+        F3 = ti.select(take, T3, F3)
+        x0 = ti.select(take, tx0, x0)
+        s1 = ti.select(take, ts1, s1)
+        s2 = ti.select(take, ts2, s2)
+        mu_acc = ti.select(take, mu, mu_acc)
+        norm0 = ti.select(take, nrm2, norm0)  # |r|^2 at the accepted point
+        # the Newton correction at the trial point (kept by the lanes that accept it)
+        x = solve_jacobian(T3 * D00 * a + 1.0, T3 * D01 * S11, T3 * D01 * S12 + f1,
+                           T3 * D01 * a, T3 * D11 * S11 + 1.0, T3 * D11 * S12 + f2,
+                           sq * g10, 1.0 + sq * g11, -tr0, -tr1, -tr2)
+        n0 = ti.Vector([x[0, l] for l in ti.static(range(LANES))])
+        n1 = ti.Vector([x[1, l] for l in ti.static(range(LANES))])
+        n2 = ti.Vector([x[2, l] for l in ti.static(range(LANES))])
+        st0 = ti.select(take, n0, st0)
+        st1 = ti.select(take, n1, st1)
+        st2 = ti.select(take, n2, st2)
+        solves += acc
+        converged = ti.cast(ti.max(ti.abs(n0), ti.abs(n1), ti.abs(n2)) <= tol, ti.i32)
+        failed = acc * (1 - converged) * ti.cast(solves >= NEWTON_MAX_ITER, ti.i32)
+        ok = ok * (1 - failed)
+        done = done | (acc * converged) | failed
+        restart = take | (done == 1)  # a done lane's lam stays 1 (no underflow while others search)
+        lam = ti.select(restart, one, 0.5 * lam)
+        trials = ti.select(restart, 0 * trials, trials + 1)
+        n_done = 0
+        for l in ti.static(range(LANES)):
+            n_done += done[l]
+        if n_done == LANES:
+            break
+    for l in ti.static(range(LANES)):
+        if active[l] == 1:
+            ms[_F1 * LANES + l] = F1[l]
+            ms[_F2 * LANES + l] = F2[l]
+            ms[_F3 * LANES + l] = F3[l]
+            ms[_X2 * LANES + l] = x0[l]
+    slip = ti.select(mu_acc >= FULL_SLIP_FRACTION * lanes_of(cst, C.mu_max), one, zero)
+    return ti.Matrix.rows([F1, F2, F3, s1, s2, slip, ti.cast(ok, ti.f64)])
 
 
 # -- packer ------------------------------------------------------------------------------------------
 
-def _pack_curves(friction):
-    """Curve index per case and the PCHIP node tables (s, mu, d, n) of the distinct curves."""
-    import numpy as np
-
-    cur_list, cur_index, curve = [], {}, np.empty(len(friction), np.int32)
-    for i, fr in enumerate(friction):
-        if id(fr) not in cur_index:
-            cur_index[id(fr)] = len(cur_list)
-            cur_list.append(fr)
-        curve[i] = cur_index[id(fr)]
-    tables = [fr.pchip_table() for fr in cur_list]
-    M = max(len(t[0]) for t in tables)
-    cs, cm, cd = (np.zeros((len(tables), M)) for _ in range(3))
-    cn = np.array([len(t[0]) for t in tables], np.int32)
-    for k, (s, mu, d) in enumerate(tables):
-        cs[k, :len(s)], cm[k, :len(s)], cd[k, :len(s)] = s, mu, d
-    return curve, (cs, cm, cd, cn)
-
-
 def pack_parameters(cases, dynamics, friction):
-    """The per-case parameter array, columns :data:`PRM` (from :func:`kernels.squeal.simulate.spoint_constants`)."""
+    """The per-case parameter arrays (columns :data:`PRM` from :func:`kernels.squeal.simulate.spoint_constants`,
+    :data:`IPRM`), the friction tables and their look-up's forward steps."""
+    from ..squeal.simulate import spoint_constants
+    from .common import pack_columns
+    from .friction_table import pack_friction
+
+    curve, ftab, itab, steps = pack_friction(friction)
+    rows = []
+    for c, d, fr in zip(cases, dynamics, friction):
+        k = spoint_constants(c, d, fr)
+        rows.append({"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
+                     "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
+                     "Fs3": k.F_static[2], "g00": k.g0[0, 0], "g01": k.g0[0, 1], "g10": k.g0[1, 0],
+                     "g11": k.g0[1, 1], "mu_max": fr.mu_max, "seed": c.seed_force})
     import numpy as np
 
-    from ..squeal.simulate import spoint_constants
-
-    prm = np.zeros((len(cases), NPRM))
-    for i, (c, d, fr) in enumerate(zip(cases, dynamics, friction)):
-        k = spoint_constants(c, d, fr)
-        row = {"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
-               "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
-               "Fs3": k.F_static[2], "g00": k.g0[0, 0], "g01": k.g0[0, 1], "g10": k.g0[1, 0],
-               "g11": k.g0[1, 1], "mu_max": fr.mu_max, "seed": c.seed_force}
-        prm[i] = [row[name] for name in PRM]
-    return prm
+    return (pack_columns(rows, PRM, np.float64), pack_columns([{"curve": i} for i in curve], IPRM, np.int32),
+            ftab, itab, steps)
 
 
 def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads):
     """Run SPOINT ``cases`` (with their dynamics and friction curves) as one Taichi kernel call."""
-    from .runtime import ensure_taichi
-    from .common import KernelOutputs, pack_dynamics
+    import sys
 
-    group, dyn_arrays, P = pack_dynamics(dynamics)
-    curve, tables = _pack_curves(friction)
-    prm = pack_parameters(cases, dynamics, friction)
-    out = KernelOutputs(cases, n_tail, hist_ids, 4 * P)
-    ensure_taichi(threads)
-    spoint_batch(out.n_steps, prm, group, curve, *dyn_arrays, *tables, out.q, *out.arrays)
-    return out.result(cases, "SPOINT Newton iteration did not converge")
+    from .common import run_model
+
+    prm, iprm, ftab, itab, steps = pack_parameters(cases, dynamics, friction)
+    return run_model(sys.modules[__name__], cases, dynamics, prm, iprm, ftab, itab, (steps,), n_tail, hist_ids,
+                     threads, "SPOINT Newton iteration did not converge", key=[c.n_steps for c in cases])
