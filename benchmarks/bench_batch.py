@@ -57,38 +57,46 @@ def grid(n, duration, rail_model, model):
             for mu in mus for gy in gys][:n]
 
 
+PROBE_A, PROBE_C = 0.999999, 1e-7
+
+
 def probe_kernel():
     """The machine-limit probe: per block 64 independent chains x <- x a + c (FMA), f64."""
     import taichi as ti
 
     @ti.kernel
-    def fma_chains(out: ti.types.ndarray(dtype=ti.f64, ndim=1), n: ti.i32):
+    def fma_chains(out: ti.types.ndarray(dtype=ti.f64, ndim=1), n: ti.i32, a: ti.f64, c: ti.f64):
+        # a and c are arguments, not constants: with constants the compiler folds x <- a x + c over
+        # unrolled iterations into fewer FMAs (measured: 8 iterations into one)
         for b in range(out.shape[0]):
-            x = ti.Vector([1.0 + 1e-3 * j + b for j in ti.static(range(64))])
-            a = 0.999999
-            c = 1e-7
+            x0 = ti.Vector([1.0 + 1e-3 * j + b for j in ti.static(range(16))])
+            x1 = x0 + 0.1
+            x2 = x0 + 0.2
+            x3 = x0 + 0.3
             for _ in range(n):
-                x = x * a + c
-            s = 0.0
-            for j in ti.static(range(64)):
-                s += x[j]
-            out[b] = s
+                x0 = x0 * a + c
+                x1 = x1 * a + c
+                x2 = x2 * a + c
+                x3 = x3 * a + c
+            out[b] = x0.sum() + x1.sum() + x2.sum() + x3.sum()
 
     return fma_chains
 
 
 def run_probe(threads, repeats):
-    """GFLOP/s of the probe (min time over ``repeats``; 2 flops per FMA)."""
+    """GFLOP/s of the probe per wall second and per CPU-second (min times over ``repeats``; 2 flops per
+    FMA)."""
     fma_chains = probe_kernel()
     out = np.zeros(16 * threads)
     n = 2_000_000
-    fma_chains(out, 10)
-    best = np.inf
+    fma_chains(out, 10, PROBE_A, PROBE_C)
+    wall, cpu = np.inf, np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fma_chains(out, n)
-        best = min(best, time.perf_counter() - t0)
-    return 2 * 64 * n * len(out) / best / 1e9
+        t0, w0 = time.process_time(), time.perf_counter()
+        fma_chains(out, n, PROBE_A, PROBE_C)
+        wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - t0)
+    flops = 2 * 64 * n * len(out)
+    return flops / wall / 1e9, flops / cpu / 1e9
 
 
 def spoint_passes(cases, dyn):
@@ -182,9 +190,10 @@ def main():
           f"rail = {args.rail}: wheel {dyn.wheel.n_terms} + rail {dyn.rail.n_terms} terms; "
           f"{len(cases)} cases x {cases[0].n_steps} steps; load average {_load()}")
 
-    probe = run_probe(args.threads, args.repeats)
+    probe, probe_cpu = run_probe(args.threads, args.repeats)
     flops, how = flops_per_step(args.model, cases, dyn, args.reference_cases)
-    print(f"probe (independent f64 FMA chains, {args.threads} threads): {probe:.1f} GFLOP/s")
+    print(f"probe (independent f64 FMA chains, {args.threads} threads): {probe:.1f} GFLOP/s wall, "
+          f"{probe_cpu:.1f} GFLOP per CPU-second")
     print(f"flops per case-step: {flops:.0f} ({how})")
 
     runners = {"kernel": load(CONTACT_MODELS[args.model].batch)}
@@ -203,10 +212,11 @@ def main():
     for name, t in times.items():
         cpu, wall = min(x[0] for x in t), min(x[1] for x in t)
         best[name] = cpu, wall
-        rate = steps / wall
-        print(f"{name:8s}: wall {wall:7.2f} s  cpu {cpu:7.2f} s  {rate / 1e6:6.2f} M case-steps/s  "
-              f"({steps / cpu / 1e6:.2f} M per CPU-second)  {flops * rate / 1e9:6.2f} GFLOP/s = "
-              f"{flops * rate / 1e9 / probe:.1%} of the probe  failed {int((runs[name].status != 1).sum())}")
+        rate, rate_cpu = steps / wall, steps / cpu
+        print(f"{name:8s}: wall {wall:7.2f} s  cpu {cpu:7.2f} s  {rate / 1e6:6.2f} M case-steps/s "
+              f"({rate_cpu / 1e6:.2f} M per CPU-second); {flops * rate / 1e9:.2f} GFLOP/s = "
+              f"{flops * rate / 1e9 / probe:.1%} of the probe (per CPU-second: {flops * rate_cpu / 1e9:.2f} = "
+              f"{flops * rate_cpu / 1e9 / probe_cpu:.1%}); failed {int((runs[name].status != 1).sum())}")
     if args.baseline:
         (kc, kw), (bc, bw) = best["kernel"], best["baseline"]
         same = np.abs(runs["kernel"].tail[..., :3] - runs["baseline"].tail[..., :3]).max() \
@@ -226,9 +236,10 @@ def main():
         keep = np.flatnonzero(np.any(wheel.shape[:, 1:] != 0, axis=1))[:k]  # modes seen in (2, 3)
         sub_wheel = ModalWheel(wheel.frequency_hz[keep], wheel.damping_ratio[keep], wheel.shape[keep])
         d = Dynamics(sub_wheel.exponential(cases[0].dt), dyn.rail)
+        runners["kernel"](cases[:2], [d] * 2, frs[:2], 1000, [], args.threads)  # compile this term count
         cpu, wall, _ = time_runner(runners["kernel"], cases, [d] * len(cases), frs, args.threads)
-        print(f"wheel modes {len(keep):3d} (+ rail {dyn.rail.n_terms} terms): wall {wall:7.2f} s  "
-              f"{steps / wall / 1e6:6.2f} M case-steps/s")
+        print(f"wheel modes {len(keep):3d} (+ rail {dyn.rail.n_terms} terms): wall {wall:7.2f} s  cpu {cpu:7.2f} s  "
+              f"{steps / wall / 1e6:6.2f} M case-steps/s ({steps / cpu / 1e6:.2f} M per CPU-second)")
 
     if args.reference_cases > 0:
         t0 = time.process_time()

@@ -89,9 +89,9 @@ def advance_lanes(q: ti.template(), terms: ti.template(), gi: ti.i32, nt: ti.i32
             qb0 = q[base + W + l]
             qa1 = q[base + 2 * W + l]
             qb1 = q[base + 3 * W + l]
-            n0 = zr * qa0 - zi * qb0 + d2[l]
+            n0 = zr * qa0 + (d2[l] - zi * qb0)  # two FMAs
             m0 = zr * qb0 + zi * qa0
-            n1 = zr * qa1 - zi * qb1 + d3[l]
+            n1 = zr * qa1 + (d3[l] - zi * qb1)
             m1 = zr * qb1 + zi * qa1
             q[base + l] = n0
             q[base + W + l] = m0

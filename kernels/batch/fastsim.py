@@ -53,15 +53,15 @@ def _pos(v):
 
 
 @ti.func
-def _march(ms: ti.template(), nx: ti.i32, N: ti.f64, N0: ti.f64, a0: ti.f64, b0: ti.f64, G: ti.f64,
+def _march(ms: ti.template(), nx: ti.i32, N: ti.f64, scale: ti.f64, a0: ti.f64, b0: ti.f64, G: ti.f64,
            C11: ti.f64, C22: ti.f64, C23: ti.f64, mu: ti.f64, gx: ti.f64, gy: ti.f64, gw: ti.f64, dx: ti.f64,
            xmax: ti.f64, ymax: ti.f64):
-    """One transient FASTSIM step in place on the field in ``ms``; returns (F1, F2, adhesion count).
+    """One transient FASTSIM step in place on the field in ``ms`` at the load ``N`` (semi-axes ``scale``
+    times the static ones); returns (F1, F2, adhesion count).
 
     Chunks of strips of a row entirely outside the ellipse hold no traction (the bound is 0 there), so
     they are only cleared.
     """
-    scale = ti.pow(N / N0, 1.0 / 3.0)
     a = a0 * scale
     b = b0 * scale
     L1 = 8.0 * a / (3.0 * C11 * G)
@@ -143,8 +143,8 @@ def _reset_field(ms: ti.template(), nx: ti.i32):
 
 
 @ti.func
-def _march_case(cst: ti.template(), ms: ti.template(), nx: ti.i32, N: ti.f64, gy: ti.f64):
-    return _march(ms, nx, N, cst[C.N0, 0], cst[C.a0, 0], cst[C.b0, 0], cst[C.G, 0], cst[C.C11, 0],
+def _march_case(cst: ti.template(), ms: ti.template(), nx: ti.i32, N: ti.f64, scale: ti.f64, gy: ti.f64):
+    return _march(ms, nx, N, scale, cst[C.a0, 0], cst[C.b0, 0], cst[C.G, 0], cst[C.C11, 0],
                   cst[C.C22, 0], cst[C.C23, 0], cst[C.mu, 0], cst[C.gx, 0], gy, cst[C.gw, 0], cst[C.dx, 0],
                   cst[C.xmax, 0], cst[C.ymax, 0])
 
@@ -156,7 +156,7 @@ def init(cst: ti.template(), icst: ti.template(), ms: ti.template(), ftab: ti.te
     nx = icst[IC.nx, 0]
     Fs = ti.Vector([0.0, 0.0, 0.0])
     for _ in range(nx + 1):
-        Fs = _march_case(cst, ms, nx, cst[C.N0, 0], cst[C.gy, 0])
+        Fs = _march_case(cst, ms, nx, cst[C.N0, 0], 1.0, cst[C.gy, 0])
     ms[2 * (dims[0] + 1) * NY + _X2] = 0.0
     return ti.Matrix([[Fs[1]], [cst[C.N0, 0]]])
 
@@ -183,7 +183,7 @@ def step(cst: ti.template(), icst: ti.template(), ms: ti.template(), h, active, 
             if cst[C.a0, 0] * scale > cst[C.xmax, 0] or cst[C.b0, 0] * scale > cst[C.ymax, 0]:
                 ok = 0.0
             else:
-                r = _march_case(cst, ms, nx, N, gy)
+                r = _march_case(cst, ms, nx, N, scale, gy)
                 F = ti.Vector([r[0], r[1], N])
                 if r[2] == 0.0:
                     slip = 1.0

@@ -219,6 +219,10 @@ def pack_parameters(cases, dynamics, friction):
     curve, ftab, itab, steps = pack_friction(friction)
     rows = []
     for c, d, fr in zip(cases, dynamics, friction):
+        g11 = d.total.g0[1, 1]
+        if not g11 >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
+            raise ValueError(f"Dynamics.total.g0[1, 1] = {g11!r} is not allowed: the instantaneous vertical "
+                             "flexibility of wheel + rail must be >= 0 (a passive body)")
         k = spoint_constants(c, d, fr)
         rows.append({"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
                      "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
