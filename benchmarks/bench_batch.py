@@ -67,7 +67,9 @@ def probe_kernel():
     @ti.kernel
     def fma_chains(out: ti.types.ndarray(dtype=ti.f64, ndim=1), n: ti.i32, a: ti.f64, c: ti.f64):
         # a and c are arguments, not constants: with constants the compiler folds x <- a x + c over
-        # unrolled iterations into fewer FMAs (measured: 8 iterations into one)
+        # unrolled iterations into fewer FMAs (measured: 8 iterations into one); one block per task
+        # (Taichi's default is 32 per task, so 32 blocks would run on one thread)
+        ti.loop_config(block_dim=1)
         for b in range(out.shape[0]):
             x0 = ti.Vector([1.0 + 1e-3 * j + b for j in ti.static(range(16))])
             x1 = x0 + 0.1

@@ -104,8 +104,13 @@ def advance_lanes(q: ti.template(), terms: ti.template(), gi: ti.i32, nt: ti.i32
 
 def batch_kernel(model):
     """The Taichi kernel of ``model`` (module docstring): one time loop for every batch model."""
+    from .runtime import taichi_config
+
     W = model.LANES
     C, IC = Columns(model.PRM), Columns(model.IPRM)
+    # CPU: one block per task, so that the threads share out even a few blocks (Taichi's default is
+    # 32 iterations per task: 32 blocks would run on one thread); GPU: threads per CUDA block
+    block_dim = 1 if (taichi_config() or {}).get("arch", "cpu") == "cpu" else 32
 
     @ti.kernel
     def run(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -125,6 +130,7 @@ def batch_kernel(model):
             status: ti.types.ndarray(dtype=ti.i32, ndim=1),
             fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1),
             max_terms: ti.template(), dims: ti.template()):
+        ti.loop_config(block_dim=block_dim)
         for b in range(lane_case.shape[0]):
             gi = block_group[b]
             nt = n_terms[gi]
