@@ -140,7 +140,8 @@ def test_a_failed_lane_leaves_its_block_alone():
     with pytest.raises(SolveError), np.errstate(over="ignore", invalid="ignore"):
         simulate(cases[3], "spoint", dynamics=dyn, friction=huge)
     runner = load(CONTACT_MODELS["spoint"].batch)
-    run = runner(cases, [dyn] * 8, frs, 500, [], None)
+    with np.errstate(over="ignore", invalid="ignore"):  # the packer's static state of the poisoned case
+        run = runner(cases, [dyn] * 8, frs, 500, [], None)
     assert list(run.status) == [1, 1, 1, 2, 1, 1, 1, 1]
     assert "at step 0 " in run.reason[3]
     ok = [i for i in range(8) if i != 3]

@@ -15,11 +15,12 @@ Layouts (packed by the functions below and the models' packers):
   depend on its neighbours, its lane, the batch or the thread count;
 * ``prm[case, j]`` (f64) and ``iprm[case, j]`` (i32): per-case parameters, the columns named once by the
   model's ``PRM`` / ``IPRM`` tuples (:class:`Columns`), read by name in the kernels;
-* ``terms[group, TERM_COLUMNS * p + ...]``: per Green's-function term ``p`` of wheel + rail, ``z``
-  (re, im), then ``z R`` row by row (re, im) for (0,0), (0,1), (1,0), (1,1);
-* the recursion state, per term and input direction the complex :math:`q_{p,j}` of every lane, lives
-  in the kernel's local memory for the whole run (``(4 p + (re_2, im_2, re_3, im_3)) * LANES + l``):
-  it never makes a round trip through global memory;
+* ``terms[group, TERM_COLUMNS * c + ...]``: per recursion channel ``c`` of wheel + rail
+  (:func:`channels`), ``z`` (re, im), the real input vector ``v`` (directions 2, 3) and the output vector
+  ``w = z u`` (re, im for direction 2, then 3);
+* the recursion state, the complex :math:`s_c` of every channel and lane, lives in the kernel's local
+  memory for the whole run (``(2 c + (re, im)) * LANES + l``): it never makes a round trip through
+  global memory;
 * ``tail[case, k, :]`` = (F1, F2, F3, s1, s2, full_slip, open) of the last steps; ``hist[h, k, :]`` =
   (F1, F2, F3, s1, s2) over the whole run for the cases with ``hist_index >= 0``.
 
@@ -33,11 +34,13 @@ the lane (its case is reported failed at this step).
 
 import taichi as ti
 
-TERM_COLUMNS = 10
+TERM_COLUMNS = 8
 #: columns of ``tail`` and the first five of ``hist`` (kernels.batch.simulate.TAIL_COLUMNS)
 RECORD = ("F1", "F2", "F3", "s1", "s2", "full_slip", "open")
-#: terms are padded to a multiple of this, so that few kernel variants are compiled
+#: channels are padded to a multiple of this, so that few kernel variants are compiled
 TERM_PAD = 8
+#: a term's residue counts as rank one with a real input vector within this relative error
+RANK_ONE_RTOL = 1e-13
 
 
 class Columns:
@@ -62,43 +65,36 @@ def lanes_of(cst: ti.template(), j: ti.template()):
 
 @ti.func
 def advance_lanes(q: ti.template(), terms: ti.template(), gi: ti.i32, nt: ti.i32, d2, d3):
-    r"""Commit the force changes (d2, d3) of this step of every lane, :math:`q_p \leftarrow z_p q_p + \Delta F`,
-    and return the history response of the next step, :math:`\mathrm{Re}\sum_p z_p R_p q_p` (2 x lanes).
+    r"""Commit the force changes (d2, d3) of this step of every lane, :math:`s_c \leftarrow z_c s_c +
+    v_c \cdot \Delta F`, and return the history response of the next step,
+    :math:`h = \mathrm{Re}\sum_c w_c s_c` (2 x lanes), over the ``nt`` channels (:func:`channels`).
 
-    The exact recursion of :class:`kernels.dynamics.greens.RecursiveConvolution`, one pass over the terms
-    with the lanes innermost (a term's loads and stores are contiguous over lanes).
+    The exact recursion of :class:`kernels.dynamics.greens.RecursiveConvolution` in channel form; one pass
+    over the channels with the lanes innermost (a channel's loads and stores are contiguous over lanes).
     """
     W = ti.static(d2.n)
     h0 = ti.Vector([0.0] * W)
     h1 = ti.Vector([0.0] * W)
-    for p in range(nt):
-        t0 = TERM_COLUMNS * p
+    for c in range(nt):
+        t0 = TERM_COLUMNS * c
         zr = terms[gi, t0]
         zi = terms[gi, t0 + 1]
-        a00r = terms[gi, t0 + 2]
-        a00i = terms[gi, t0 + 3]
-        a01r = terms[gi, t0 + 4]
-        a01i = terms[gi, t0 + 5]
-        a10r = terms[gi, t0 + 6]
-        a10i = terms[gi, t0 + 7]
-        a11r = terms[gi, t0 + 8]
-        a11i = terms[gi, t0 + 9]
-        base = 4 * W * p
+        v2 = terms[gi, t0 + 2]
+        v3 = terms[gi, t0 + 3]
+        w2r = terms[gi, t0 + 4]
+        w2i = terms[gi, t0 + 5]
+        w3r = terms[gi, t0 + 6]
+        w3i = terms[gi, t0 + 7]
+        base = 2 * W * c
         for l in ti.static(range(W)):
-            qa0 = q[base + l]
-            qb0 = q[base + W + l]
-            qa1 = q[base + 2 * W + l]
-            qb1 = q[base + 3 * W + l]
-            n0 = zr * qa0 + (d2[l] - zi * qb0)  # two FMAs
-            m0 = zr * qb0 + zi * qa0
-            n1 = zr * qa1 + (d3[l] - zi * qb1)
-            m1 = zr * qb1 + zi * qa1
-            q[base + l] = n0
-            q[base + W + l] = m0
-            q[base + 2 * W + l] = n1
-            q[base + 3 * W + l] = m1
-            h0[l] += a00r * n0 - a00i * m0 + a01r * n1 - a01i * m1
-            h1[l] += a10r * n0 - a10i * m0 + a11r * n1 - a11i * m1
+            sr = q[base + l]
+            si = q[base + W + l]
+            nr = zr * sr + (v2 * d2[l] + v3 * d3[l] - zi * si)
+            ni = zr * si + zi * sr
+            q[base + l] = nr
+            q[base + W + l] = ni
+            h0[l] += w2r * nr - w2i * ni
+            h1[l] += w3r * nr - w3i * ni
     return ti.Matrix.rows([h0, h1])
 
 
@@ -139,7 +135,7 @@ def batch_kernel(model):
             icst = ti.Matrix([[iprm[case[l], j] for l in ti.static(range(W))] for j in ti.static(range(len(IC)))])
             ns = ti.Vector([n_steps[case[l]] for l in ti.static(range(W))])
             real = ti.Vector([lane_real[b, l] for l in ti.static(range(W))])
-            q = ti.Vector.zero(ti.f64, 4 * max_terms * W)
+            q = ti.Vector.zero(ti.f64, 2 * max_terms * W)
             ms = ti.Vector.zero(ti.f64, ti.static(model.STATE(dims)))
             static = model.init(cst, icst, ms, ftab, itab, dims)
             h = ti.Matrix.zero(ti.f64, 2, W)
@@ -189,12 +185,42 @@ def batch_kernel(model):
 
 # -- numpy side: packing the inputs, allocating and reading the outputs --------------------------------
 
+def channels(green):
+    r"""The recursion channels of an :class:`kernels.dynamics.greens.ExponentialGreen`: ``(z, v, w)``
+    with :math:`g[m] = \mathrm{Re}\sum_c u_c v_c^T z_c^m` (+ D at m = 0), real ``v``, ``w = z u``.
+
+    A term whose residue is rank one with a real input vector, :math:`R_p = u v^T` (a wheel mode:
+    :math:`R_p \propto \varphi\varphi^T`), is one channel with the state :math:`s = v \cdot q_p`; any other
+    term is one channel per nonzero input column, :math:`v = e_j`, :math:`u = R_p[:, j]`. The history is
+    then :math:`h = \mathrm{Re}\sum_c w_c s_c`: fewer operations and state than the 2 x 2 per term.
+    """
+    import numpy as np
+
+    out = []
+    for z, R in zip(green.z, green.R):
+        scale = np.abs(R).max()
+        if scale == 0.0:
+            continue
+        U, S, Vh = np.linalg.svd(R)
+        k = int(np.argmax(np.abs(Vh[0])))
+        phase = Vh[0, k] / abs(Vh[0, k])
+        v = (Vh[0] / phase).real
+        u = S[0] * U[:, 0] * phase
+        if np.abs(R - np.outer(u, v)).max() <= RANK_ONE_RTOL * scale:
+            out.append((z, v, z * u))
+            continue
+        for j in range(R.shape[1]):
+            if np.any(R[:, j] != 0.0):
+                out.append((z, np.eye(R.shape[1])[j], z * R[:, j]))
+    return out
+
+
 def pack_dynamics(dynamics):
-    """Group index per case and the padded term arrays ``(n_terms, terms)`` of the distinct dynamics.
+    """Group index per case and the padded channel arrays ``(n_channels, terms)`` of the distinct dynamics.
 
     ``dynamics``: one :class:`kernels.dynamics.case.Dynamics` per case; cases holding the same object
-    share a group (one ExponentialGreen of wheel + rail each). Returns ``group, (n_terms, terms), P``
-    with ``P`` the largest term count padded to a multiple of :data:`TERM_PAD`.
+    share a group (one ExponentialGreen of wheel + rail each). Returns ``group, (n_channels, terms), P``
+    with ``P`` the largest channel count padded to a multiple of :data:`TERM_PAD`.
     """
     import numpy as np
 
@@ -204,19 +230,17 @@ def pack_dynamics(dynamics):
             dyn_index[id(d)] = len(dyn_list)
             dyn_list.append(d)
         group[i] = dyn_index[id(d)]
-    totals = [d.total for d in dyn_list]
-    P = max(1, max(g.n_terms for g in totals))
+    chans = [channels(d.total) for d in dyn_list]
+    P = max(1, max(len(c) for c in chans))
     P = -(-P // TERM_PAD) * TERM_PAD
-    n_terms = np.array([g.n_terms for g in totals], np.int32)
+    n_channels = np.array([len(c) for c in chans], np.int32)
     # flat rows (one per group) keep the kernel's inner loop to unit-stride loads
-    terms = np.zeros((len(totals), TERM_COLUMNS * P))
-    for gi, g in enumerate(totals):
-        zR = (g.z[:, None, None] * g.R).reshape(g.n_terms, 4)  # the history at step k uses z R q_{k-1}
-        block = np.zeros((g.n_terms, TERM_COLUMNS))
-        block[:, 0], block[:, 1] = g.z.real, g.z.imag
-        block[:, 2::2], block[:, 3::2] = zR.real, zR.imag
-        terms[gi, :block.size] = block.ravel()
-    return group, (n_terms, terms), P
+    terms = np.zeros((len(chans), TERM_COLUMNS * P))
+    for gi, cs in enumerate(chans):
+        for c, (z, v, w) in enumerate(cs):
+            terms[gi, TERM_COLUMNS * c:TERM_COLUMNS * (c + 1)] = [z.real, z.imag, v[0], v[1], w[0].real,
+                                                                   w[0].imag, w[1].real, w[1].imag]
+    return group, (n_channels, terms), P
 
 
 def pack_blocks(group, lanes: int, key=None):

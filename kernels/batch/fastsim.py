@@ -43,6 +43,7 @@ _CHUNKS = tuple((j0, min(j0 + CHUNK, NY), min(range(j0, min(j0 + CHUNK, NY)), ke
 
 
 def STATE(dims):
+    """Size of the local state: the field (a zero row and ``dims[0]`` rows of two components) and x2."""
     return 2 * (dims[0] + 1) * NY + 1
 
 

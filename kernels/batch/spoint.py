@@ -4,8 +4,10 @@ The step is :func:`kernels.contact.spoint.spoint_step` (the ground truth this ke
 Newton-Raphson on the residual of paper eqs. (3.3)-(3.4) with the analytic Jacobian, started from the
 previous step's forces, a backtracking line search on :math:`|r|` (full step first, accepted when
 :math:`|r_{new}| < (1 - 10^{-4}\lambda)|r|`, halved up to ``LINE_SEARCH_HALVINGS`` times, the last trial
-taken anyway), converged when the full correction is below ``NEWTON_RTOL * max(N0, 1)``, failed after
-``NEWTON_MAX_ITER`` corrections; 3 x 3 solve by Gaussian elimination with partial pivoting.
+taken anyway; compared here as squares), converged when the full correction is below
+``NEWTON_RTOL * max(N0, 1)``, failed after ``NEWTON_MAX_ITER`` corrections. The correction is solved
+by :func:`solve_jacobian` (the reference uses LAPACK's LU; the iteration's fixed point is the same, the
+corrections agree to rounding).
 
 Written for ``LANES`` cases at once: every lane runs the same residual evaluations in lock step, each
 pass one trial point per lane, and a lane's Newton/line-search bookkeeping decides by selection what it
@@ -40,6 +42,7 @@ _F1, _F2, _F3, _X2 = 0, 1, 2, 3
 
 
 def STATE(dims):
+    """Size of the local state (previous F1, F2, F3, x2 per lane)."""
     return 4 * LANES
 
 
