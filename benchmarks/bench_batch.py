@@ -34,18 +34,18 @@ from kernels import (Dynamics, ModalWheel, case_dynamics, default_case, default_
 from kernels.params import RAIL_MODELS  # noqa: E402
 from kernels.registry import CONTACT_MODELS, load  # noqa: E402
 
-#: flops of one recursion term per case-step (kernels.batch.common.advance_lanes): the state update
-#: z q + dF for two input directions (2 x (4 mul + 3 add)) and the history Re(zR q) for two outputs
-#: (2 x (4 mul + 4 add))
-FLOPS_PER_TERM = 30
+#: flops of one recursion channel per case-step (kernels.batch.common.advance_lanes): the state update
+#: z s + v . dF (6 mul + 4 add) and the history Re(w s) for two outputs (2 x (2 mul + 2 add))
+FLOPS_PER_CHANNEL = 18
 #: flops of one SPOINT residual evaluation with its Newton correction per lane (kernels.batch.spoint.step,
-#: counted line by line: trial point 8, displacement and slip 22, friction look-up and PCHIP 15, mu/s and
-#: directions 8, residual and |r|^2 17, Jacobian 22, 3 x 3 solve 28, sqrt and division counted as 1;
-#: the line-search and convergence bookkeeping (selects, compares) not counted)
-FLOPS_PER_SPOINT_PASS = 135
-#: flops per element of a transient FASTSIM step (kernels.batch.fastsim._march): bound shape 3, travel
-#: and rigid slip 6, trial traction 6, |p*| 4, projection 5, u = L p 2, force sums 2
-FLOPS_PER_FASTSIM_ELEMENT = 28
+#: counted line by line: trial point 6, displacement 10, slip 14, friction look-up and PCHIP 14, mu/s and
+#: directions 8, D 8, residual 7, |r|^2 and the line-search test 9, Jacobian 24, solve 28, step length 1;
+#: sqrt and division counted as 1; selections, compares and integer bookkeeping not counted)
+FLOPS_PER_SPOINT_PASS = 129
+#: flops per element of a transient FASTSIM step (kernels.batch.fastsim._march): bound shape 2, travel 1,
+#: rigid slip 4, trial traction 6, bound 1, |p*| 4, projection 3, u = L p 2, force sums 2 (per-row
+#: terms not counted)
+FLOPS_PER_FASTSIM_ELEMENT = 25
 #: flops per element of the load normalisation sum (kernels.batch.fastsim._march, first loop)
 FLOPS_PER_FASTSIM_TOTAL = 3
 
@@ -142,17 +142,21 @@ def fastsim_elements(case):
 
 def flops_per_step(model, cases, dyn, reference_cases):
     """(flops per case-step, how it was counted)."""
-    terms = dyn.total.n_terms
-    rec = FLOPS_PER_TERM * terms
+    from kernels.batch.common import channels
+
+    terms = len(channels(dyn.total))
+    rec = FLOPS_PER_CHANNEL * terms
     if model == "spoint":
         sample = [c.replace(duration=min(c.duration, 0.1)) for c in cases[:: max(1, len(cases) // 4)][:4]]
         passes = spoint_passes(sample, dyn) if reference_cases else 2.7
         return (rec + FLOPS_PER_SPOINT_PASS * passes,
-                f"{terms} terms x {FLOPS_PER_TERM} + {passes:.2f} residual evaluations x {FLOPS_PER_SPOINT_PASS}"
+                f"{terms} recursion channels x {FLOPS_PER_CHANNEL} + {passes:.2f} residual evaluations x "
+                f"{FLOPS_PER_SPOINT_PASS}"
                 + (" (numpy reference, 4 cases x 0.1 s)" if reference_cases else " (assumed)"))
     full, computed, rows = fastsim_elements(cases[0])
     return (rec + FLOPS_PER_FASTSIM_ELEMENT * computed + FLOPS_PER_FASTSIM_TOTAL * rows,
-            f"{terms} terms x {FLOPS_PER_TERM} + {computed} of {full} elements x {FLOPS_PER_FASTSIM_ELEMENT} "
+            f"{terms} recursion channels x {FLOPS_PER_CHANNEL} + {computed} of {full} elements x "
+            f"{FLOPS_PER_FASTSIM_ELEMENT} "
             f"+ {rows} x {FLOPS_PER_FASTSIM_TOTAL} (normalisation)")
 
 
@@ -215,10 +219,12 @@ def main():
         cpu, wall = min(x[0] for x in t), min(x[1] for x in t)
         best[name] = cpu, wall
         rate, rate_cpu = steps / wall, steps / cpu
+        # the flop count is the kernel's; the baseline does other arithmetic for the same steps
+        frac = (f"; {flops * rate / 1e9:.2f} GFLOP/s = {flops * rate / 1e9 / probe:.1%} of the probe (per "
+                f"CPU-second: {flops * rate_cpu / 1e9:.2f} = {flops * rate_cpu / 1e9 / probe_cpu:.1%})"
+                if name == "kernel" else "")
         print(f"{name:8s}: wall {wall:7.2f} s  cpu {cpu:7.2f} s  {rate / 1e6:6.2f} M case-steps/s "
-              f"({rate_cpu / 1e6:.2f} M per CPU-second); {flops * rate / 1e9:.2f} GFLOP/s = "
-              f"{flops * rate / 1e9 / probe:.1%} of the probe (per CPU-second: {flops * rate_cpu / 1e9:.2f} = "
-              f"{flops * rate_cpu / 1e9 / probe_cpu:.1%}); failed {int((runs[name].status != 1).sum())}")
+              f"({rate_cpu / 1e6:.2f} M per CPU-second){frac}; failed {int((runs[name].status != 1).sum())}")
     if args.baseline:
         (kc, kw), (bc, bw) = best["kernel"], best["baseline"]
         same = np.abs(runs["kernel"].tail[..., :3] - runs["baseline"].tail[..., :3]).max() \
