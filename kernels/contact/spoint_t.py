@@ -35,7 +35,8 @@ import numpy as np
 from .. import _validate as v
 from ..errors import ContactSolveError
 from .friction import hermite_eval
-from .spoint import LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS, steady_creep_force
+from .spoint import (LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS, SUFFICIENT_DECREASE,
+                     steady_creep_force)
 
 @dataclass(frozen=True, eq=False)
 class SpointTCalibration:
@@ -266,7 +267,7 @@ def step(c: SpointTConstants, F_prev, x_prev, h):
             Fn = F + lam * dF
             Fn[2] = max(Fn[2], 0.0)
             trial = _residual(c, Fn, F_prev, x_prev, h, coef)
-            if float(np.sqrt(trial[0] @ trial[0])) < (1.0 - 1e-4 * lam) * norm0:
+            if float(np.sqrt(trial[0] @ trial[0])) < (1.0 - SUFFICIENT_DECREASE * lam) * norm0:
                 break
             lam *= 0.5
         F = Fn

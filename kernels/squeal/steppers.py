@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..contact import spoint as sp
+from ..contact.spoint import FULL_SLIP_FRACTION
 from ..errors import ContactSolveError
 from ..params import Case
 
@@ -39,8 +40,6 @@ FASTSIM_NY = 20
 GRID_MARGIN = 1.2
 #: CONTACT element width across the rolling direction, relative to dx
 CONTACT_DY_FACTOR = 1.0
-#: SPOINT full slip: mu(s) within this fraction of the friction curve's plateau
-FULL_SLIP_FRACTION = 1.0 - 1e-3
 
 
 def full_slip_flag(friction, s) -> np.ndarray:
@@ -216,4 +215,4 @@ class ContactStepper(_LaggedStepper):
 
 
 __all__ = ["SpointStepper", "SpointTStepper", "FastsimStepper", "ContactStepper", "full_slip_flag",
-           "fastsim_grid", "FASTSIM_NY", "GRID_MARGIN", "CONTACT_DY_FACTOR", "FULL_SLIP_FRACTION"]
+           "fastsim_grid", "FASTSIM_NY", "GRID_MARGIN", "CONTACT_DY_FACTOR"]
