@@ -112,6 +112,53 @@ def test_filon_converges_second_order_in_node_spacing():
     assert e2 < 2e-3 * np.abs(g[2]).max()
 
 
+def _filon_reference(omega, P, alpha, times, lead):
+    """Re of the Filon sum interval by interval and time by time (the closed form, or its series where
+    |Delta| < 0.05): the plain implementation that ``_filon``'s node form and term dropping must equal."""
+    h = np.diff(omega)[:, None, None, None]
+    out = []
+    for t in times:
+        E = np.exp(1j * alpha * t)[:, :, None, None]
+        D = (1j * np.diff(alpha, axis=0) * t)[:, :, None, None]
+        Ea, Eb, Pa, Pb = E[:-1], E[1:], P[:-1], P[1:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            closed = (Eb * Pb - Ea * Pa) / D + (Pb - Pa) * (Ea - Eb) / D ** 2
+        k = np.arange(16)[:, None, None, None, None]
+        fact = np.cumprod(np.concatenate([[1.0], np.arange(1, 16)]))[:, None, None, None, None]
+        series = Ea * (Pa * (D ** k / (fact * (k + 1))).sum(0) + (Pb - Pa) * (D ** k / (fact * (k + 2))).sum(0))
+        total = (h * np.where(np.abs(D) < 0.05, series, closed)).sum(axis=(0, 1))
+        if lead:
+            total = total + omega[0] * (E[0] * P[0]).sum(axis=0)
+        out.append(total.real)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("V", [0.0, 12.0, 55.0])
+@pytest.mark.parametrize("lead", [True, False])
+def test_filon_node_form_equals_the_interval_sum(V, lead):
+    """Node form, series for small phase steps, blocks of steps and dropped decayed terms: all to round-off."""
+    from kernels.dynamics.moving_green import _filon
+
+    rng = np.random.default_rng(5)
+    # a grid with 0.05 rad/s intervals (a refined resonance) next to 60 rad/s ones
+    w = np.concatenate([[1e-3], np.arange(60.0, 3000.0, 60.0), 500.0 + 0.05 * np.arange(1, 40)])
+    w = np.unique(w)
+    n_r = 5
+    k = (w[:, None] / rng.uniform(50, 400, n_r)) - 1j * np.array([0.0, 0.3, 3.0, 30.0, 300.0])
+    # a resonance 0.4 rad/s wide on the fine intervals carries most of the integral
+    H = 1.0 / (501.0 ** 2 - w ** 2 + 0.4j * w) + 2e-4 / (1 + (w / 800.0) ** 2)
+    A = (rng.standard_normal((n_r, 2, 2)) + 1j * rng.standard_normal((n_r, 2, 2)))[None] * H[:, None, None, None]
+    A[:, 1, 0, 1] = A[:, 1, 1, 0] = 0.0   # an entry carried by some waves only
+    alpha = w[:, None] - k * V
+    dt, n_t = 4e-5, 3000
+    got = _filon(w, A, alpha, dt, n_t, lead=lead)
+    m = np.concatenate([np.arange(0, 70), np.arange(70, n_t, 97), [n_t - 1]])
+    ref = _filon_reference(w, A, alpha, m * dt, lead)
+    scale = np.abs(ref).max()
+    # measured 4e-14 .. 2e-13; a closed form used down to |Delta| = 1e-3 is already 1e-11 off
+    assert np.abs(got[m] - ref).max() < 1e-11 * scale, np.abs(got[m] - ref).max() / scale
+
+
 def test_receptance_of_expansion_matches_beam():
     rail = BeamRail()
     w = np.array([100.0, 1e3, 1e4])

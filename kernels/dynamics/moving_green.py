@@ -135,78 +135,159 @@ def _phi1(z):
     return np.where(small, 1 + z / 2 + z * z / 6, np.expm1(zz) / zz)
 
 
-def _filon(omega, P, alpha, times, lead=True):
-    r""":math:`\int_0^{\omega_N} \sum_r P_r(\omega) e^{i\alpha_r(\omega) t}\,d\omega` for every t.
+#: an interval whose phase step :math:`|\Delta| = |\Delta\alpha|\,t` stays below this is integrated by the
+#: power series of its Filon weights (the closed form cancels there); above it, by the node form
+_SMALL = 0.1
+#: degree of that series: truncation error :math:`0.1^{K+1}/(K+2)! \approx 3\cdot 10^{-12}` of the interval
+_DEGREE = 6
+#: a (node, wave) term is dropped from the time steps at which its decay :math:`|e^{i\alpha t}|` has
+#: brought it below this fraction of the largest amplitude (round-off level)
+_DROP = 1e-16
+#: time steps x terms held at once (two complex arrays of this size: ~100 MB)
+_CHUNK_ELEMENTS = 3_000_000
 
-    ``P`` (n_w, n_r, n, n) and ``alpha`` (n_w, n_r) are interpolated linearly between nodes, the
-    exponential of the linear phase is integrated exactly,
-    :math:`\int_0^1 (P_a + (P_b - P_a)u) e^{\Phi_a + \Delta u} du` with :math:`\Delta = \Phi_b - \Phi_a`;
-    with ``lead`` the interval below the first node is added with P and alpha constant.
-    Returns (n_t, n, n) complex.
+
+def _filon(omega, P, alpha, dt, n_t, lead=True):
+    r""":math:`\mathrm{Re}\int_0^{\omega_N} \sum_r P_r(\omega) e^{i\alpha_r(\omega) t}\,d\omega` at
+    :math:`t_m = m\Delta t`, m = 0 .. ``n_t`` - 1.
+
+    ``P`` (n_w, n_r, n, n) and ``alpha`` (n_w, n_r) are interpolated linearly between nodes and the
+    exponential of the linear phase is integrated exactly (Filon): with :math:`\Delta_j = i\,\Delta\alpha_j t`,
+    :math:`q_j = h_j/(i\Delta\alpha_j)` the interval j contributes
+
+    .. math::
+        I_j = h_j\int_0^1 (P_j + \Delta P_j u)\,E_j e^{\Delta_j u}\,du
+            = \frac{q_j}{t}\,(E_{j+1}P_{j+1} - E_j P_j)
+              + \frac{q_j\,\Delta P_j}{i\Delta\alpha_j\,t^2}\,(E_j - E_{j+1}),
+        \qquad E_j = e^{i\alpha_j t},
+
+    so that, summed over the intervals, :math:`\int = \frac1t\sum_n E_n U_n + \frac1{t^2}\sum_n E_n W_n`
+    with node coefficients U, W that do not depend on t. For a block of steps :math:`t_{m_0 + j}`,
+    :math:`E_n = E_n(t_{m_0}) Z_n^j` with the fixed table :math:`Z_n^j = e^{i\alpha_n j\Delta t}`, so a block
+    costs one real matrix product of that table with the coefficients scaled by :math:`E_n(t_{m_0})`. Where
+    :math:`|\Delta_j| < 0.1` that form cancels, and the interval is integrated by the series
+    :math:`I_j = h_j E_j \sum_k \Delta_j^k [P_j/(k+1)! + \Delta P_j/(k!(k+2))]`, again node coefficients
+    times :math:`t^k`. The split is fixed over time blocks :math:`[2^e, 2^{e+1})\Delta t`, so every interval
+    in the node form has :math:`|\Delta_j| \ge 0.05` (round-off below :math:`10^{-13}`). Terms whose decay
+    :math:`|E_n| = e^{-\mathrm{Im}\,\alpha_n t}` has taken them below round-off are left out. With
+    ``lead`` the interval below the first node is added with P and alpha constant. Returns (n_t, n, n) real.
     """
-    h = np.diff(omega)[:, None]
+    N = len(omega)
+    shape = P.shape[2:]
     live = np.any(P != 0, axis=(0, 2, 3))          # skip waves that carry nothing (e.g. other direction)
-    P, alpha = P[:, live], alpha[:, live]
-    dalpha = np.diff(alpha, axis=0)
+    P, alpha = P[:, live].reshape(N, int(live.sum()), -1), alpha[:, live]
+    R, q = P.shape[1], P.shape[2]
+    out = np.zeros((n_t, q))
+    if R == 0 or n_t == 0:
+        return out.reshape(n_t, *shape)
+    h = np.diff(omega)[:, None]
+    dP = np.diff(P, axis=0)
+    da = np.diff(alpha, axis=0)
+    out[0] = (0.5 * h[:, :, None] * (P[:-1] + P[1:])).sum(axis=(0, 1)).real
+    if lead:
+        out[0] += omega[0] * P[0].sum(axis=0).real
+    if n_t == 1:
+        return out.reshape(n_t, *shape)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv_da = np.where(dalpha != 0, 1.0 / (1j * np.where(dalpha != 0, dalpha, 1.0)), 0.0)
-    out = np.empty((len(times), P.shape[2], P.shape[3]), dtype=complex)
-    Pm = P.reshape(P.shape[0] * P.shape[1], -1)
-    chunk = max(1, int(1e6 // max(1, P.shape[0] * P.shape[1])))
-    times = np.asarray(times, dtype=float)
-    step = times[1] - times[0] if len(times) > 1 else 0.0
-    uniform = len(times) > 1 and np.allclose(np.diff(times), step, rtol=1e-12, atol=0.0)
-    if uniform:  # e^{i a (t0 + j dt)} = e^{i a t0} e^{i a j dt}: one exp table instead of one per chunk
-        Zp = np.exp(1j * alpha[None] * (np.arange(min(chunk, len(times))) * step)[:, None, None])
-    for c0 in range(0, len(times), chunk):
-        t = times[c0:c0 + chunk][:, None, None]
-        if uniform:
-            E = np.exp(1j * alpha * times[c0])[None] * Zp[:len(t)]
-        else:
-            E = np.exp(1j * alpha[None] * t)          # (n_t, n_w, n_r)
-        Ea, Eb = E[:, :-1], E[:, 1:]
-        D = 1j * dalpha[None] * t
-        small = D.real ** 2 + D.imag ** 2 < 0.0025
-        with np.errstate(divide="ignore"):
-            invD = inv_da[None] * np.where(t > 0, 1.0 / np.where(t > 0, t, 1.0), 0.0)
-        # closed forms of E_a phi_2 and E_a (phi_1 - phi_2), with E_a e^Delta = E_b (no extra exp)
-        wb = (Eb * (D - 1.0) + Ea) * invD * invD
-        wa = (Eb - Ea) * invD - wb
-        if small.any():
-            d = D[small]
-            s2 = 0.5 + d / 3 + d ** 2 / 8 + d ** 3 / 30 + d ** 4 / 144 + d ** 5 / 840
-            s1 = 1 + d / 2 + d ** 2 / 6 + d ** 3 / 24 + d ** 4 / 120 + d ** 5 / 720
-            ea = Ea[small]
-            wb[small] = ea * s2
-            wa[small] = ea * (s1 - s2)
-        W = np.zeros_like(E)
-        W[:, :-1] += h * wa
-        W[:, 1:] += h * wb
-        if lead:
-            W[:, 0] += omega[0] * E[:, 0]
-        out[c0:c0 + chunk] = (W.reshape(len(t), -1) @ Pm).reshape(len(t), *P.shape[2:])
-    return out
+        inv = np.where(da != 0, 1.0 / (1j * np.where(da != 0, da, 1.0)), 0.0)
+    qq = h * inv
+    rr = (qq * inv)[:, :, None] * dP
+    k = np.arange(_DEGREE + 1)
+    fact = np.cumprod(np.concatenate([[1.0], k[1:]]))                 # k!
+    ser = (h[:, :, None] * (1j * da[:, :, None]) ** k)[..., None] * (
+        P[:-1, :, None] / (fact * (k + 1))[:, None] + dP[:, :, None] / (fact * (k + 2))[:, None])
+    ser = np.concatenate([ser, np.zeros((1, *ser.shape[1:]), complex)]).reshape(N * R, -1)  # by left node
+    # (node, wave) columns, sorted by the time after which they are below round-off
+    mag = np.abs(P).max(axis=2)
+    near = mag.copy()
+    near[1:] = np.maximum(near[1:], mag[:-1])
+    near[:-1] = np.maximum(near[:-1], mag[1:])
+    rate = np.maximum(alpha.imag, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        life = np.where(near > 0, np.log(np.maximum(near, 1e-300) / (_DROP * near.max())), -np.inf)
+        life = np.where(rate > 0, life / np.where(rate > 0, rate, 1.0), np.where(near > 0, np.inf, -np.inf))
+    order = np.argsort(-life.ravel(), kind="stable")
+    life_s = life.ravel()[order]
+    alpha_s = alpha.ravel()[order]
+    n_cols = int(np.count_nonzero(life_s > dt))
+    rows = int(np.clip(_CHUNK_ELEMENTS // max(n_cols, 1), 8, 1024))
+    # E_n(t_m0 + j dt) = E_n(t_m0) Z_n^j: Re(sum_n E_n X_n) = Z^j.real @ Re(E0 X) - Z^j.imag @ Im(E0 X)
+    Zp = np.exp(1j * alpha_s[None, :n_cols] * (np.arange(rows) * dt)[:, None])
+    Zr, Zi = np.ascontiguousarray(Zp.real), np.ascontiguousarray(Zp.imag)
+    del Zp
+    step = np.exp(1j * alpha_s[:n_cols] * (rows * dt))
+    rank = np.empty(N * R, int)
+    rank[order] = np.arange(N * R)
+    flat_small = np.zeros(N * R, bool)
+
+    def product(Zr_, Zi_, E0, Xr, Xi, nr):  # Re(sum_c E0_c Z_c^j X_c), j < nr
+        Yr = E0.real[:, None] * Xr - E0.imag[:, None] * Xi
+        Yi = E0.real[:, None] * Xi + E0.imag[:, None] * Xr
+        return Zr_[:nr] @ Yr - Zi_[:nr] @ Yi
+
+    e = 0
+    while 2 ** e < n_t:
+        m_lo, m_hi = 2 ** e, min(2 ** (e + 1), n_t)
+        small = np.abs(da) * ((m_hi - 1) * dt) < _SMALL                     # (N-1, R) intervals
+        qL = np.where(small, 0.0, qq)[:, :, None]
+        rL = np.where(small[:, :, None], 0.0, rr)
+        UW = np.zeros((N, R, 2 * q), complex)
+        UW[1:, :, :q] += qL * P[1:]
+        UW[:-1, :, :q] -= qL * P[:-1]
+        UW[:-1, :, q:] += rL
+        UW[1:, :, q:] -= rL
+        XL = UW.reshape(N * R, 2 * q)[order[:n_cols]]
+        XLr, XLi = np.ascontiguousarray(XL.real), np.ascontiguousarray(XL.imag)
+        flat_small[:(N - 1) * R] = small.ravel()
+        s_flat = flat_small.copy()
+        s_flat[:R] |= lead
+        s_cols = np.sort(rank[np.flatnonzero(s_flat)])
+        s_cols = s_cols[s_cols < n_cols]
+        cols = order[s_cols]                                                 # (node, wave) flat indices
+        XS = ser[cols] * flat_small[cols][:, None]
+        if lead:  # the constant below the first node: a t^0 term of the node-0 columns
+            first = cols < R
+            XS[first, :q] += omega[0] * P[0, cols[first]]
+        XSr, XSi = np.ascontiguousarray(XS.real), np.ascontiguousarray(XS.imag)
+        ZSr, ZSi = np.ascontiguousarray(Zr[:, s_cols]), np.ascontiguousarray(Zi[:, s_cols])
+        E0 = np.exp(1j * alpha_s[:n_cols] * (m_lo * dt))
+        for m0 in range(m_lo, m_hi, rows):
+            m1 = min(m0 + rows, m_hi)
+            nr = m1 - m0
+            t = (np.arange(m0, m1) * dt)[:, None]
+            K = int(np.searchsorted(-life_s[:n_cols], -m0 * dt, side="left"))
+            EL = product(Zr[:, :K], Zi[:, :K], E0[:K], XLr[:K], XLi[:K], nr)
+            res = EL[:, :q] / t + EL[:, q:] / (t * t)
+            ns = int(np.searchsorted(s_cols, K))
+            if ns:
+                ES = product(ZSr[:, :ns], ZSi[:, :ns], E0[s_cols[:ns]], XSr[:ns], XSi[:ns], nr)
+                tk = (t ** k[None, :])[:, :, None]                           # (nr, K+1, 1)
+                res += (ES.reshape(nr, _DEGREE + 1, q) * tk).sum(axis=1)
+            out[m0:m1] = res
+            E0[:K] *= step[:K]
+        e += 1
+    return out.reshape(n_t, *shape)
 
 
-def _tail(omega, F, alpha, times):
-    r"""Integral beyond the last node of :math:`\sum_r F_r e^{i\alpha_r t}` for power-law amplitudes.
+def _tail(omega, F, alpha, dt, n_t):
+    r"""Real part of the integral beyond the last node of :math:`\sum_r F_r e^{i\alpha_r t}`, power-law amplitudes.
 
     :math:`F \approx F_N (\omega_N/\omega)^p` with p from the last two nodes (clamped to [1.5, 4]);
     t = 0: :math:`F_N\omega_N/(p-1)`; t > 0: first term of integration by parts,
     :math:`i F_N e^{i\alpha_N t}/(\alpha'_N t)`.
     """
     wN, w1 = omega[-1], omega[-2]
-    out = np.zeros((len(times), F.shape[2], F.shape[3]), dtype=complex)
     FN, F1 = F[-1].sum(axis=0), F[-2].sum(axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
         p = np.log(np.abs(F1) / np.abs(FN)) / np.log(wN / w1)
     p = np.clip(np.nan_to_num(p, nan=2.0, posinf=4.0, neginf=1.5), 1.5, 4.0)
     dalpha = (alpha[-1] - alpha[-2]) / (wN - w1)      # (n_r,)
-    for it, t in enumerate(times):
-        if t == 0:
-            out[it] = FN * wN / (p - 1.0)
-        else:
-            out[it] = np.einsum("r,rij->ij", 1j * np.exp(1j * alpha[-1] * t) / (dalpha * t), F[-1])
+    t = np.arange(1, n_t) * dt
+    coef = (1j * F[-1] / dalpha[:, None, None]).reshape(len(dalpha), -1)
+    out = np.empty((n_t, *F.shape[2:]))
+    out[0] = (FN * wN / (p - 1.0)).real
+    out[1:] = ((np.exp(1j * alpha[-1][None, :] * t[:, None]) @ coef).real / t[:, None]).reshape(n_t - 1,
+                                                                                                  *F.shape[2:])
     return out
 
 
@@ -245,17 +326,16 @@ def moving_green(waves: WaveExpansion, V: float, dt: float, n: int) -> np.ndarra
     n = v.integer("n", n, lo=1)
     w, k, A = waves.omega, waves.k, waves.A
     alpha = w[:, None] - k * V
-    t = np.arange(n + 1) * dt
     nl = int(np.count_nonzero(w * dt <= 1.0))
     if nl < 2 or w[-1] * dt < 10.0:
         raise ValueError(f"waves.omega = [{w[0]:.4g} .. {w[-1]:.4g}] rad/s is not allowed: needs >= 2 nodes "
                          f"below 1/dt = {1 / dt:.4g} rad/s and must reach >= 10/dt (frequency_grid: 300/dt)")
     # low band, w dt <= 1: amplitude B = A (e^{i a dt} - 1)/(i a), finite as a -> 0
     B = A[:nl] * (dt * _phi1(1j * alpha[:nl] * dt))[:, :, None, None]
-    g = _filon(w[:nl], B, alpha[:nl], t[:-1]).real / np.pi
+    g = _filon(w[:nl], B, alpha[:nl], dt, n) / np.pi
     # high band: G(t) = int A/(i a) e^{i a t} dw, g[m] = G(t_{m+1}) - G(t_m)
     wh, ah = w[nl - 1:], alpha[nl - 1:]
     F = A[nl - 1:] / (1j * ah)[:, :, None, None]
-    G = _filon(wh, F, ah, t, lead=False) + _tail(wh, F, ah, t)
-    g += np.diff(G.real, axis=0) / np.pi
+    G = _filon(wh, F, ah, dt, n + 1, lead=False) + _tail(wh, F, ah, dt, n + 1)
+    g += np.diff(G, axis=0) / np.pi
     return g
