@@ -214,20 +214,58 @@ def test_moving_green_tends_to_stationary_as_speed_vanishes(coarse_waves):
     assert d[1] / d[0] == pytest.approx(2.0, rel=0.05)  # first order in V
 
 
-@pytest.mark.slow
-def test_moving_exponential_is_cached_on_disk(coarse_waves, tmp_path, monkeypatch):
-    from kernels.dynamics import rail_wfe
-    from kernels.dynamics.expfit import fit_errors
+_WORKER = """
+import sys
+import numpy as np
+from kernels.dynamics import rail_wfe
+from kernels.dynamics.rail_section import RailSection
 
-    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))
-    rail, dt, _ = coarse_waves
-    green = rail.moving_exponential(2.0, dt, tol=1e-2)
-    assert len(list(tmp_path.glob("*.npz"))) == 1
-    g = rail.moving_green(2.0, dt, 200)
-    assert fit_errors(g, green).max() < 1e-2 * 1.5  # the fit holds on (a part of) the fitted samples
+def refuse(*args, **kwargs):
+    raise AssertionError("the wave solutions were recomputed")
+
+rail_wfe._solve_refined = refuse               # this process may only read them from the disk cache
+rail = rail_wfe.WFERail(section=RailSection(n_head=1, n_web=1, n_flange=1), f_max=1500.0)
+waves = rail.wave_solutions()
+V = float(sys.argv[2])
+green = rail.moving_exponential(V, 1e-3 / V)
+np.savez(sys.argv[1], omega=waves.omega, k=waves.k, z=green.z, err=green.fit_error)
+"""
+
+
+@pytest.mark.slow
+def test_disk_cache_serves_the_waves_to_another_process_and_speed(tmp_path, monkeypatch, caplog):
+    """A sweep computes the wave solutions once; a worker process at another speed reads them from disk
+    and does only the quadrature and the fit; its fitted Green's function is served from disk again."""
+    import logging
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from kernels.dynamics import rail_wfe
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(cache))
+    rail = WFERail(section=COARSE, f_max=1500.0)
+    with caplog.at_level(logging.INFO, logger="kernels.dynamics.rail_wfe"):
+        waves = rail.wave_solutions()
+    text = caplog.text
+    assert "wave solutions of" in text and "expected ~" in text and "took" in text
+    assert len(list(cache.glob("wfe_waves_*.npz"))) == 1
+    out, V = tmp_path / "worker.npz", 20 / 3.6
+    env = {**os.environ, "CURVE_SQUEAL_CACHE": str(cache),
+           "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1]), os.environ.get("PYTHONPATH", "")])}
+    subprocess.run([sys.executable, "-c", _WORKER, str(out), repr(V)], env=env, check=True, timeout=600)
+    with np.load(out) as f:
+        np.testing.assert_array_equal(f["omega"], waves.omega)
+        np.testing.assert_array_equal(f["k"], waves.k)
+        assert f["err"].max() <= 1e-3
+        z = f["z"]
+    assert len(list(cache.glob("wfe_moving_green_*.npz"))) == 1
     rail_wfe._moving_exponential.cache_clear()
-    again = rail.moving_exponential(2.0, dt, tol=1e-2)
-    assert again is not green and np.array_equal(again.z, green.z) and np.array_equal(again.R, green.R)
+    monkeypatch.setattr(rail_wfe, "_fitted_green", lambda *a: pytest.fail("the fit was recomputed"))
+    np.testing.assert_array_equal(rail.moving_exponential(V, 1e-3 / V).z, z)
+    rail_wfe._moving_exponential.cache_clear()
 
 
 def _rel_l2(g, ref):
@@ -236,10 +274,12 @@ def _rel_l2(g, ref):
 
 @pytest.mark.slow
 def test_refined_grid_resolves_the_moving_green_function():
-    # the coarse mesh has the same sharp 80 Hz lateral rail-on-pad resonance as the default rail
-    rail, dt, V, n = WFERail(section=COARSE, f_max=1500.0), 2e-4, 5.0, 2500
-    ref = rail.green_waves(dt, rtol=5e-5)           # self-convergence: a six times stricter refinement
-    refined = rail.green_waves(dt, rtol=3e-4)
+    # the coarse mesh has the same sharp 80 Hz lateral rail-on-pad resonance as the default rail;
+    # 20 km/h at dx = 1 mm: the largest step of the checked range
+    rail, V, n = WFERail(section=COARSE, f_max=1500.0), 20 / 3.6, 2500
+    dt = 1e-3 / V
+    ref = rail.wave_solutions((dt, dt), rtol=5e-5)   # self-convergence: a six times stricter refinement
+    refined = rail.wave_solutions((dt, dt))
     g_ref = moving_green(ref, V, dt, n)
     e_refined = _rel_l2(moving_green(refined, V, dt, n), g_ref)
     e_plain = _rel_l2(moving_green(rail.waves(rail.green_frequencies(dt)), V, dt, n), g_ref)
@@ -250,37 +290,114 @@ def test_refined_grid_resolves_the_moving_green_function():
 
 @pytest.fixture(scope="module")
 def default_rail_green():
-    """The default rail at the seed's speed and dt: refined waves, g, and the fit (the expensive one)."""
+    """The default rail at the seed's speed and dt: the speed-independent waves, the waves refined for this
+    step alone (the method before the waves served every speed), g on both, and the fit."""
     rail = WFERail()
     V = 50 / 3.6
     dt = 0.5e-3 / V
-    waves = rail.green_waves(dt)
+    waves = rail.wave_solutions()
+    single = rail.wave_solutions((dt, dt))
     n = rail.decay_steps(dt, 1e-3, waves)
-    g = moving_green(waves, V, dt, n + n // 2)  # half as much again, to check the tail has gone
-    return rail, V, dt, n, g, rail.moving_exponential(V, dt)
+    g = rail.moving_green(V, dt, n + n // 2)  # half as much again, to check the tail has gone
+    g_single = moving_green(single, V, dt, n + n // 2)
+    return rail, V, dt, n, g, rail.moving_exponential(V, dt), waves, single, g_single
+
+
+@pytest.mark.slow
+def test_speed_independent_waves_reproduce_the_single_step_receptance(default_rail_green):
+    """The grid refined for the whole step range interpolates the point receptance as well as the one
+    refined for the seed's step alone: the step-averaged H = Y Z, linearly interpolated, within the
+    refinement's L2 tolerance of each other below f_max (both are within it of the truth)."""
+    from kernels.dynamics.rail_wfe import WAVE_RTOL
+
+    rail, V, dt, n, g, green, waves, single, _ = default_rail_green
+    top = 2 * np.pi * rail.f_max
+    w = np.union1d(waves.omega, single.omega)
+    w = w[w <= top]
+    Z = np.abs(2 * np.sin(0.5 * w * dt) / w)
+    H = [np.stack([np.interp(w, e.omega, e.receptance()[:, i, i].real)
+                   + 1j * np.interp(w, e.omega, e.receptance()[:, i, i].imag) for i in (0, 1)], axis=1) * Z[:, None]
+         for e in (waves, single)]
+    norm = np.sqrt(np.trapezoid(np.abs(H[1]) ** 2, w, axis=0))
+    diff = np.sqrt(np.trapezoid(np.abs(H[0] - H[1]) ** 2, w, axis=0)) / norm
+    assert np.all(diff < 2 * WAVE_RTOL), diff          # measured 2.0e-5 / 1.9e-5 (881 / 864 nodes)
+    # where both grids have a node the solutions are the same computation
+    common, ia, ib = np.intersect1d(waves.omega, single.omega, return_indices=True)
+    assert len(common) > 300
+    np.testing.assert_allclose(waves.receptance()[ia], single.receptance()[ib], rtol=1e-12, atol=0)
+
+
+@pytest.mark.slow
+def test_green_function_at_50_kmh_agrees_with_the_single_step_method(default_rail_green):
+    """Within the single-step method's own error: against a reference whose grid runs at 1 % to 30/dt
+    (rtol 1e-4) that one is 6.7e-3 / 4.6e-2 off (L2, lateral / vertical; nearly all in the first sample,
+    set by where the grid ends and the power-law tail starts)."""
+    rail, V, dt, n, g, green, waves, single, g_single = default_rail_green
+    e = _rel_l2(g, g_single)
+    assert e.max() < 2e-3, e                        # measured 6.8e-5 / 1.1e-3 (over n steps)
 
 
 @pytest.mark.slow
 def test_default_rail_moving_green_decays_within_its_bound(default_rail_green):
-    rail, V, dt, n, g, _ = default_rail_green
+    rail, V, dt, n, g, *_ = default_rail_green
     # the lateral rail-on-pad resonance sets the bound (about 16 1/s, 0.4 s), not the steel cut-ons
     assert n * dt > 0.3
     tail = np.sqrt((g[n:] ** 2).sum(axis=(0, 2)) / (g ** 2).sum(axis=(0, 2)))
     assert tail.max() < 1e-3, tail  # measured 2.8e-4 (lateral), 9e-8 (vertical)
 
 
-@pytest.mark.slow
-def test_default_rail_fit_reproduces_the_convolution_within_1e_3(default_rail_green):
+def _check_fit(g, n, green):
     from kernels.dynamics.expfit import fit_errors
     from kernels.dynamics.greens import direct_convolution
 
-    rail, V, dt, n, g, green = default_rail_green
     assert fit_errors(g[:n], green).max() <= 1e-3
     assert green.n_terms <= 60                      # O(terms) per step stays cheap
     F = np.random.default_rng(7).standard_normal((2 * n, 2))
     ref = direct_convolution(g, F)
     err = np.linalg.norm(green.convolve(F) - ref, axis=0) / np.linalg.norm(ref, axis=0)
     assert err.max() <= 1e-3, err
+
+
+@pytest.mark.slow
+def test_default_rail_fit_reproduces_the_convolution_within_1e_3(default_rail_green):
+    rail, V, dt, n, g, green, *_ = default_rail_green
+    _check_fit(g, n, green)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kmh, dx", [(20.0, 1e-3), (200.0, 1e-3)])
+def test_fit_bound_holds_at_the_extreme_speeds(kmh, dx, tmp_path, monkeypatch):
+    """The ends of the checked speed range, at dx = 1 mm (the direct convolution of 200 km/h at 0.5 mm,
+    47 390 steps, alone takes minutes; it met the bound too, 42 terms: 3.2e-4 / 8.8e-4 on the samples,
+    3.3e-4 / 8.5e-4 against the direct convolution)."""
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))  # fitted afresh (the waves: from memory if there)
+    rail = WFERail()
+    V = kmh / 3.6
+    dt = dx / V
+    n = rail.decay_steps(dt, 1e-3)
+    g = rail.moving_green(V, dt, n + n // 2)
+    _check_fit(g, n, rail.moving_exponential(V, dt))
+
+
+def test_moving_exponential_warns_outside_the_checked_range(monkeypatch):
+    import warnings
+
+    from kernels.dynamics import rail_wfe
+
+    monkeypatch.setattr(rail_wfe, "_moving_exponential", lambda *args: args)  # no computation
+    rail = WFERail()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rail.moving_exponential(20 / 3.6, 1e-3 / (20 / 3.6))
+        rail.moving_exponential(200 / 3.6, 0.25e-3 / (200 / 3.6))
+    with pytest.warns(UserWarning, match="V = 250 km/h lies outside 20-200 km/h"):
+        rail.moving_exponential(250 / 3.6, 0.5e-3 / (250 / 3.6))
+    with pytest.warns(UserWarning, match="dx = V dt = 0.1 mm lies outside 0.25-1 mm, where"):
+        rail.moving_exponential(50 / 3.6, 0.1e-3 / (50 / 3.6))   # dt = 7.2 us: the cached waves serve it
+    with pytest.warns(UserWarning, match="V = 10 km/h .*dt = 360 us needs wave solutions refined for it"):
+        rail.moving_exponential(10 / 3.6, 1e-3 / (10 / 3.6))
+    assert rail_wfe.wave_range(7.2e-6) == rail_wfe.DT_RANGE
+    assert rail_wfe.wave_range(1e-6) == (1e-6, rail_wfe.DT_RANGE[1])
 
 
 def test_every_shipped_green_function_is_current_and_within_its_tolerance(monkeypatch, tmp_path):
@@ -361,6 +478,11 @@ def test_bad_section_input(kwargs, field):
     (lambda r: r.waves([0.0, 1.0]), "omega"),
     (lambda r: r.pad_stiffness(1), "direction"),
     (lambda r: r.green_frequencies(-1e-4), "dt"),
+    (lambda r: r.wave_solutions((1e-5, 1e-6)), "dt_range"),
+    (lambda r: r.wave_solutions(1e-5), "dt_range"),
+    (lambda r: r.wave_solutions(rtol=0.0), "rtol"),
+    (lambda r: r.moving_exponential(-1.0, 1e-5), "V"),
+    (lambda r: r.moving_exponential(10.0, 0.0), "dt"),
     (lambda r: rectangle_mesh(0.0, 0.1, 1, 1), "rectangle width"),
 ])
 def test_bad_call_input(call, field):

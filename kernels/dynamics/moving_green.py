@@ -36,6 +36,11 @@ agrees with adaptive QUADPACK (QAWO) to 2e-5 of max |g| at early samples, and it
 2250 samples is 3e-4 (against a 4x finer grid); the error falls as h^2.
 
 ``V = 0`` needs no special case: it is the stationary point Green's function.
+
+Cost: one real matrix product per block of steps over the (node, wave) terms that have not decayed
+(:func:`_filon`), about 7 ns of CPU per node, wave and step on the development machine: the default
+waveguide rail at 50 km/h (950 nodes, 77 waves, 11 848 steps) in 6 s, against 106 s for the
+interval-by-interval form it replaces (same values to 3e-13).
 """
 
 from __future__ import annotations
@@ -95,6 +100,14 @@ class WaveExpansion:
         """Transfer receptance Y_ij(x, omega) at distance ``x`` (m), shape (n_w, n, n), m/N."""
         x = abs(v.real("x", x))
         return np.einsum("wr,wrij->wij", np.exp(-1j * self.k * x), self.A)
+
+    def up_to(self, omega_max: float) -> "WaveExpansion":
+        """The expansion on its nodes up to the first one at or above ``omega_max`` (rad/s), without the
+        waves that carry nothing there."""
+        omega_max = v.positive("omega_max", omega_max)
+        stop = min(int(np.searchsorted(self.omega, omega_max, side="left")) + 1, len(self.omega))
+        live = np.any(self.A[:stop] != 0, axis=(0, 2, 3))
+        return WaveExpansion(self.omega[:stop], self.k[:stop, live], self.A[:stop, live], self.directions)
 
 
 def frequency_grid(dt: float, *, f_fine: float = 1.0, rel: float = 1e-2, omega_max_dt: float = 300.0):

@@ -61,11 +61,25 @@ lateral position of the contact point from the head centre line, positive along 
 at +y twists the section about its shear centre (low in the web, below the head), the head top moves
 towards +y.
 
-Moving Green's function (:meth:`WFERail.moving_exponential`): the wave expansion on a frequency grid
-refined where the point receptance is sharp (:meth:`WFERail.green_waves`; the lateral rail-on-pad
-resonance of the seed's soft pad is 5 Hz wide at 80 Hz), the Filon quadrature of
+Moving Green's function (:meth:`WFERail.moving_exponential`). The wave solutions do not depend on the
+speed: :meth:`WFERail.wave_solutions` is the wave expansion on a frequency grid refined where the point
+receptance is sharp (the lateral rail-on-pad resonance of the seed's soft pad is 5 Hz wide at 80 Hz) for
+every time step of :data:`SPEED_RANGE` x :data:`DX_RANGE`, computed once per rail (about a minute) and
+cached in memory and on disk. Per (V, dt) only the Filon quadrature of
 :func:`kernels.dynamics.moving_green.moving_green` over as many steps as the slowest resonance needs
-(:meth:`WFERail.decay_steps`), then the vector fit of :func:`kernels.dynamics.expfit.fit_exponentials`.
+(:meth:`WFERail.decay_steps`) and the vector fit of :func:`kernels.dynamics.expfit.fit_exponentials`
+remain (seconds). A sweep computes :meth:`WFERail.wave_solutions` first, then the Green's functions of its
+speeds in parallel; each process reads the waves from the disk cache. Long phases are logged (INFO) on the
+logger ``kernels.dynamics.rail_wfe``.
+
+Limit (measured; the same with the per-step grids this replaces): the first sample g[0], the rail's
+instantaneous flexibility over one step, comes mostly from the band above ``f_max``, where the section's
+waves are not resolved (many branches cut on, each a peak a few per cent wide), and from the power-law
+tail beyond the grid's top at 10/dt. It depends on where the grid ends: moving the top by one node (3 %)
+changes g[0] by under 1 % at 20 and 50 km/h (dx = 0.5 mm), by up to 18 % at 30, 40 and 60 km/h, by 30-120 %
+from 80 km/h, and by 56 % (vertical) at 50 km/h with dx = 0.25 mm; a 0.5 % grid above ``f_max`` does not
+remove it (80 km/h: 2.7-3.8e-10 m/N vertical). The samples m >= 1 (first 300, L2) move by 1e-5 to 1.4e-3,
+2.5e-3 and 1e-2 vertical at 120 and 200 km/h.
 
 Damping (assumptions): rail steel with a constant (hysteretic) loss factor ``rail_loss_factor`` (0.02,
 the value TWINS-type rail models use); the pad with the damping law and loss factor of its
@@ -77,6 +91,9 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
+import time
+import warnings
 from pathlib import Path
 from dataclasses import dataclass, field
 
@@ -91,14 +108,30 @@ from ..params import Material
 from .rail_beam import BeamRail, RailPad
 from .rail_section import RailSection, SectionMesh, section_properties
 
+logger = logging.getLogger(__name__)
+
 #: cache format version: bump when the model changes, so stale disk caches are not reused
-CACHE_VERSION = 2
-#: (speed V m/s, dx m) at which the default rail's fitted moving Green's function ships with the package
-#: (5-10 min each to compute on 2 cores): the seed's 50 km/h at dx = 0.5 mm and at 0.25 mm (the dx-halving
-#: check); regenerate with :func:`write_shipped_greens` when the model changes (``tests/test_rail_wfe.py``
-#: fails on a stale key and recomputes the seed's one)
-SHIPPED_GREENS = ((50.0 / 3.6, 0.5e-3), (50.0 / 3.6, 0.25e-3))
+CACHE_VERSION = 3
+#: speeds (m/s) and element lengths dx (m) the wave solutions are refined and checked for (20-200 km/h,
+#: 0.25-1 mm); outside them :meth:`WFERail.moving_exponential` warns, and a time step dx/V outside
+#: :data:`DT_RANGE` gets wave solutions refined for a range extended to it (computed afresh)
+SPEED_RANGE = (20.0 / 3.6, 200.0 / 3.6)
+DX_RANGE = (0.25e-3, 1e-3)
+#: the time steps dt = dx / V of that range, s (4.5 us .. 180 us)
+DT_RANGE = (DX_RANGE[0] / SPEED_RANGE[1], DX_RANGE[1] / SPEED_RANGE[0])
+#: refinement of the wave solutions' frequency grid: L2 tolerance and most bisection rounds
+WAVE_RTOL = 3e-4
+WAVE_ROUNDS = 8
+#: (speed V m/s, dx m) at which the default rail's fitted moving Green's function ships with the package:
+#: the seed's 50 km/h at dx = 0.5 mm and at 0.25 mm (the dx-halving check) and the nightly sweep's
+#: 30 km/h; regenerate with :func:`write_shipped_greens` when the model changes (``tests/test_rail_wfe.py``
+#: fails on a stale key)
+SHIPPED_GREENS = ((50.0 / 3.6, 0.5e-3), (50.0 / 3.6, 0.25e-3), (30.0 / 3.6, 0.5e-3))
 SHIPPED_DIR = Path(__file__).parents[1] / "data"
+#: rough costs on the development machine (2 shared cores), for the expected durations that are logged:
+#: quadrature per (frequency node x wave x step), fit per step
+_FILON_SECONDS = 7e-9
+_FIT_SECONDS = 4e-4
 
 
 # ---------------------------------------------------------------------------------------- matrices
@@ -517,23 +550,35 @@ class WFERail:
             A_all.append(A[:, keep])
         return WaveExpansion(w, np.concatenate(k_all, axis=1), np.concatenate(A_all, axis=1), self.directions)
 
-    def green_waves(self, dt: float, rtol: float = 3e-4, rounds: int = 8) -> WaveExpansion:
-        r"""Wave expansion on a frequency grid refined until the moving Green's function is resolved.
+    def wave_solutions(self, dt_range=DT_RANGE, *, rtol: float = WAVE_RTOL, rounds: int = WAVE_ROUNDS,
+                       disk_cache: bool = True) -> WaveExpansion:
+        r"""Speed-independent wave expansion on a frequency grid refined for every time step in ``dt_range``.
 
-        Starts from :meth:`green_frequencies` (dt) and bisects, up to ``rounds`` times, every interval
-        below ``f_max`` whose linear-interpolation error would carry more than its share of the
-        allowed L2 error. By Parseval the L2 norm of g is that of :math:`H = Y(0,\omega)\,Z(\omega)`,
-        :math:`|Z| = |2\sin(\omega\Delta t/2)/\omega|` (the step average); an interval of width h has
-        the interpolation error :math:`|H''| h^2/8` (second divided differences), and is bisected when
-        :math:`|H''|^2 h^5/64 > \mathrm{rtol}^2 \int|H|^2 d\omega / N_{intervals}` for some direction.
-        Needed because the lateral rail-on-pad resonance (80 Hz, 5 Hz wide with the seed's soft pad)
-        is far narrower than the waves' cut-ons: on the unrefined 10 Hz grid the lateral g was 15.8 % off
-        (L2, against a three times stricter refinement; a grid four times finer everywhere: 2.1 %).
+        Starts from :meth:`green_frequencies` (``dt_range[0]``: its top node 10/dt serves every larger
+        step) and bisects, up to ``rounds`` times, every interval below ``f_max`` whose linear-interpolation
+        error would carry more than its share of the allowed L2 error of the moving Green's function at
+        any of five steps log-spaced over ``dt_range``. By Parseval the L2 norm of g is that of
+        :math:`H = Y(0,\omega)\,Z(\omega)`, :math:`|Z| = |2\sin(\omega\Delta t/2)/\omega|` (the step
+        average); an interval of width h has the interpolation error :math:`|H''| h^2/8` (second divided
+        differences), and is bisected when :math:`|H''|^2 h^5/64 > \mathrm{rtol}^2 \int|H|^2 d\omega /
+        N_{intervals}` for some direction and some step. Needed because the lateral rail-on-pad resonance
+        (80 Hz, 5 Hz wide with the seed's soft pad) is far narrower than the waves' cut-ons: on the
+        unrefined 10 Hz grid the lateral g was 15.8 % off (L2, against a three times stricter refinement; a
+        grid four times finer everywhere: 2.1 %). The speed enters only the quadrature
+        (:func:`kernels.dynamics.moving_green.moving_green`), so one expansion serves every (V, dt); a
+        single step, ``dt_range = (dt, dt)``, gives the grid refined for that step alone.
+
+        Cached in memory and, with ``disk_cache``, on disk (:func:`kernels.cache.npz_cached`, keyed by the
+        rail, ``dt_range``, ``rtol``, ``rounds`` and the source of the computing code).
         """
-        dt = v.positive("dt", dt)
+        if np.shape(dt_range) != (2,):
+            raise ValueError(f"dt_range = {dt_range!r} is not allowed: must be (smallest, largest) step, s")
+        lo, hi = (v.positive("dt_range", d) for d in dt_range)
+        if hi < lo:
+            raise ValueError(f"dt_range = {dt_range!r} is not allowed: must be (smallest, largest) step")
         rtol = v.real("rtol", rtol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
         rounds = v.integer("rounds", rounds, lo=0)
-        return _green_waves(self, dt, rtol, rounds)  # cached: the decay bound and g both need it
+        return _wave_solutions(self, lo, hi, rtol, rounds, bool(disk_cache))
 
     def receptance(self, f, x: float = 0.0) -> np.ndarray:
         """Transfer receptance Y_ij(x, f), shape (n_f, 2, 2), m/N, at frequencies ``f`` (Hz, >= 0), distance x (m)."""
@@ -566,9 +611,9 @@ class WFERail:
     def moving_green(self, V: float, dt: float, n: int, omega=None) -> np.ndarray:
         """Moving Green's function g[m] (n, 2, 2), m/N, via :func:`kernels.dynamics.moving_green.moving_green`.
 
-        On the grid ``omega`` (rad/s) if given, else on the refined grid of :meth:`green_waves` (dt).
+        On the grid ``omega`` (rad/s) if given, else on that of :meth:`wave_solutions` (for dt).
         """
-        waves = self.green_waves(dt) if omega is None else self.waves(omega)
+        waves = _step_waves(self, dt, True) if omega is None else self.waves(omega)
         return moving_green(waves, V, dt, n)
 
     def decay_steps(self, dt: float, tol: float, waves: WaveExpansion | None = None,
@@ -579,12 +624,12 @@ class WFERail:
         only, rate :math:`\eta\,\omega_c/2` with :math:`\omega_c = 2\pi\cdot 500` Hz below the lowest
         such cut-on; and the rail-on-pad resonances below 500 Hz, whose rate is half their half-power
         bandwidth :math:`\Delta\omega/2`, measured on the point receptance of ``waves`` (default
-        :meth:`green_waves` (dt)) -- the lateral one is the slowest (seed pad: 80 Hz, about 16 1/s).
+        :meth:`wave_solutions`) -- the lateral one is the slowest (seed pad: 80 Hz, about 16 1/s).
         A factor 1.5 of margin, and at least ``duration_min`` seconds.
         """
         dt = v.positive("dt", dt)
         tol = v.real("tol", tol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
-        waves = self.green_waves(dt) if waves is None else waves
+        waves = self.wave_solutions(wave_range(dt)) if waves is None else waves
         rate = 0.5 * self.rail_loss_factor * 2 * np.pi * 500.0
         Y = waves.receptance(0.0)
         low = waves.omega < 2 * np.pi * 500.0
@@ -605,15 +650,49 @@ class WFERail:
 
     def moving_exponential(self, V: float, dt: float, tol: float = 1e-3, *,
                            disk_cache: bool = True) -> ExponentialGreen:
-        """The moving Green's function (on the refined grid of :meth:`green_waves`) fitted by damped
-        exponentials to ``tol`` (:func:`kernels.dynamics.expfit.fit_exponentials`; measured for the default rail at
-        the seed's dt = 36 us: see ``tests/test_rail_wfe.py``).
+        """The moving Green's function at speed ``V`` (m/s) and step ``dt`` (s), fitted by damped exponentials
+        to ``tol`` (:func:`kernels.dynamics.expfit.fit_exponentials`; measured for the default rail: see
+        ``tests/test_rail_wfe.py``).
 
-        Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as ``.npz`` in the folder
-        ``$CURVE_SQUEAL_CACHE`` (default ``~/.cache/curve-squeal``), so a sweep computes it once; the
-        default rail at the (speed, dx) of :data:`SHIPPED_GREENS` is read from the package's data.
+        From the speed-independent :meth:`wave_solutions` (computed once per rail, or read from the cache),
+        then per (V, dt) the quadrature and the fit (seconds). Warns where ``V`` or ``dx = V dt`` lies outside
+        :data:`SPEED_RANGE` / :data:`DX_RANGE`; a ``dt`` outside :data:`DT_RANGE` gets wave solutions refined
+        for a range extended to it. Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as
+        ``.npz`` in ``$CURVE_SQUEAL_CACHE`` (default ``~/.cache/curve-squeal``); the default rail at the
+        (speed, dx) of :data:`SHIPPED_GREENS` is read from the package's data.
         """
+        V = v.positive("V", V)
+        dt = v.positive("dt", dt)
+        tol = v.real("tol", tol, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        _check_range(V, dt)
         return _moving_exponential(self, float(V), float(dt), float(tol), bool(disk_cache))
+
+
+def wave_range(dt: float) -> tuple[float, float]:
+    """The step range of the wave solutions that serve ``dt``: :data:`DT_RANGE`, extended to ``dt`` if outside."""
+    dt = v.positive("dt", dt)
+    return (min(DT_RANGE[0], dt), max(DT_RANGE[1], dt))
+
+
+def _step_waves(rail: WFERail, dt: float, disk_cache: bool) -> WaveExpansion:
+    """The wave solutions that serve ``dt``, on their nodes up to the first at or above 10/dt: as
+    :meth:`WFERail.green_frequencies` (dt) ends, so the band above ``f_max``, which only completes the first
+    samples of g (its instantaneous part), ends where that of the grid built for dt alone does."""
+    return rail.wave_solutions(wave_range(dt), disk_cache=disk_cache).up_to(10.0 / dt)
+
+
+def _check_range(V: float, dt: float):
+    dx = V * dt
+    out = []
+    if not SPEED_RANGE[0] * (1 - 1e-9) <= V <= SPEED_RANGE[1] * (1 + 1e-9):
+        out.append(f"V = {V * 3.6:.4g} km/h lies outside {SPEED_RANGE[0] * 3.6:.0f}-{SPEED_RANGE[1] * 3.6:.0f} km/h")
+    if not DX_RANGE[0] * (1 - 1e-9) <= dx <= DX_RANGE[1] * (1 + 1e-9):
+        out.append(f"dx = V dt = {dx * 1e3:.4g} mm lies outside {DX_RANGE[0] * 1e3:g}-{DX_RANGE[1] * 1e3:g} mm")
+    if out:
+        extra = "" if DT_RANGE[0] <= dt <= DT_RANGE[1] else \
+            f"; dt = {dt * 1e6:.4g} us needs wave solutions refined for it (computed afresh, about a minute)"
+        warnings.warn("WFERail.moving_exponential: " + " and ".join(out) + ", where the waveguide rail's "
+                      "Green's functions were not checked" + extra, stacklevel=3)
 
 
 # ---------------------------------------------------------------------------------------- caches
@@ -626,30 +705,76 @@ def _one_blas_thread():
     return threadpool_limits(1, user_api="blas")
 
 
-@functools.lru_cache(maxsize=4)
-def _green_waves(rail: WFERail, dt: float, rtol: float, rounds: int) -> WaveExpansion:
-    w = rail.green_frequencies(dt)
-    sols = [rail._solve(wi) for wi in w]
-    top = 2 * np.pi * rail.f_max
-    for _ in range(rounds):
-        Y = np.array([sum(A.sum(axis=0) for _, A in sol) for sol in sols])  # (n_w, 2, 2)
+def _describe(rail: WFERail) -> str:
+    default = WFERail()
+    changed = [f"{f}={getattr(rail, f)!r}" for f in ("contact_offset", "f_max", "rail_loss_factor",
+                                                     "near_field_cutoff", "symmetric")
+               if getattr(rail, f) != getattr(default, f)]
+    if (rail.section, rail.pad, rail.material) != (default.section, default.pad, default.material):
+        changed.append("own section/pad/material")
+    return "WFERail(" + ", ".join(changed) + ")"
+
+
+def _refine_criterion(w, Y, dts, rtol, top):
+    """Intervals of ``w`` to bisect (module docstring of :meth:`WFERail.wave_solutions`), for any step in dts."""
+    h = np.diff(w)
+    bad = np.zeros(len(h), bool)
+    for dt in dts:
         H = Y * np.abs(2 * np.sin(0.5 * w * dt) / w)[:, None, None]
-        h = np.diff(w)
         slope = np.diff(H, axis=0) / h[:, None, None]
         d2 = np.zeros_like(H)
         d2[1:-1] = 2 * np.diff(slope, axis=0) / (h[1:] + h[:-1])[:, None, None]
         curv = np.maximum(np.abs(d2[:-1]), np.abs(d2[1:]))  # per interval, (n_w - 1, 2, 2)
         err2 = (curv ** 2).sum(axis=2) * (h ** 5 / 64)[:, None]  # per interval and output
         total = ((np.abs(H[:-1]) ** 2 + np.abs(H[1:]) ** 2).sum(axis=2) * (0.5 * h)[:, None]).sum(axis=0)
-        bad = np.any(err2 > rtol ** 2 * total[None, :] / len(h), axis=1) & (w[1:] <= top)
+        bad |= np.any(err2 > rtol ** 2 * total[None, :] / len(h), axis=1)
+    return bad & (w[1:] <= top)
+
+
+def _solve_refined(rail: WFERail, dt_lo: float, dt_hi: float, rtol: float, rounds: int) -> WaveExpansion:
+    start = time.perf_counter()
+    w = rail.green_frequencies(dt_lo)
+    sols = [rail._solve(w[0])]                     # builds the section's matrices
+    one = time.perf_counter()
+    sols.append(rail._solve(w[1]))
+    logger.info("wave solutions of %s for dt %.3g-%.3g us: %d frequencies up to %.0f kHz (expected ~%.0f s, "
+                "then the refinement)", _describe(rail), dt_lo * 1e6, dt_hi * 1e6, len(w), w[-1] / 2e3 / np.pi,
+                (time.perf_counter() - one) * len(w))
+    sols += [rail._solve(wi) for wi in w[2:]]
+    top = 2 * np.pi * rail.f_max
+    dts = np.geomspace(dt_lo, dt_hi, 5) if dt_hi > dt_lo else np.array([dt_lo])
+    per = (time.perf_counter() - start) / len(w)
+    for r in range(rounds):
+        Y = np.array([sum(A.sum(axis=0) for _, A in sol) for sol in sols])  # (n_w, 2, 2)
+        bad = _refine_criterion(w, Y, dts, rtol, top)
         if not bad.any():
             break
         mid = 0.5 * (w[:-1] + w[1:])[bad]
+        logger.info("wave solutions: refinement round %d, %d more frequencies (expected ~%.0f s)", r + 1,
+                    len(mid), per * len(mid))
         w = np.concatenate([w, mid])
         sols = sols + [rail._solve(wi) for wi in mid]
         order = np.argsort(w, kind="stable")
         w, sols = w[order], [sols[i] for i in order]
-    return rail._expansion(w, sols)
+    waves = rail._expansion(w, sols)
+    logger.info("wave solutions of %s: %d frequencies, %d waves, took %.1f s", _describe(rail), len(w),
+                waves.n_waves, time.perf_counter() - start)
+    return waves
+
+
+@functools.lru_cache(maxsize=4)
+def _wave_solutions(rail: WFERail, dt_lo: float, dt_hi: float, rtol: float, rounds: int,
+                    disk_cache: bool) -> WaveExpansion:
+    if not disk_cache:
+        return _solve_refined(rail, dt_lo, dt_hi, rtol, rounds)
+    from ..cache import npz_cached
+
+    def build():
+        waves = _solve_refined(rail, dt_lo, dt_hi, rtol, rounds)
+        return dict(omega=waves.omega, k=waves.k, A=waves.A)
+
+    d = npz_cached("wfe_waves", (CACHE_VERSION, rail, dt_lo, dt_hi, rtol, rounds), build, _wave_solutions)
+    return WaveExpansion(d["omega"], d["k"], d["A"], rail.directions)
 
 
 @functools.lru_cache(maxsize=8)
@@ -699,7 +824,9 @@ def _from_arrays(d) -> ExponentialGreen:
 
 
 def _shipped_key(rail: WFERail, V: float, dt: float, tol: float) -> str:
-    return json.dumps([CACHE_VERSION, repr(rail), repr(V), repr(dt), repr(tol)])
+    lo, hi = wave_range(dt)
+    return json.dumps([CACHE_VERSION, repr(rail), repr(V), repr(dt), repr(tol), repr(lo), repr(hi),
+                       repr(WAVE_RTOL), WAVE_ROUNDS])
 
 
 def shipped_green_inputs():
@@ -743,8 +870,6 @@ def _shipped_green(rail: WFERail, V: float, dt: float, tol: float) -> Exponentia
 
 @functools.lru_cache(maxsize=32)
 def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cache: bool) -> ExponentialGreen:
-    from .expfit import fit_exponentials
-
     if disk_cache:
         from ..cache import npz_cached
 
@@ -752,9 +877,26 @@ def _moving_exponential(rail: WFERail, V: float, dt: float, tol: float, disk_cac
         if shipped is not None:
             return shipped
         d = npz_cached("wfe_moving_green", (CACHE_VERSION, rail, V, dt, tol),
-                       lambda: _green_arrays(_moving_exponential(rail, V, dt, tol, False)),
-                       _moving_exponential)
+                       lambda: _green_arrays(_fitted_green(rail, V, dt, tol, True)), _moving_exponential)
         return _from_arrays(d)
-    waves = rail.green_waves(dt)
+    return _fitted_green(rail, V, dt, tol, False)
+
+
+def _fitted_green(rail: WFERail, V: float, dt: float, tol: float, disk_cache: bool) -> ExponentialGreen:
+    """Quadrature and fit at (V, dt) on the wave solutions (read from the disk cache with ``disk_cache``)."""
+    from .expfit import fit_exponentials
+
+    waves = _step_waves(rail, dt, disk_cache)
     n = rail.decay_steps(dt, tol, waves)
-    return fit_exponentials(moving_green(waves, V, dt, n), dt, tol=tol, directions=rail.directions)
+    label = f"V = {V * 3.6:.4g} km/h, dx = {V * dt * 1e3:.4g} mm"
+    logger.info("moving Green's function of %s at %s: quadrature over %d steps (expected ~%.0f s)",
+                _describe(rail), label, n, _FILON_SECONDS * waves.k.size * n)
+    start = time.perf_counter()
+    g = moving_green(waves, V, dt, n)
+    mid = time.perf_counter()
+    logger.info("moving Green's function at %s: quadrature took %.1f s; exponential fit to %g (expected ~%.0f s)",
+                label, mid - start, tol, _FIT_SECONDS * n)
+    green = fit_exponentials(g, dt, tol=tol, directions=rail.directions)
+    logger.info("moving Green's function at %s: fit took %.1f s, %d terms, errors %s", label,
+                time.perf_counter() - mid, green.n_terms, ", ".join(f"{e:.2g}" for e in green.fit_error))
+    return green
