@@ -1,5 +1,6 @@
 """Benchmark of the waveguide FE rail: receptances on the default grid, moving Green's function at one speed
-(refined frequency grid, decay bound, fit).
+(speed-independent wave solutions from a cold cache, decay bound, quadrature, fit; a whole speed sweep:
+``bench_speed_sweep.py``).
 
 Prints a small table (figure, seconds, machine, threads) and, with ``--figure``, writes
 ``docs/rail_wfe_receptance.png`` (WFE vs Timoshenko beam receptances, dispersion curves, and the
@@ -13,13 +14,13 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from kernels.dynamics.expfit import fit_exponentials
-from kernels.dynamics.moving_green import moving_green
 from kernels.params import default_case
 from kernels.dynamics.rail_wfe import WFERail
 
@@ -133,13 +134,14 @@ def main():
     Y = rail.receptance(F_DEFAULT)
     rows.append(("receptance, 200 freqs 10 Hz-6 kHz", time.perf_counter() - t))
     dt, V = case.dt, case.speed
+    os.environ["CURVE_SQUEAL_CACHE"] = tempfile.mkdtemp()  # cold: the waves are computed here
     t = time.perf_counter()
-    waves = rail.green_waves(dt)
-    rows.append((f"refined wave expansion, {len(waves.omega)} freqs, {waves.n_waves} waves",
+    waves = rail.wave_solutions()
+    rows.append((f"speed-independent waves, {len(waves.omega)} freqs, {waves.n_waves} waves",
                  time.perf_counter() - t))
     n = rail.decay_steps(dt, 1e-3, waves)
     t = time.perf_counter()
-    g = moving_green(waves, V, dt, n)
+    g = rail.moving_green(V, dt, n)
     rows.append((f"moving Green V={V:.2f} m/s, {n} steps", time.perf_counter() - t))
     if not args.no_fit:
         t = time.perf_counter()
