@@ -389,11 +389,14 @@ def test_moving_exponential_warns_outside_the_checked_range(monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rail.moving_exponential(20 / 3.6, 1e-3 / (20 / 3.6))
+        rail.moving_exponential(200 / 3.6, 0.5e-3 / (200 / 3.6))
+        rail.moving_exponential(100 / 3.6, 0.25e-3 / (100 / 3.6))
+    with pytest.warns(UserWarning, match="dt = 4.5 us lies below 9 us .*fit may not reach its tolerance"):
         rail.moving_exponential(200 / 3.6, 0.25e-3 / (200 / 3.6))
     with pytest.warns(UserWarning, match="V = 250 km/h lies outside 20-200 km/h"):
         rail.moving_exponential(250 / 3.6, 0.5e-3 / (250 / 3.6))
     with pytest.warns(UserWarning, match="dx = V dt = 0.1 mm lies outside 0.25-1 mm, where"):
-        rail.moving_exponential(50 / 3.6, 0.1e-3 / (50 / 3.6))   # dt = 7.2 us: the cached waves serve it
+        rail.moving_exponential(20 / 3.6, 0.1e-3 / (20 / 3.6))   # dt = 18 us: the cached waves serve it
     with pytest.warns(UserWarning, match="V = 10 km/h .*dt = 360 us needs wave solutions refined for it"):
         rail.moving_exponential(10 / 3.6, 1e-3 / (10 / 3.6))
     assert rail_wfe.wave_range(7.2e-6) == rail_wfe.DT_RANGE

@@ -113,12 +113,15 @@ logger = logging.getLogger(__name__)
 #: cache format version: bump when the model changes, so stale disk caches are not reused
 CACHE_VERSION = 3
 #: speeds (m/s) and element lengths dx (m) the wave solutions are refined and checked for (20-200 km/h,
-#: 0.25-1 mm); outside them :meth:`WFERail.moving_exponential` warns, and a time step dx/V outside
-#: :data:`DT_RANGE` gets wave solutions refined for a range extended to it (computed afresh)
+#: 0.25-1 mm, with dt = dx/V >= :data:`DT_FIT_MIN`); outside them :meth:`WFERail.moving_exponential` warns,
+#: and a time step outside :data:`DT_RANGE` gets wave solutions refined for a range extended to it
 SPEED_RANGE = (20.0 / 3.6, 200.0 / 3.6)
 DX_RANGE = (0.25e-3, 1e-3)
 #: the time steps dt = dx / V of that range, s (4.5 us .. 180 us)
 DT_RANGE = (DX_RANGE[0] / SPEED_RANGE[1], DX_RANGE[1] / SPEED_RANGE[0])
+#: the smallest step at which the fit to 1e-3 was measured to succeed (200 km/h at dx = 0.5 mm: 42 terms); at
+#: 4.5 us (200 km/h at 0.25 mm, 111 000 steps) it stopped at 1.07e-3 with 101 terms: warned about below
+DT_FIT_MIN = 9e-6
 #: refinement of the wave solutions' frequency grid: L2 tolerance and most bisection rounds
 WAVE_RTOL = 3e-4
 WAVE_ROUNDS = 8
@@ -656,8 +659,8 @@ class WFERail:
 
         From the speed-independent :meth:`wave_solutions` (computed once per rail, or read from the cache),
         then per (V, dt) the quadrature and the fit (seconds). Warns where ``V`` or ``dx = V dt`` lies outside
-        :data:`SPEED_RANGE` / :data:`DX_RANGE`; a ``dt`` outside :data:`DT_RANGE` gets wave solutions refined
-        for a range extended to it. Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as
+        :data:`SPEED_RANGE` / :data:`DX_RANGE` or ``dt`` below :data:`DT_FIT_MIN`; a ``dt`` outside
+        :data:`DT_RANGE` gets wave solutions refined for a range extended to it. Cached in memory per (rail, V, dt, tol) and, with ``disk_cache``, as
         ``.npz`` in ``$CURVE_SQUEAL_CACHE`` (default ``~/.cache/curve-squeal``); the default rail at the
         (speed, dx) of :data:`SHIPPED_GREENS` is read from the package's data.
         """
@@ -688,6 +691,9 @@ def _check_range(V: float, dt: float):
         out.append(f"V = {V * 3.6:.4g} km/h lies outside {SPEED_RANGE[0] * 3.6:.0f}-{SPEED_RANGE[1] * 3.6:.0f} km/h")
     if not DX_RANGE[0] * (1 - 1e-9) <= dx <= DX_RANGE[1] * (1 + 1e-9):
         out.append(f"dx = V dt = {dx * 1e3:.4g} mm lies outside {DX_RANGE[0] * 1e3:g}-{DX_RANGE[1] * 1e3:g} mm")
+    if dt < DT_FIT_MIN * (1 - 1e-9):
+        out.append(f"dt = {dt * 1e6:.4g} us lies below {DT_FIT_MIN * 1e6:g} us (the exponential fit may not reach "
+                   "its tolerance: at 4.5 us it stopped at 1.07e-3 with 101 terms)")
     if out:
         extra = "" if DT_RANGE[0] <= dt <= DT_RANGE[1] else \
             f"; dt = {dt * 1e6:.4g} us needs wave solutions refined for it (computed afresh, about a minute)"
