@@ -169,6 +169,19 @@ def test_receptance_of_expansion_matches_beam():
 GOOD = dict(omega=np.array([1.0, 2.0]), k=-1j * np.ones((2, 1)), A=np.ones((2, 1, 2, 2)))
 
 
+def test_expansion_up_to_keeps_the_first_node_at_or_above_the_limit():
+    w = np.array([1.0, 2.0, 3.0, 4.0])
+    A = np.zeros((4, 2, 2, 2), complex)
+    A[:, 0] = 1.0
+    A[3, 1] = 1.0                     # a wave that carries something only above the limit
+    e = WaveExpansion(w, -1j * np.ones((4, 2)), A).up_to(2.5)
+    np.testing.assert_array_equal(e.omega, [1.0, 2.0, 3.0])
+    assert e.n_waves == 1
+    assert len(WaveExpansion(w, -1j * np.ones((4, 2)), A).up_to(9.0).omega) == 4
+    with pytest.raises(ValueError, match="omega_max"):
+        WaveExpansion(**GOOD).up_to(0.0)
+
+
 @pytest.mark.parametrize("field,value,match", [
     ("omega", np.array([2.0, 1.0]), "WaveExpansion.omega"),
     ("omega", np.array([0.0, 1.0]), "WaveExpansion.omega"),
