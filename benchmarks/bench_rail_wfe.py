@@ -134,15 +134,16 @@ def main():
     Y = rail.receptance(F_DEFAULT)
     rows.append(("receptance, 200 freqs 10 Hz-6 kHz", time.perf_counter() - t))
     dt, V = case.dt, case.speed
-    os.environ["CURVE_SQUEAL_CACHE"] = tempfile.mkdtemp()  # cold: the waves are computed here
-    t = time.perf_counter()
-    waves = rail.wave_solutions()
-    rows.append((f"speed-independent waves, {len(waves.omega)} freqs, {waves.n_waves} waves",
-                 time.perf_counter() - t))
-    n = rail.decay_steps(dt, 1e-3, waves)
-    t = time.perf_counter()
-    g = rail.moving_green(V, dt, n)
-    rows.append((f"moving Green V={V:.2f} m/s, {n} steps", time.perf_counter() - t))
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["CURVE_SQUEAL_CACHE"] = cache  # cold: the waves are computed here
+        t = time.perf_counter()
+        waves = rail.wave_solutions()
+        rows.append((f"speed-independent waves, {len(waves.omega)} freqs, {waves.n_waves} waves",
+                     time.perf_counter() - t))
+        n = rail.decay_steps(dt, 1e-3, waves)
+        t = time.perf_counter()
+        g = rail.moving_green(V, dt, n)
+        rows.append((f"moving Green V={V:.2f} m/s, {n} steps", time.perf_counter() - t))
     if not args.no_fit:
         t = time.perf_counter()
         green = fit_exponentials(g, dt, tol=1e-3)
