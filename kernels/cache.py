@@ -102,6 +102,16 @@ def content_hash(data: dict) -> str:
     return h.hexdigest()
 
 
+def _entry(kind: str, key, code: Callable) -> tuple[Path, str]:
+    text = json.dumps([kind, repr(key), code_hash(code)])
+    return cache_dir() / f"{kind}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz", text
+
+
+def is_cached(kind: str, key, code: Callable) -> bool:
+    """Whether :func:`npz_cached` has an entry for ``(kind, key, code)`` on disk (not checked for damage)."""
+    return _entry(kind, key, code)[0].is_file()
+
+
 def npz_cached(kind: str, key, build: Callable[[], dict], code: Callable) -> dict:
     """Arrays ``build()`` returns, read from the cache when a sound entry for ``(kind, key, code)`` exists.
 
@@ -112,8 +122,7 @@ def npz_cached(kind: str, key, build: Callable[[], dict], code: Callable) -> dic
     """
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
 
-    text = json.dumps([kind, repr(key), code_hash(code)])
-    path = cache_dir() / f"{kind}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
+    path, text = _entry(kind, key, code)
     if path.is_file():
         why = None
         try:

@@ -44,10 +44,9 @@ PRIOR_STEP_SECONDS = {"spoint": 5e-7, "fastsim": 3e-6, "fastsim-steady": 2.8e-4,
 #: prior of a model missing above (a new one): CONTACT's, the dearest, so the ETA errs long
 DEFAULT_STEP_SECONDS = PRIOR_STEP_SECONDS["contact"]
 #: expected wall time of one set of Green's functions per rail model when neither shipped nor cached, s
-#: (low, high): README "Known limits", 2 shared cores (the waveguide's moving Green's function per speed,
-#: dx and contact position; the beam's in about a second). The batch that first needs a set computes it,
-#: so its time is inside that batch's kernel time until the sets run as tasks of their own.
-GREEN_SECONDS = {"wfe": (300.0, 600.0), "beam": (1.0, 2.0)}
+#: (low, high), 2 shared cores (benchmarks/bench_speed_sweep.py): the waveguide's per (speed, dx, contact
+#: position) 8-30 s, after its speed-independent waves (about a minute, once per rail); the beam's ~1 s
+GREEN_SECONDS = {"wfe": (8.0, 30.0), "beam": (1.0, 2.0)}
 
 
 def green_sets_text(keys) -> str:
@@ -63,8 +62,8 @@ def green_sets_text(keys) -> str:
     rails = sorted({k[0] for k in keys})
     expect = ", ".join(f"{r} {hms(GREEN_SECONDS[r][0])}-{hms(GREEN_SECONDS[r][1])}" for r in rails
                        if r in GREEN_SECONDS)
-    return (f"Green's functions: {len(keys)} set(s) for the cases to run ({'; '.join(sets)}); each is "
-            f"computed where first needed unless shipped or cached, expected per set: {expect or 'unknown'}")
+    return (f"Green's functions: {len(keys)} set(s) for the cases to run ({'; '.join(sets)}); those "
+            f"neither shipped nor cached are computed first, expected per set: {expect or 'unknown'}")
 
 
 #: prior fixed cost of a batch model's first batch in a process, s: compiling its Taichi kernel

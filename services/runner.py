@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import sys
 import time
 import warnings
@@ -256,7 +257,7 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                 job = _Job(url, store_cases, threads, spec.settings(), so, prog, tm, writer, status,
                            _curve_map(store_cases, *friction))
                 units = _units(todo, n, chunk, store_cases)
-                log.info(green_sets_text(store_cases[i].dynamics_key for i in todo))
+                _prepare_dynamics([store_cases[i] for i in todo], client, workers, tm)
                 if client is not None:
                     job.distributed(client, units, batch_models())
                 else:
@@ -274,6 +275,62 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
 
 # --------------------------------------------------------------------------------------------------
 # internals
+
+def task_prepare_rail(case):
+    """Dask task: the speed-independent part of the case's rail (the waveguide's waves), into the cache."""
+    from kernels.dynamics.case import prepare_rail  # noqa: PLC0415
+    t = time.perf_counter()
+    prepare_rail(case)
+    return time.perf_counter() - t
+
+
+def task_prepare_dynamics(case):
+    """Dask task: the Green's functions of the case's dynamics key, into the cache (seconds taken)."""
+    from kernels.dynamics.case import prepare_dynamics  # noqa: PLC0415
+    t = time.perf_counter()
+    prepare_dynamics(case)
+    return time.perf_counter() - t
+
+
+def _prepare_dynamics(cases, client, workers, tm) -> None:
+    """The Green's functions the ``cases`` need that are neither shipped nor cached, computed before the
+    cases run: the speed-independent rail parts first (once per rail), then one task per (rail, speed,
+    dx, contact position) in parallel -- on the cluster, or on a local one when more than one set is
+    missing -- each written to the disk cache the kernels then read. (A remote cluster needs a shared
+    ``$CURVE_SQUEAL_CACHE`` folder for the coordinator to read them; otherwise they are computed again
+    where first needed.)"""
+    from kernels.dynamics.case import dynamics_ready  # noqa: PLC0415
+    t0 = time.perf_counter()
+    reps = {}
+    for c in cases:
+        reps.setdefault(c.dynamics_key, c)
+    log.info(green_sets_text(reps))
+    missing = [c for c in reps.values() if not dynamics_ready(c)]
+    if not missing:
+        return
+    rails = list({(c.rail_model, c.dynamics_key[4]): c for c in missing}.values())
+    log.info("Green's functions: %d of %d set(s) to compute, %d rail(s) first", len(missing), len(reps),
+             len(rails))
+    ctx = contextlib.nullcontext(client)
+    if client is None and len(missing) > 1:
+        from .cluster import dask_client  # noqa: PLC0415
+        ctx = dask_client(None, min(len(missing), workers or os.cpu_count() or 1))
+    with ctx as cl:
+        if cl is None:
+            for c in rails:
+                task_prepare_rail(c)
+            for c in missing:
+                task_prepare_dynamics(c)
+        else:
+            for c, s in zip(rails, cl.gather(cl.map(task_prepare_rail, rails, pure=False))):
+                log.info("Green's functions: rail %s ready in %.0f s", c.rail_model, s)
+            futures = cl.map(task_prepare_dynamics, missing, pure=False)
+            from distributed import as_completed  # noqa: PLC0415
+            for k, f in enumerate(as_completed(futures), start=1):
+                log.info("Green's functions: %d/%d sets ready (%.0f s)", k, len(missing), f.result())
+    tm["green_functions"] += time.perf_counter() - t0
+    log.info("Green's functions: %d set(s) computed in %.0f s", len(missing), time.perf_counter() - t0)
+
 
 def _note(text: str) -> None:
     """A line for the operator (not progress: shown with --quiet too)."""

@@ -101,8 +101,12 @@ def test_registries_name_what_exists():
         assert callable(registry.load(m.stepper)), m.name
         if m.batch:
             assert callable(registry.load(m.batch)), m.name
+    from kernels.dynamics.rails import Rail, rail_for
+    from kernels.params import default_case
+
     for r in registry.RAIL_MODELS.values():
-        assert hasattr(registry.load(r.rail), "moving_exponential"), r.name
+        rail = rail_for(default_case(rail_model=r.name))
+        assert isinstance(rail, Rail) and isinstance(rail, registry.load(r.rail)), r.name
 
 
 def test_cache_key_covers_every_module_the_computation_imports(monkeypatch):

@@ -101,7 +101,7 @@ def test_green_sets_are_named_in_units_people_use():
     text = pg.green_sets_text(keys)
     assert text.startswith("Green's functions: 3 set(s) for the cases to run (beam 20 km/h, dx 0.25 mm; "
                            "wfe 20 km/h, dx 0.5 mm; wfe 80 km/h, dx 0.5 mm, rail offset 5 mm)")
-    assert text.endswith("expected per set: beam 0:00:01-0:00:02, wfe 0:05:00-0:10:00")
+    assert text.endswith("expected per set: beam 0:00:01-0:00:02, wfe 0:00:08-0:00:30")
 
 
 def test_cases_as_kernel_cases():
@@ -176,8 +176,8 @@ def test_runner_logs_its_phases_and_the_cli_writes_them_to_a_log_file(tmp_path, 
     assert err.count("friction curve mu = ") == 2 and "at 50 km/h ready in" in err
     # ... and the progress line once per update (not doubled by its log records); no DEBUG lines
     assert err.count("logged: 2/2 cases") == 1 and "chunk 0-1" not in err
-    assert ("Green's functions: 1 set(s) for the cases to run (wfe 50 km/h, dx 0.5 mm); each is computed "
-            "where first needed unless shipped or cached, expected per set: wfe 0:05:00-0:10:00") in err
+    assert ("Green's functions: 1 set(s) for the cases to run (wfe 50 km/h, dx 0.5 mm); those neither shipped "
+            "nor cached are computed first, expected per set: wfe 0:00:08-0:00:30") in err
     lines = log_file.read_text().splitlines()
     assert any("INFO    services.runner: friction curves: 2 of 2 ready" in ln for ln in lines)
     assert any("DEBUG   services.progress: logged: 2/2 cases" in ln for ln in lines)

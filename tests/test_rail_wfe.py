@@ -418,7 +418,7 @@ def test_every_shipped_green_function_is_current_and_within_its_tolerance(monkey
         assert np.all(shipped.fit_error <= tol) and shipped.dt == dt
         case = default_case(speed=speed, dx=dx)
         _case_dynamics.cache_clear()
-        got = _case_dynamics(case.speed, case.dx, case.contact_offset, case.rail_model, case.rail_contact_offset)
+        got = _case_dynamics(case.dynamics_key)
         np.testing.assert_array_equal(got.rail.z, shipped.z)
     _case_dynamics.cache_clear()
     assert not list(tmp_path.glob("wfe_moving_green_*"))

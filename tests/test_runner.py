@@ -404,3 +404,23 @@ def test_exception_in_a_chunk_fails_its_cases_in_the_store(monkeypatch, tmp_path
     _patch(monkeypatch, _fake_kernel())
     again = runner.run_sweep(sub, url, progress=None, retry_failed=True)
     assert again.ran == 2 and again.done == 6
+
+
+def test_green_functions_are_computed_before_the_cases(tmp_path, monkeypatch):
+    """The sets of Green's functions a sweep needs and that are neither shipped nor cached are computed
+    first, as tasks of their own (two sets: on a local cluster), then the kernels read them from the cache."""
+    from kernels.dynamics import case as dyn
+
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path / "cache"))
+    dyn._case_dynamics.cache_clear()
+    sub = parse_spec("[sweep]\nname = \"greens\"\n[axes]\nspeed_kmh = [40.0, 60.0]\n"
+                     "[fixed]\nmodel = \"spoint\"\nrail_model = \"beam\"\n"
+                     f"[run]\nduration = 0.05\nchunk = 2\n[metrics]\nwindow = {WINDOW}\n", "greens.toml")
+    cases = sub.cases()
+    assert not any(dyn.dynamics_ready(c) for c in cases)
+    try:
+        summary = runner.run_sweep(sub, str(tmp_path / "g.zarr"), progress=None, workers=2)
+    finally:
+        dyn._case_dynamics.cache_clear()
+    assert summary.done == 2 and summary.timings["green_functions"] > 0
+    assert all(dyn.dynamics_ready(c) for c in cases)

@@ -60,26 +60,50 @@ class Dynamics:
 
 
 @functools.lru_cache(maxsize=32)
-def _case_dynamics(speed: float, dx: float, contact_offset: float, rail_model: str,
-                   rail_contact_offset: float) -> Dynamics:
+def _case_dynamics(key: tuple) -> Dynamics:
+    from .rails import rail_for
     from .wheel_fe import default_wheel
 
-    dt = dx / speed
-    wheel = default_wheel(contact_offset)
-    if rail_model == "beam":
-        from .rail_beam import BeamRail
-        rail = BeamRail().moving_exponential(speed, dt)
-    else:
-        from .rail_wfe import WFERail
-        # the rail's directions are those of the force on the rail, -F: its lateral axis points away
-        # from the flange (to the field side), so a gauge-side contact lies at negative section y
-        # (0.0 - x, not -x: -0.0 would be another key than the shipped default rail's 0.0)
-        rail = WFERail(contact_offset=0.0 - rail_contact_offset).moving_exponential(speed, dt)
-    return Dynamics(wheel.exponential(dt, (2, 3)), rail)
+    rail_model, dx, speed, contact_offset, rail_contact_offset = key
+    case = Case(rail_model=rail_model, dx=dx, speed=speed, contact_offset=contact_offset,
+                rail_contact_offset=rail_contact_offset)
+    dt = case.dt
+    rail = rail_for(case).moving_exponential(speed, dt)
+    return Dynamics(default_wheel(contact_offset).exponential(dt, (2, 3)), rail)
 
 
 def case_dynamics(case: Case) -> Dynamics:
-    """Default wheel (FE modes of the 780 mm wheel) and rail of ``case``, on its time grid (cached)."""
-    # the beam rail does not depend on the rail contact position: do not recompute it per offset
-    rail_offset = case.rail_contact_offset if case.rail_model == "wfe" else 0.0
-    return _case_dynamics(case.speed, case.dx, case.contact_offset, case.rail_model, rail_offset)
+    """Default wheel (FE modes of the 780 mm wheel) and the case's rail on its time grid; one object per
+    :attr:`kernels.params.Case.dynamics_key` (cached in memory; the rail's Green's function on disk)."""
+    return _case_dynamics(case.dynamics_key)
+
+
+def prepare_dynamics(case: Case) -> bool:
+    """Compute (or read) what the Green's functions of ``case`` need and cache it on disk, so that
+    :func:`case_dynamics` is served from the cache in any process afterwards. Returns whether anything had
+    to be computed. A sweep runs this once per dynamics key (as dask tasks) before the cases."""
+    if dynamics_ready(case):
+        return False
+    from .rails import rail_for
+
+    rail = rail_for(case)
+    rail.prepare()
+    rail.moving_exponential(case.speed, case.dt)
+    return True
+
+
+def prepare_rail(case: Case) -> None:
+    """The speed-independent part of the case's rail (the waveguide's wave solutions), computed and cached
+    once per rail: run it before the per-speed :func:`prepare_dynamics` of many speeds."""
+    from .rails import rail_for
+
+    rail_for(case).prepare()
+
+
+def dynamics_ready(case: Case) -> bool:
+    """Whether :func:`case_dynamics` of ``case`` needs no computation of the rail's Green's function
+    (shipped or in the disk cache, where every computed one is written); the wheel's modes are shipped
+    and their recursion costs milliseconds."""
+    from .rails import rail_for
+
+    return rail_for(case).is_ready(case.speed, case.dt)

@@ -179,7 +179,7 @@ def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
     Returns
     -------
     ExponentialGreen
-        The smallest order tried that meets ``tol``; ``fit_error`` attribute: the errors e_i.
+        The smallest order tried that meets ``tol``; its ``fit_error``: the errors e_i.
 
     Raises
     ------
@@ -202,10 +202,8 @@ def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
     norm = np.where(norm > 0, norm, 1.0)
     live = [(i, j) for i in range(ni) for j in range(nj) if np.any(y[:, i, j] != 0)]
     if not live:  # a zero Green's function (a rigid body) needs no terms
-        green = ExponentialGreen(np.zeros(0, complex), np.zeros((0, ni, nj), complex), g[0], dt,
-                                 tuple(directions))
-        object.__setattr__(green, "fit_error", np.zeros(ni))
-        return green
+        return ExponentialGreen(np.zeros(0, complex), np.zeros((0, ni, nj), complex), g[0], dt,
+                                tuple(directions), fit_error=np.zeros(ni))
     ys = np.stack([y[:, i, j] for i, j in live], axis=1)
     weights = np.array([1.0 / norm[i] for i, _ in live])  # relative error per output direction
     best = (np.inf, 0)
@@ -225,8 +223,6 @@ def fit_exponentials(g, dt: float, *, tol: float = 1e-3, max_terms: int = 120,
             best = (err.max(), len(z))
         if err.max() <= tol:
             D = g[0] - R.sum(axis=0).real
-            green = ExponentialGreen(z, R, D, dt, tuple(directions))
-            object.__setattr__(green, "fit_error", err)
-            return green
+            return ExponentialGreen(z, R, D, dt, tuple(directions), fit_error=err)
     raise ValueError(f"fit_exponentials: tol = {tol:g} not reached with max_terms = {max_terms} "
                      f"(best relative error {best[0]:.3g} with {best[1]} terms); raise max_terms or tol")

@@ -46,6 +46,9 @@ class ExponentialGreen:
         Time step the poles belong to, s.
     directions : tuple of int
         Physical directions of the rows/columns (1 = longitudinal, 2 = lateral, 3 = vertical).
+    fit_error : float array (n,), optional
+        For a fitted Green's function: the relative L2 error per output direction of the fit against the
+        samples it was fitted to (:func:`kernels.dynamics.expfit.fit_exponentials`); None otherwise.
     """
 
     z: np.ndarray
@@ -53,6 +56,7 @@ class ExponentialGreen:
     D: np.ndarray
     dt: float
     directions: tuple = (2, 3)
+    fit_error: np.ndarray | None = None
 
     def __post_init__(self):
         n = len(self.directions)
@@ -69,6 +73,9 @@ class ExponentialGreen:
         object.__setattr__(self, "R", R)
         object.__setattr__(self, "D", D)
         object.__setattr__(self, "directions", tuple(self.directions))
+        if self.fit_error is not None:
+            object.__setattr__(self, "fit_error", v.array("ExponentialGreen.fit_error", self.fit_error,
+                                                          shape=(n,), lo=0.0))
 
     @property
     def n_terms(self) -> int:

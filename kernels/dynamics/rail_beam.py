@@ -324,6 +324,20 @@ class BeamRail:
         sigma = max(min(rates), 1.0)
         return int(np.ceil(np.log(1.0 / tol) / (sigma * dt)))
 
+    @classmethod
+    def for_case(cls, case) -> "BeamRail":
+        """The default beam rail (it has no torsion: the case's rail contact position does not enter)."""
+        return cls()
+
+    def prepare(self) -> None:
+        """Nothing to do: the beam's waves are closed-form."""
+
+    def is_ready(self, V: float, dt: float, tol: float = 1e-3) -> bool:
+        """Whether :meth:`moving_exponential` (V, dt, tol) is served from the disk cache."""
+        from ..cache import is_cached
+
+        return is_cached("beam_moving_green", (self, float(V), float(dt), float(tol)), _moving_exponential)
+
     def moving_exponential(self, V: float, dt: float, tol: float = 1e-3) -> ExponentialGreen:
         """The moving Green's function fitted by damped exponentials to ``tol`` (cached by its arguments).
 

@@ -651,6 +651,27 @@ class WFERail:
         steps = int(np.ceil(1.5 * np.log(1.0 / tol) / (rate * dt)))
         return max(steps, int(np.ceil(duration_min / dt)))
 
+    @classmethod
+    def for_case(cls, case) -> "WFERail":
+        """The default waveguide rail with the case's contact point on the head.
+
+        The rail's directions are those of the force on the rail (-F): its lateral axis points away from
+        the flange (to the field side), so a gauge-side contact lies at negative section y (``0.0 - x``,
+        not ``-x``: -0.0 would be another key than the shipped default rail's 0.0).
+        """
+        return cls(contact_offset=0.0 - case.rail_contact_offset)
+
+    def prepare(self) -> None:
+        """Compute (or read from the cache) the speed-independent wave solutions, once per rail."""
+        self.wave_solutions()
+
+    def is_ready(self, V: float, dt: float, tol: float = 1e-3) -> bool:
+        """Whether :meth:`moving_exponential` (V, dt, tol) is served without computing: shipped or cached."""
+        from ..cache import is_cached
+
+        return _shipped_green(self, float(V), float(dt), float(tol)) is not None or \
+            is_cached("wfe_moving_green", (CACHE_VERSION, self, float(V), float(dt), float(tol)), _moving_exponential)
+
     def moving_exponential(self, V: float, dt: float, tol: float = 1e-3, *,
                            disk_cache: bool = True) -> ExponentialGreen:
         """The moving Green's function at speed ``V`` (m/s) and step ``dt`` (s), fitted by damped exponentials
@@ -824,9 +845,8 @@ def _green_arrays(green: ExponentialGreen) -> dict:
 
 
 def _from_arrays(d) -> ExponentialGreen:
-    green = ExponentialGreen(d["z"], d["R"], d["D"], float(d["dt"]), tuple(int(i) for i in d["directions"]))
-    object.__setattr__(green, "fit_error", np.asarray(d["fit_error"]))
-    return green
+    return ExponentialGreen(d["z"], d["R"], d["D"], float(d["dt"]), tuple(int(i) for i in d["directions"]),
+                            fit_error=np.asarray(d["fit_error"]))
 
 
 def _shipped_key(rail: WFERail, V: float, dt: float, tol: float) -> str:
