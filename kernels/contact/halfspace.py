@@ -77,6 +77,19 @@ def rect_integrals(X, Y, dx, dy):
     return a + b, b, a, c
 
 
+def _strang(K, nx, ny):
+    """Kernel (2nx-1, 2ny-1) of offsets -(n-1)..(n-1) wrapped onto the periodic nx x ny grid (Strang)."""
+    def weights(n):
+        o = np.abs(np.arange(-(n - 1), n))
+        return np.where(2 * o < n, 1.0, np.where(2 * o == n, 0.5, 0.0))
+
+    c = np.zeros((nx, ny))
+    ix = np.arange(-(nx - 1), nx) % nx
+    iy = np.arange(-(ny - 1), ny) % ny
+    np.add.at(c, np.ix_(ix, iy), K * np.outer(weights(nx), weights(ny)))
+    return c
+
+
 @dataclass(frozen=True, eq=False)
 class Kernel:
     """Toeplitz influence kernel of one displacement/traction pair on an ``nx x ny`` grid.
@@ -105,6 +118,21 @@ class Kernel:
         u = sfft.irfft2(self._fft * sfft.rfft2(p, s=(2 * nx, 2 * ny), workers=1),
                         s=(2 * nx, 2 * ny), workers=1)
         return u[:nx, :ny]
+
+    @cached_property
+    def circulant(self) -> np.ndarray:
+        r"""Spectrum (``rfft2``, shape (nx, ny//2 + 1)) of Strang's circulant approximation on the grid.
+
+        The kernel wrapped onto the periodic ``nx x ny`` grid, offsets :math:`|o| < n/2` kept, the
+        offset :math:`\pm n/2` of an even n shared half and half (so an even or odd kernel keeps a real
+        spectrum). Its inverse is the FFT preconditioner of Vollebregt (J. Comput. Phys. 257, 2014,
+        333-351) for conjugate gradients on the influence matrix.
+        """
+        return sfft.rfft2(_strang(self.K, self.nx, self.ny), workers=1)
+
+    def precondition(self, r: np.ndarray) -> np.ndarray:
+        """Inverse of the :attr:`circulant` applied to a field (nx, ny): the FFT preconditioner."""
+        return sfft.irfft2(sfft.rfft2(r, workers=1) / self.circulant, s=(self.nx, self.ny), workers=1)
 
     def dense(self) -> np.ndarray:
         """The full (nx*ny, nx*ny) influence matrix, flat index ``ix * ny + iy``."""
@@ -187,6 +215,64 @@ class HalfSpace:
         Q = sfft.rfft2(q, s=shape, axes=(1, 2), workers=1)
         U = np.stack([self.xx._fft * Q[0] + self.xy._fft * Q[1], self.xy._fft * Q[0] + self.yy._fft * Q[1]])
         return sfft.irfft2(U, s=shape, axes=(1, 2), workers=1)[:, :nx, :ny]
+
+    @cached_property
+    def _tangential_circulant_inverse(self):
+        # per wave number the inverse of the symmetric 2x2 symbol [[xx, xy], [xy, yy]] (all real)
+        xx, xy, yy = (k.circulant.real for k in (self.xx, self.xy, self.yy))
+        det = xx * yy - xy * xy
+        if det.min() <= 0.0 or xx.min() <= 0.0:
+            raise ValueError("HalfSpace: Strang circulant of the tangential kernels is not positive definite")
+        return yy / det, -xy / det, xx / det
+
+    def precondition_tangential(self, r: np.ndarray) -> np.ndarray:
+        """Inverse of the tangential Strang circulant applied to a field (2, nx, ny) (FFT preconditioner)."""
+        ixx, ixy, iyy = self._tangential_circulant_inverse
+        R = sfft.rfft2(r, axes=(1, 2), workers=1)
+        Z = np.stack([ixx * R[0] + ixy * R[1], ixy * R[0] + iyy * R[1]])
+        return sfft.irfft2(Z, s=(self.nx, self.ny), axes=(1, 2), workers=1)
+
+    @cached_property
+    def _tangential_fft(self):
+        return self.xx._fft, self.xy._fft, self.yy._fft
+
+    def tangential_on(self, idx: np.ndarray):
+        """Products restricted to the elements ``idx`` (flat ``ix * ny + iy``), by FFT.
+
+        Returns ``(apply, precondition)``: ``apply(t)`` is the tangential displacement (2, m) of
+        tractions t (2, m) on those elements; ``precondition(r, mask)`` the Strang-circulant inverse
+        (:meth:`precondition_tangential`) of r (2, m) placed on the elements ``idx[mask]``, read back on
+        all of ``idx``. Buffers are kept between calls (one pair of FFTs per call, no padding copies).
+        """
+        nx, ny = self.nx, self.ny
+        ix, iy = np.divmod(np.asarray(idx), ny)
+        padded = np.zeros((2, 2 * nx, 2 * ny))
+        pflat = padded.reshape(2, -1)
+        pidx = ix * (2 * ny) + iy
+        kxx, kxy, kyy = self._tangential_fft
+        grid = np.zeros((2, nx, ny))
+        gflat = grid.reshape(2, -1)
+        shape = (2 * nx, 2 * ny)
+
+        def apply(t):
+            pflat[:, pidx] = t
+            Q = sfft.rfft2(padded, axes=(1, 2), workers=1)
+            pflat[:, pidx] = 0.0
+            q0 = Q[0].copy()
+            Q[0] *= kxx
+            Q[0] += kxy * Q[1]
+            Q[1] *= kyy
+            Q[1] += kxy * q0
+            return sfft.irfft2(Q, s=shape, axes=(1, 2), workers=1).reshape(2, -1)[:, pidx]
+
+        def precondition(r, mask):
+            sub = idx[mask]
+            gflat[:, sub] = r[:, mask]
+            out = self.precondition_tangential(grid).reshape(2, -1)[:, idx]
+            gflat[:, sub] = 0.0
+            return out
+
+        return apply, precondition
 
     def dense_tangential(self) -> np.ndarray:
         """(2n, 2n) tangential influence matrix, unknowns ordered ``[q1 (n), q2 (n)]``."""

@@ -11,12 +11,27 @@ normal influence matrix :math:`C` (:mod:`kernels.contact.halfspace`), the deform
 with either :math:`\delta` prescribed or the total load :math:`N = \Delta x\Delta y\sum_i p_i`
 prescribed (then :math:`\delta` is an unknown). Solved by Kalker's active-set iteration: solve the
 equalities :math:`e_I = 0` on the trial contact set I, drop elements with :math:`p < 0`, add elements
-with :math:`e < 0`, repeat. The equality solve is a dense Cholesky factorisation for small grids and
-conjugate gradients with FFT products (``scipy.sparse.linalg.cg``) for large ones.
+with :math:`e < 0`, repeat.
+
+The equality solve (``method="pcg"``, the default) uses that on a fixed set I the solution is affine in
+the approach,
+
+.. math::
+    p_I = \delta\,u - v, \qquad C_{II}u = 1, \quad C_{II}v = h_I, \qquad
+    e = (h - C v) + \delta\,(C u - 1),
+
+so u, v and the two gap fields are computed once per contact set (preconditioned conjugate gradients,
+``scipy.sparse.linalg.cg``, FFT products, Strang-circulant FFT preconditioner as in Vollebregt, J.
+Comput. Phys. 257, 2014) and kept for the next calls: a time step whose contact set does not change
+costs a few vector operations, and a prescribed load gives
+:math:`\delta = (N/\Delta x\Delta y + \sum v)/\sum u`. ``method="direct"`` is the previous solver,
+kept as the cross-check: a dense Cholesky factorisation of :math:`C_{II}` on every solve for small grids,
+CG with FFT products for large ones.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -85,10 +100,12 @@ class Grid:
         """Element-centre y coordinates (ny,), m."""
         return self.y0 + self.dy * np.arange(self.ny)
 
-    @property
+    @cached_property
     def XY(self) -> tuple[np.ndarray, np.ndarray]:
-        """Element-centre coordinate fields (nx, ny), m."""
-        return np.meshgrid(self.x, self.y, indexing="ij")
+        """Element-centre coordinate fields (nx, ny), m (built once per grid, read-only)."""
+        X, Y = np.meshgrid(self.x, self.y, indexing="ij")
+        X.flags.writeable = Y.flags.writeable = False
+        return X, Y
 
     @property
     def area(self) -> float:
@@ -126,8 +143,16 @@ class NormalSolution:
     iterations: int
 
 
+#: NORM methods: warm (affine per contact set, PCG) and the previous direct solve
+NORM_METHODS = ("pcg", "direct")
+#: contact sets whose affine solution (u, v, gap fields) is kept
+_SETS_KEPT = 8
+#: relative residual of the conjugate-gradient solves
+CG_RTOL = 1e-12
+
+
 class NormalSolver:
-    """Kalker's NORM on a fixed grid; reuses the influence matrix (dense) or kernel FFT (large).
+    """Kalker's NORM on a fixed grid; keeps the kernel FFTs and the solutions per contact set.
 
     Parameters
     ----------
@@ -136,15 +161,59 @@ class NormalSolver:
     gap : ndarray (nx, ny)
         Undeformed gap h, m.
     dense : bool or None
-        Force dense matrices (True) or FFT/CG (False); None: dense up to ``DENSE_MAX`` elements.
+        ``method="direct"`` only: dense matrices (True) or FFT/CG (False); None: dense up to
+        ``DENSE_MAX`` elements.
+    method : str
+        ``"pcg"`` (affine solution per contact set by preconditioned CG, kept; the default) or
+        ``"direct"`` (the previous solver: a fresh solve on every call).
     """
 
-    def __init__(self, halfspace: HalfSpace, gap: np.ndarray, dense: bool | None = None):
+    def __init__(self, halfspace: HalfSpace, gap: np.ndarray, dense: bool | None = None, method: str = "pcg"):
         self.hs = halfspace
         n = halfspace.nx * halfspace.ny
         self.h = v.array("gap", gap, shape=(halfspace.nx, halfspace.ny)).ravel()
         self.dense = (n <= DENSE_MAX) if dense is None else bool(dense)
+        self.method = v.choice("method", method, NORM_METHODS)
         self.area = halfspace.dx * halfspace.dy
+        self._sets = OrderedDict()
+
+    def _pcg(self, I, rhs):
+        """Solve C_II x = rhs by CG with FFT products and the restricted circulant preconditioner."""
+        shape, n = (self.hs.nx, self.hs.ny), self.h.size
+        full = np.zeros(n)
+
+        def restricted(f):
+            def mv(x):
+                full[I] = x
+                out = f(full.reshape(shape)).ravel()[I]
+                full[I] = 0.0
+                return out
+            return spla.LinearOperator((I.size, I.size), matvec=mv, dtype=float)
+
+        x, info = spla.cg(restricted(self.hs.normal.apply), rhs, rtol=CG_RTOL, atol=0.0, maxiter=20 * I.size + 100,
+                          M=restricted(self.hs.normal.precondition))
+        if info != 0:
+            raise NormalSolveError(f"NORM: conjugate gradients did not converge on {I.size} contact elements")
+        return x
+
+    def _affine(self, I):
+        """(u, v, e_u, e_v) of contact set I: p_I = delta u - v, gap = e_v + delta e_u (module docstring)."""
+        key = I.tobytes()
+        hit = self._sets.get(key)
+        if hit is not None:
+            self._sets.move_to_end(key)
+            return hit
+        u = self._pcg(I, np.ones(I.size))
+        w = self._pcg(I, self.h[I])
+        U = np.zeros(self.h.size)
+        Wf = np.zeros(self.h.size)
+        U[I], Wf[I] = u, w
+        e_u = self.displacement(U) - 1.0
+        e_v = self.h - self.displacement(Wf)
+        self._sets[key] = hit = (u, w, e_u, e_v)
+        if len(self._sets) > _SETS_KEPT:
+            self._sets.popitem(last=False)
+        return hit
 
     @cached_property
     def C(self) -> np.ndarray:
@@ -152,7 +221,7 @@ class NormalSolver:
 
     def displacement(self, p: np.ndarray) -> np.ndarray:
         """Normal displacement (flat, n) of pressures p (flat), m."""
-        if self.dense:
+        if self.dense and self.method == "direct":
             return self.C @ p
         shape = (self.hs.nx, self.hs.ny)
         return self.hs.normal.apply(p.reshape(shape)).ravel()
@@ -216,17 +285,23 @@ class NormalSolver:
             if I.size == 0:
                 p[:] = 0.0
                 break
-            rhs = (-self.h[I]) if delta_free else (delta - self.h[I])
-            pI, d = self._solve_set(I, rhs, delta_free, load, p0)
-            if delta_free:
-                delta = d
+            if self.method == "pcg":
+                u, w, e_u, e_v = self._affine(I)
+                if delta_free:
+                    delta = (load / self.area + w.sum()) / u.sum()
+                pI = delta * u - w
+            else:
+                rhs = (-self.h[I]) if delta_free else (delta - self.h[I])
+                pI, d = self._solve_set(I, rhs, delta_free, load, p0)
+                if delta_free:
+                    delta = d
             p[:] = 0.0
             p[I] = pI
             neg = pI < 0
             if np.any(neg):
                 inset[I[neg]] = False
                 continue
-            e = self.h - delta + self.displacement(p)
+            e = (e_v + delta * e_u) if self.method == "pcg" else self.h - delta + self.displacement(p)
             # relative tolerance on the gap: round-off of C p near the contact edge
             pen = (~inset) & (e < -1e-10 * max(abs(delta), 1e-300))
             if not np.any(pen):
