@@ -13,16 +13,30 @@ element i the slip of the wheel relative to the rail (Kalker 1990, §5.3; paper 
 
 .. math::
     S_i = W_i + u_i(t) - u_i'(t - \Delta t), \qquad
-    W_{i1} = (\gamma_1 - y_i\phi)\Delta x + \Delta_1, \quad W_{i2} = (\gamma_2 + x_i\phi)\Delta x + \Delta_2,
+    W_{i1} = (\gamma_1 - y_i\phi)\Delta x + \Delta_1, \quad
+    W_{i2} = \big(\gamma_2 + (x_i + \Delta x/6)\,\phi\big)\Delta x + \Delta_2,
 
 where :math:`u = C\tau` is the combined tangential displacement and :math:`u'` the previous step's
 displacement at the material point that was one element ahead, i.e. :math:`C\,\Sigma\tau'` with
 :math:`\Sigma` the shift of the traction field by one element towards the trailing edge
 (:math:`\Delta_{1,2}` = extra rigid shifts, the squeal model's dynamics
 :math:`\Delta\chi_2^R - \Delta\chi_2^W`). Steady rolling is :math:`\tau' = \tau`; the shift problem
-(Cattaneo-Mindlin) is one step from rest without rolling, :math:`u' = 0`. Coulomb's law with bound
-:math:`\mu p` is solved by :func:`kernels.contact.tang.solve_tang`, the pressure by
-:class:`kernels.contact.norm.NormalSolver`.
+(Cattaneo-Mindlin) is one step from rest without rolling, :math:`u' = 0`.
+
+The spin lever arm of the lateral rigid slip is taken :math:`\Delta x/6` ahead of the element centre,
+towards the leading edge, as in Vollebregt's CONTACT (user guide, rigid shift in rolling: the term
+:math:`\cos\chi\,\delta q/6` that "compensates for the rolling distance traversed in a time step";
+``facphi = 1/6`` in its sources). With the lever arm at the centre (the code before issue 16) the spin
+cases were up to 5.7 % off CONTACT in the lateral force; with it, steady and transient rolling agree
+with CONTACT to CONTACT's output accuracy, about 1e-6 of :math:`\mu N`
+(``tests/test_contact_vollebregt.py``). Without spin nothing changes.
+
+Solvers (``solver=``): ``"krylov"`` (default) solves NORM by the per-contact-set affine solution of
+:class:`kernels.contact.norm.NormalSolver` (``method="pcg"``) and the transient TANG matrix-free by
+:func:`kernels.contact.tang_krylov.solve_tang_krylov` (Newton with preconditioned CG, FFT products);
+``"newton"`` is the previous solver (dense Cholesky NORM on every solve, dense float32 Newton TANG,
+:func:`kernels.contact.tang.solve_tang`), kept as the cross-check. Steady rolling (a non-symmetric
+problem, solved once per case) uses ``solve_tang`` in both. BLAS runs on one thread inside the solver.
 """
 
 from __future__ import annotations
@@ -36,11 +50,27 @@ from .. import _validate as v
 from ..errors import TangentialSolveError
 from .norm import DENSE_MAX, Grid, NormalSolver
 from .tang import solve_tang
+from .tang_krylov import solve_tang_krylov
 from .halfspace import HalfSpace
 from .hertz import hertz
 
 #: default window around the Hertz ellipse: semi-axes times this factor
 MARGIN = 1.15
+#: solvers of TransientContact: matrix-free (default) and the previous dense Newton (cross-check)
+SOLVERS = ("krylov", "newton")
+#: spin lever-arm offset towards the leading edge, in elements (CONTACT's facphi)
+SPIN_OFFSET = 1.0 / 6.0
+
+_blas = None
+
+
+def _one_blas_thread():
+    """Context that runs BLAS on one thread (two CONTACT processes on two cores oversubscribe otherwise)."""
+    global _blas
+    if _blas is None:
+        from threadpoolctl import ThreadpoolController
+        _blas = ThreadpoolController()
+    return _blas.limit(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,6 +172,17 @@ class _Tangential:
         self._key, self._M = key, M
         return M
 
+    def restricted(self, idx: np.ndarray):
+        """(apply, precondition, diag) of the transient C on contact elements ``idx`` (flat), by FFT.
+
+        ``apply(t)``: C t for tractions t (2, m); ``precondition(r, mask)``: the tangential Strang
+        inverse of r (2, m) restricted to the elements ``mask``; ``diag``: (C_xx, C_yy) of an element on
+        itself, m/Pa.
+        """
+        hs = self.hs
+        apply, precondition = hs.tangential_on(idx)
+        return apply, precondition, (hs.xx.K[hs.nx - 1, hs.ny - 1], hs.yy.K[hs.nx - 1, hs.ny - 1])
+
     def _operator(self, idx, steady):
         n, shape = self.n, (2, self.hs.nx, self.hs.ny)
 
@@ -180,9 +221,9 @@ class TransientContact:
     r"""Stateful transient CONTACT for the squeal time-stepping loop (NORM + TANG each step).
 
     The grid element length in x equals the rolling step, so one :meth:`step` moves the contact one
-    element; the state is the previous step's tractions. The influence kernels, the NORM matrix and the
-    TANG matrix of the current contact set are built once and reused while they do not change (a
-    repeated approach or load skips NORM).
+    element; the state is the previous step's tractions. The influence kernels and their FFTs, the
+    element coordinates and (``solver="krylov"``) NORM's solution per contact set are built once and
+    reused; a repeated approach or load skips NORM.
 
     Parameters
     ----------
@@ -201,20 +242,29 @@ class TransientContact:
     gap : ndarray (nx, ny), optional
         Any undeformed gap at the element centres, m, instead of the quadratic one.
     dense : bool, optional
-        Dense matrices (True) or FFT products (False); default dense up to ``DENSE_MAX`` elements.
+        Steady rolling and ``solver="newton"``: dense matrices (True) or FFT products (False); default
+        dense up to ``DENSE_MAX`` elements.
+    solver : str
+        ``"krylov"`` (matrix-free, default) or ``"newton"`` (the previous dense solver); module docstring.
     """
 
-    def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None):
+    def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None, solver="krylov"):
         self.A, self.B = v.positive("A", A), v.positive("B", B)
         self.G, self.nu = v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True)
         self.mu = v.real("mu", mu, lo=0.0)
+        self.solver = v.choice("solver", solver, SOLVERS)
         self.grid = Grid.from_window(window, dx, dy)
         g = self.grid
         self.hs = HalfSpace(self.G, self.nu, g.dx, g.dy, g.nx, g.ny)
         h = g.hertz_gap(self.A, self.B) if gap is None else v.array("gap", gap, shape=(g.nx, g.ny))
         self.dense = (g.nx * g.ny <= DENSE_MAX) if dense is None else bool(dense)
-        self.norm = NormalSolver(self.hs, h, dense=self.dense)
+        self.norm = NormalSolver(self.hs, h, dense=self.dense,
+                                 method="pcg" if self.solver == "krylov" else "direct")
         self.tang = _Tangential(self.hs, self.dense)
+        X, Y = g.XY
+        # spin lever arms of the rigid slip (module docstring): x a sixth of an element ahead when rolling
+        self._arm_roll = (-Y, X + SPIN_OFFSET * g.dx)
+        self._arm_shift = (-Y, X)
         self.reset()
 
     def reset(self):
@@ -246,33 +296,45 @@ class TransientContact:
         """NORM with a prescribed approach (m) or load (N), skipped when both are unchanged."""
         key = (approach, load)
         if key != self._normal_key:
-            sol = self.norm.solve(approach=approach, load=load, p_start=self.p if self.p.any() else None)
+            with _one_blas_thread():
+                sol = self.norm.solve(approach=approach, load=load, p_start=self.p if self.p.any() else None)
             self.p, self.approach, self._normal_key = sol.p, sol.approach, key
         return self.p
 
     def _rigid(self, gx, gy, gw, shift1, shift2, rolling=True):
-        X, Y = self.grid.XY
         d = self.grid.dx if rolling else 0.0
-        W1 = (gx - Y * gw) * d + shift1
-        W2 = (gy + X * gw) * d + shift2
+        a1, a2 = self._arm_roll if rolling else self._arm_shift
+        W1 = (gx + a1 * gw) * d + shift1
+        W2 = (gy + a2 * gw) * d + shift2
         return np.stack([W1, W2])
 
     def _tangential(self, W, prev, steady):
         """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory."""
         g = self.grid
         idx = np.flatnonzero(self.p.ravel() > 0)
-        M = self.tang.matrix(idx, steady)
         b = W.reshape(2, -1)[:, idx]
         if prev is not None:
             b = b - self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
         tau0 = self.tau.reshape(2, -1)[:, idx]
         stick0 = self.stick.ravel()[idx]
-        try:
-            sol = solve_tang(M, b, self.mu * self.p.ravel()[idx], tau0=tau0, stick0=stick0)
-        except TangentialSolveError:
-            # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
-            # double precision is slower but converges where the warm start did not
-            sol = solve_tang(M, b, self.mu * self.p.ravel()[idx], max_newton=1000, single=False)
+        bound = self.mu * self.p.ravel()[idx]
+        with _one_blas_thread():
+            sol = None
+            if self.solver == "krylov" and not steady:
+                apply, precondition, diag = self.tang.restricted(idx)
+                try:
+                    sol = solve_tang_krylov(apply, b, bound, precondition=precondition, diag=diag,
+                                            tau0=tau0, stick0=stick0)
+                except TangentialSolveError:
+                    sol = None  # the dense Newton below is the fallback
+            if sol is None:
+                M = self.tang.matrix(idx, steady)
+                try:
+                    sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0)
+                except TangentialSolveError:
+                    # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
+                    # double precision is slower but converges where the warm start did not
+                    sol = solve_tang(M, b, bound, max_newton=1000, single=False)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
@@ -320,17 +382,18 @@ class TransientContact:
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
 
-def _solver(A, B, N, G, nu, mu, nx, ny, window, dense):
+def _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver):
     if window is None:
         window = hertz_window(A, B, N, G, nu)
     nx = v.integer("nx", nx, lo=1, hi=4096)
     ny = v.integer("ny", ny, lo=1, hi=4096)
     xmin, xmax, ymin, ymax = window
-    return TransientContact(A, B, G, nu, mu, (xmax - xmin) / nx, (ymax - ymin) / ny, window, dense=dense)
+    return TransientContact(A, B, G, nu, mu, (xmax - xmin) / nx, (ymax - ymin) / ny, window, dense=dense,
+                            solver=solver)
 
 
 def contact_rolling(A, B, N, G, nu, mu, gx=0.0, gy=0.0, gw=0.0, nx=40, ny=40, steady=True, window=None,
-                    *, n_steps=None, dense=None) -> ContactResult:
+                    *, n_steps=None, dense=None, solver="krylov") -> ContactResult:
     """Rolling contact at load N with creepages: steady state, or transient from rest.
 
     Parameters
@@ -354,9 +417,11 @@ def contact_rolling(A, B, N, G, nu, mu, gx=0.0, gy=0.0, gw=0.0, nx=40, ny=40, st
         (default ``2 nx``, two window lengths) with constant creepage; the last step is returned.
     window : tuple, optional
         ``(xmin, xmax, ymin, ymax)``, m; default the Hertz ellipse times ``MARGIN``.
+    dense, solver
+        As :class:`TransientContact`.
     """
     N = v.positive("N", N)
-    s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense)
+    s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver)
     if steady:
         return s.steady(load=N, gx=gx, gy=gy, gw=gw)
     n_steps = 2 * s.grid.nx if n_steps is None else v.integer("n_steps", n_steps, lo=1)
@@ -366,11 +431,11 @@ def contact_rolling(A, B, N, G, nu, mu, gx=0.0, gy=0.0, gw=0.0, nx=40, ny=40, st
 
 
 def contact_shift(A, B, N, G, nu, mu, shift1=0.0, shift2=0.0, nx=40, ny=40, window=None, *,
-                  dense=None) -> ContactResult:
+                  dense=None, solver="krylov") -> ContactResult:
     """Cattaneo-Mindlin shift: load N, then a rigid tangential shift (shift1, shift2) of the wheel, m.
 
     One transient step from rest without rolling; returns the tractions, stick area and forces.
     """
     N = v.positive("N", N)
-    s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense)
+    s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver)
     return s.step(load=N, shift1=shift1, shift2=shift2, rolling=False)

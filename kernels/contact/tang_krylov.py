@@ -1,0 +1,196 @@
+r"""Matrix-free transient TANG: active-set Newton with conjugate-gradient inner solves (no matrix built).
+
+The problem is that of :mod:`kernels.contact.tang` for a transient step, :math:`S = C\tau + b` on the
+m contact elements with Coulomb's law :math:`|\tau_i| \le g_i`, stick :math:`S_i = 0`, slip
+:math:`\tau_i = -g_i S_i/|S_i|`, and the same unknowns and active-set iteration: stick tractions
+:math:`\tau_H`, slip angles :math:`\theta_L` (:math:`\tau_i = g_i(\cos\theta_i, \sin\theta_i)`), equations
+:math:`F_H = S_H = 0`, :math:`F_i = t_i\cdot S_i = 0` on L with :math:`t_i = (-\sin\theta_i, \cos\theta_i)`.
+With the unknowns :math:`z = (\delta\tau_H, g_L\,\delta\theta_L)` the Newton matrix is
+
+.. math::
+    K = Q^T C Q + \mathrm{diag}\big(0_H,\ -d_L\cdot S_L / g_L\big), \qquad
+    Q = \mathrm{blockdiag}(I_2 \text{ on } H,\ t_i \text{ on } L),
+
+symmetric, and positive definite because C is (elastic energy) and :math:`-d_i\cdot S_i = |S_i| > 0`
+when element i slips against its traction (a negative value, met only while the directions are still
+wrong, is replaced by 0, which keeps K positive definite). So each Newton step is solved by conjugate
+gradients (``scipy.sparse.linalg.cg``) with the products :math:`C v` by FFT and a block preconditioner:
+the restricted Strang-circulant inverse of C on the stick elements (Vollebregt, J. Comput. Phys. 257,
+2014) and the diagonal of K on the slip elements. The Newton steps are inexact (forcing term below);
+the residual that decides convergence is always the true one, to the same tolerance as
+:func:`kernels.contact.tang.solve_tang`, whose dense Newton stays as the cross-check and fallback.
+
+The role of Vollebregt's TangCG (CONTACT user guide, solver G = 0) is the same: matrix-free, FFT
+products, nothing assembled or factorised; here the outer iteration is Newton's so that the tolerance
+of the dense solver is reached in a few outer steps.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from ..errors import TangentialSolveError
+from .tang import TangSolution
+
+#: cap of the inner relative tolerance (forcing term) of a Newton step
+ETA_MAX = 1e-2
+#: residual (relative to the slip scale) below which the stick/slip sets are updated before convergence
+EARLY = 1e-4
+#: at most this many such early updates per solve (then Kalker's: converge on each set first)
+EARLY_UPDATES = 10
+
+
+def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondition: Callable | None = None,
+                      diag: tuple[float, float] = (1.0, 1.0), tau0: np.ndarray | None = None,
+                      stick0: np.ndarray | None = None, tol: float = 1e-10, max_newton: int = 200) -> TangSolution:
+    r"""Solve :math:`S = C\tau + b`, :math:`|\tau_i| \le g_i` (module docstring) without a matrix.
+
+    Parameters
+    ----------
+    apply : callable
+        ``apply(t)``: the slip :math:`C t` (2, m) of tractions t (2, m) on the contact elements, m/Pa * Pa.
+        C must be symmetric positive definite (a transient step).
+    b : ndarray (2, m)
+        Slip at zero traction, m.
+    g : ndarray (m,)
+        Traction bound :math:`\mu p`, Pa (> 0).
+    precondition : callable, optional
+        ``precondition(r, stick)``: an approximation of :math:`C_{HH}^{-1}` applied to r (2, m), used on
+        the stick elements (mask ``stick``); default the inverse diagonal.
+    diag : (float, float)
+        :math:`C_{xx}`, :math:`C_{yy}` of an element on itself, m/Pa (the slip-element preconditioner).
+    tau0, stick0 : ndarray, optional
+        Warm start (previous step): tractions (2, m) and stick mask (m,).
+    tol : float
+        Convergence: largest residual below ``tol`` times the slip scale (as ``solve_tang``).
+    max_newton : int
+        Limit on the Newton steps over all active-set passes.
+
+    Returns
+    -------
+    TangSolution
+        ``iterations`` = Newton steps.
+
+    Raises
+    ------
+    TangentialSolveError
+        No convergence within ``max_newton`` Newton steps, or an inner solve that failed.
+    """
+    m = g.size
+    b = np.asarray(b, float).reshape(2, m)
+    if m == 0:
+        return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
+    if tau0 is None:
+        tau = np.zeros((2, m))
+        stick = np.ones(m, bool)
+    else:
+        tau = np.array(tau0, float).reshape(2, m)
+        stick = np.ones(m, bool) if stick0 is None else np.array(stick0, bool)
+    # unloaded elements start in stick, those beyond the bound slip along their traction
+    mag = np.hypot(*tau)
+    stick = (stick | (mag == 0)) & (mag <= g)
+    theta = np.arctan2(tau[1], tau[0])
+    S = apply(tau) + b
+    scale = max(np.abs(b).max(), np.abs(S).max(), 1e-300)
+    cxx, cyy = diag
+    it = 0
+    early_left = EARLY_UPDATES
+    while True:
+        H = np.flatnonzero(stick)
+        L = np.flatnonzero(~stick)
+        nh = H.size
+        c, s = np.cos(theta[L]), np.sin(theta[L])
+        tau[0, L] = g[L] * c
+        tau[1, L] = g[L] * s
+        S = apply(tau) + b
+        F = np.concatenate([S[0, H], S[1, H], c * S[1, L] - s * S[0, L]])
+        fmax = np.abs(F).max()
+        converged = fmax <= tol * scale
+        if converged or (early_left > 0 and fmax <= EARLY * scale):
+            # active-set update (as solve_tang); before convergence only the changes that the
+            # residual cannot undo (margins of the residual's size), the rest once converged
+            margin = 0.0 if converged else fmax
+            mag = np.hypot(*tau)
+            over = stick & (mag > g * (1.0 + 1e-9) + margin / cxx)
+            Sd_all = S[0] * np.cos(theta) + S[1] * np.sin(theta)
+            wrong = (~stick) & (Sd_all > tol * scale + margin)
+            if over.any() or wrong.any():
+                theta[over] = np.arctan2(tau[1, over], tau[0, over])
+                stick[over] = False
+                stick[wrong] = True
+                tau[:, wrong] *= 1.0 - 1e-12  # inside the bound
+                early_left -= not converged
+                if it < max_newton:
+                    continue
+            if converged:
+                break
+        if it >= max_newton:
+            break
+        it += 1
+        DL = -(c * S[0, L] + s * S[1, L]) / g[L]
+        # scaled to O(1) (C ~ 1e-13 m/Pa): MINRES' stopping test is not scale-free
+        K = _newton_matrix(apply, m, H, L, c, s, DL, 1.0 / cxx)
+        P = _preconditioner(precondition, m, H, L, c, s, np.abs(DL), cxx, cyy, stick, cxx)
+        # forcing term: Newton's error is quadratic, so no more accuracy than the residual (relative to
+        # the slip scale) promises, and none beyond what the tolerance needs (Eisenstat & Walker 1996)
+        eta = max(min(ETA_MAX, fmax / scale), min(ETA_MAX, 0.1 * tol * scale / fmax), 1e-14)
+        rhs = -F / cxx
+        z, info = spla.cg(K, rhs, rtol=eta, atol=0.0, maxiter=10 * F.size + 50, M=P)
+        if info != 0 or not np.all(np.isfinite(z)):
+            # K is indefinite where elements slip along their traction (DL < 0) and C does not
+            # outweigh it: the symmetric indefinite solver
+            z, info = spla.minres(K, rhs, rtol=eta, maxiter=10 * F.size + 50, M=P)
+            if info < 0 or not np.all(np.isfinite(z)):
+                raise TangentialSolveError("TANG: the Krylov solve of a Newton step failed")
+        tau[0, H] += z[:nh]
+        tau[1, H] += z[nh:2 * nh]
+        # damp large direction changes: the slip equation is only locally linear in theta
+        theta[L] += np.clip(z[2 * nh:] / g[L], -0.5, 0.5)
+    if it >= max_newton:
+        raise TangentialSolveError(f"TANG did not converge in {max_newton} Newton iterations")
+    S[:, stick] = 0.0
+    return TangSolution(tau, S, stick, it)
+
+
+def _newton_matrix(apply, m, H, L, c, s, DL, f):
+    """f K z = f (Q^T C Q z + diag(0, DL) z) as a LinearOperator (one product with C per call)."""
+    nh, n = H.size, 2 * H.size + L.size
+    dt = np.zeros((2, m))
+
+    def mv(z):
+        dt[0, H] = z[:nh]
+        dt[1, H] = z[nh:2 * nh]
+        zl = z[2 * nh:]
+        dt[0, L] = -s * zl
+        dt[1, L] = c * zl
+        w = apply(dt)
+        return f * np.concatenate([w[0, H], w[1, H], c * w[1, L] - s * w[0, L] + DL * zl])
+
+    return spla.LinearOperator((n, n), matvec=mv, dtype=float)
+
+
+def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, stick, f):
+    """Block preconditioner of f K: ~C_HH^-1 / f on the stick elements, 1 / (f diag K) on the slip ones."""
+    nh, n = H.size, 2 * H.size + L.size
+    dl = 1.0 / (s * s * cxx + c * c * cyy + DL)
+    r2 = np.zeros((2, m))
+
+    def mv(r):
+        out = np.empty(n)
+        if nh:
+            if precondition is None:
+                out[:nh] = r[:nh] / cxx
+                out[nh:2 * nh] = r[nh:2 * nh] / cyy
+            else:
+                r2[0, H] = r[:nh]
+                r2[1, H] = r[nh:2 * nh]
+                zh = precondition(r2, stick)
+                out[:nh] = zh[0, H]
+                out[nh:2 * nh] = zh[1, H]
+        out[2 * nh:] = r[2 * nh:] * dl
+        return out * f
+
+    return spla.LinearOperator((n, n), matvec=mv, dtype=float)

@@ -1,0 +1,146 @@
+"""Reference forces from Vollebregt's CONTACT for ``tests/test_contact_vollebregt.py``.
+
+    python tests/data/make_contact_vollebregt.py /path/to/contact_exe
+
+Needs an executable of Vollebregt's CONTACT (open-source version, https://github.com/eve70a/CONTACT,
+Apache-2.0; measured with revision 2707 of 2025-07-23 compiled with gfortran 12, no MKL, one thread).
+Writes ``contact_vollebregt.json`` next to this file: per case the inputs, and per time step the total
+forces and spin moment summed from the tractions CONTACT writes to its ``.mat`` files (6 significant
+digits per element; CONTACT's iterations stopped at EPS = 1e-6), and the number of stick elements.
+
+Cases (module 3, quasi-identical half-spaces, CHI = 0, DQ = DX, SI units in the JSON):
+
+* ``steady_*``: steady rolling (T = 3), the default contact on 24 x 22 elements of 0.5 mm over
+  x in [-6, 6] mm, y in [-5.5, 5.5] mm, FN = 40 kN (issue 16's table), with and without spin;
+* ``fastsim_case1``: CONTACT's own example ``examples/fastsim.inp``, case 1, read from its input;
+* ``transient_*``: transient rolling from rest in contact-fixed coordinates (T = 2), one case per step,
+  FN or the approach PEN prescribed, CETA per step (a varying CETA is the project's ``shift2 / dx``).
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+G = 207e9 / 2.6
+A, B = 1 / 0.78, 1 / 0.6
+NU, MU, N = 0.3, 0.4, 40e3
+WINDOW = (-6e-3, 6e-3, -5.5e-3, 5.5e-3)
+NX, NY, DX = 24, 22, 0.5e-3
+
+
+def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0):
+    """One CONTACT case (mm, N, rad/mm), flags as in CONTACT's examples; MATFIL = 1 writes tractions."""
+    lines = [" 3 MODULE",
+             f"  {2 if first else 0}0{tang}{1 if fn is not None else 0}00     P-B-T-N-F-S",
+             "  022020     L-D-C-M-Z-E" if first else "  100000     L-D-C-M-Z-E",
+             f" 00{0 if first else 1}01341   X-H-G-I-A-O-W-R"]
+    if first:
+        lines.append("   999  200   30    1   1e-06    MAXGS, MAXIN, MAXNR, MAXOUT, EPS")
+    value = fn if fn is not None else pen * 1e3
+    lines.append(f"  {float(value)!r}  {float(cksi)!r}  {float(ceta)!r}  {float(cphi) * 1e-3!r}   FN/PEN, CKSI, CETA, CPHI")
+    if first:
+        g = G * 1e-6
+        lines += [f"   {MU}  {MU}    FSTAT, FKIN",
+                  f"   0.000  {DX * 1e3}   13888.9     CHI, DQ, VELOC",
+                  f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
+                  "    1      IPOTCN",
+                  f"   {NX} {NY} {WINDOW[0] * 1e3} {WINDOW[2] * 1e3} {DX * 1e3} {DX * 1e3}   MX, MY, XL, YL, DX, DY",
+                  "    1    1      IBASE, IPLAN",
+                  f"  {A * 1e-3!r}  0.0  {B * 1e-3!r}  0.0  0.0  0.0     B(1:6)"]
+    return "\n".join(lines) + "\n"
+
+
+def _forces(mat):
+    """FN, FX, FY (N), MZ (N m) about the grid origin and the stick count from one ``.mat`` file."""
+    lines = open(mat).read().splitlines()
+    for k, line in enumerate(lines):
+        if line.startswith("%   MX    MY"):
+            mx, my, xl, yl, dx, dy = (float(t) for t in lines[k + 1].split()[:6])
+        if line.startswith("%    I    IGS"):
+            cols = line[1:].split()
+            data = np.array([[float(t) for t in r.split()] for r in lines[k + 1:] if r.strip()])
+            break
+    d = {c: data[:, j] for j, c in enumerate(cols)}
+    i = d["I"].astype(int) - 1
+    x = xl + (i % int(mx) + 0.5) * dx
+    y = yl + (i // int(mx) + 0.5) * dy
+    area = dx * dy  # mm^2, tractions N/mm^2
+    return {"F1": float(d["PX"].sum() * area), "F2": float(d["PY"].sum() * area),
+            "F3": float(d["PN"].sum() * area), "Mz": float((x * d["PY"] - y * d["PX"]).sum() * area * 1e-3),
+            "stick": int((d["IGS"] == 1).sum())}
+
+
+def _run(exe, text):
+    with tempfile.TemporaryDirectory() as tmp:
+        with open(os.path.join(tmp, "c.inp"), "w") as f:
+            f.write(text + " 0 MODULE\n")
+        subprocess.run([exe, "2", "c"], cwd=tmp, check=True, capture_output=True, timeout=3600)
+        return [_forces(m) for m in sorted(glob.glob(os.path.join(tmp, "c.[0-9]*.mat")))]
+
+
+def main(exe):
+    cases = {}
+    steady = {"steady_eta-0.001": (0.0, -0.001, 0.0), "steady_eta-0.002": (0.0, -0.002, 0.0),
+              "steady_eta-0.005": (0.0, -0.005, 0.0), "steady_eta-0.002_phi+0.5": (0.0, -0.002, 0.5),
+              "steady_eta-0.002_phi-0.5": (0.0, -0.002, -0.5), "steady_eta-0.002_phi+2": (0.0, -0.002, 2.0),
+              "steady_xi+0.001_phi+1": (0.001, 0.0, 1.0), "steady_xi-0.0005_eta-0.001_phi-1.5": (-0.0005, -0.001, -1.5)}
+    for name, (gx, gy, gw) in steady.items():
+        (res,) = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw))
+        cases[name] = {"kind": "steady", "gx": gx, "gy": gy, "gw": gw, "load": N, "steps": [res]}
+    rng = np.random.default_rng(1)
+    from kernels.contact.hertz import hertz
+    delta = hertz(A, B, N, G, NU).delta
+    transient = {
+        "transient_eta-0.01_from_rest": dict(n=20, gy=[-0.01] * 20, gw=0.0),
+        "transient_eta-0.002_phi+0.5_from_rest": dict(n=30, gy=[-0.002] * 30, gw=0.5),
+        "transient_approach_varying_phi-1": dict(n=40, gy=list(-0.003 + rng.normal(0, 2e-4, 40)), gw=-1.0,
+                                                 approach=[delta * (1 + 0.02 * np.sin(0.7 * k)) for k in range(40)]),
+        "transient_approach_varying_no_spin": dict(n=40, gy=list(-0.002 + rng.normal(0, 2e-4, 40)), gw=0.0,
+                                                   approach=[delta * (1 + 0.02 * np.sin(0.7 * k)) for k in range(40)]),
+    }
+    for name, c in transient.items():
+        app = c.get("approach")
+        text = "".join(_case(k == 0, 2, fn=None if app else N, pen=app[k] if app else None, ceta=c["gy"][k],
+                             cphi=c["gw"]) for k in range(c["n"]))
+        steps = _run(exe, text)
+        assert len(steps) == c["n"], name
+        cases[name] = {"kind": "transient", "gx": 0.0, "gy": [float(g) for g in c["gy"]], "gw": c["gw"],
+                       "load": None if app else N, "approach": [float(a) for a in app] if app else None,
+                       "steps": steps}
+    # CONTACT's own example: examples/fastsim.inp, case 1 (a = 8, b = 4 mm, 44 x 44 over 1.1 x the ellipse)
+    fastsim1 = """ 3 MODULE
+  203100     P-B-T-N-F-S
+  022020     L-D-C-M-Z-E
+ 0001341   H-G-I-A-O-W-R
+    80   200    5    1      1e-6    MAXGS , MAXIN , MAXNR , MAXOUT, EPS
+   82000.     0.000     -0.000625   0.000625        FN, CKSI, CETA, CPHI
+   0.300      0.300                                 FSTAT, FKIN
+   0.000      0.400      30000.                     CHI, DQ, VELOC
+   0.280      0.280      82000.     82000.          POISS 1,2,  GG 1,2
+   -3                                               IPOTCN
+   44   44     8.000      4.000      1.100          MX,MY,AA,BB,SCALE
+"""
+    (res,) = _run(exe, fastsim1)
+    cases["fastsim_case1"] = {"kind": "steady", "a": 8e-3, "b": 4e-3, "load": 82e3, "G": 82e9, "nu": 0.28,
+                              "mu": 0.3, "gx": 0.0, "gy": -6.25e-4, "gw": 0.625, "nx": 44, "ny": 44,
+                              "margin": 1.1, "steps": [res]}
+    out = {"source": "Vollebregt's CONTACT, open-source version, revision 2707 (2025-07-23), "
+                     "github.com/eve70a/CONTACT, gfortran 12 build; forces summed from the .mat tractions",
+           "default_contact": {"A": A, "B": B, "G": G, "nu": NU, "mu": MU, "window": WINDOW, "dx": DX,
+                               "nx": NX, "ny": NY},
+           "cases": cases}
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"wrote {path}: {len(cases)} cases")
+
+
+if __name__ == "__main__":
+    main(os.path.abspath(sys.argv[1]))

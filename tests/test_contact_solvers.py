@@ -1,0 +1,106 @@
+"""The fast CONTACT solvers against the previous ones (issue 16): same forces, same stick areas.
+
+NORM ``method="pcg"`` (affine solution per contact set, PCG) against ``"direct"`` (dense Cholesky every
+solve); TANG ``solver="krylov"`` (matrix-free Newton-CG) against ``"newton"`` (dense float32 Newton,
+kept as the fallback), both solving the same discrete equations to the same residual tolerance, so they
+agree to that tolerance's effect (measured 1e-11 to 5e-11 of mu N). The squeal loop is checked against
+forces stored from the solver before this change.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kernels.contact.contact import TransientContact
+from kernels.contact.halfspace import HalfSpace
+from kernels.contact.hertz import hertz
+from kernels.contact.norm import Grid, NormalSolver
+
+A, B, N, G, NU, MU = 1 / 0.78, 1 / 0.6, 40e3, 207e9 / 2.6, 0.3, 0.4
+WINDOW = (-6e-3, 6e-3, -5.5e-3, 5.5e-3)
+H = hertz(A, B, N, G, NU)
+#: agreement of two converged solvers, of mu N (forces) and of mu N x 6 mm (spin moment)
+SOLVER_TOL = 1e-8
+
+
+@pytest.mark.parametrize("refine", [1, 2])
+def test_norm_pcg_matches_direct_along_a_changing_approach(refine):
+    """Load, then an approach that varies by 3 %: equal contact sets, pressures to 1e-9 p0."""
+    g = Grid.from_window(WINDOW, 0.5e-3 / refine, 0.5e-3 / refine)
+    hs = HalfSpace(G, NU, g.dx, g.dy, g.nx, g.ny)
+    direct = NormalSolver(hs, g.hertz_gap(A, B), method="direct")
+    pcg = NormalSolver(hs, g.hertz_gap(A, B))
+    a, b = direct.solve(load=N), pcg.solve(load=N)
+    for k in range(12):
+        assert np.array_equal(a.contact, b.contact)
+        assert np.abs(a.p - b.p).max() <= 1e-9 * H.p0
+        assert b.approach == pytest.approx(a.approach, rel=1e-12) and b.load == pytest.approx(a.load, rel=1e-9)
+        d = H.delta * (1 + 0.03 * np.sin(0.9 * k))
+        a, b = direct.solve(approach=d, p_start=a.p), pcg.solve(approach=d, p_start=b.p)
+
+
+def test_norm_pcg_complementarity_and_affine_reuse():
+    """p >= 0, gap >= 0, p gap = 0 on 60 x 55; a second approach on the same set reuses the set's solution
+    (no new entry) and is exactly affine in the approach."""
+    g = Grid.from_window(WINDOW, 12e-3 / 60, 11e-3 / 55)
+    hs = HalfSpace(G, NU, g.dx, g.dy, g.nx, g.ny)
+    ns = NormalSolver(hs, g.hertz_gap(A, B))
+    s1 = ns.solve(approach=H.delta)
+    gap = ns.h - s1.approach + ns.displacement(s1.p.ravel())
+    assert s1.p.min() >= 0.0 and gap.min() >= -1e-9 * H.delta
+    assert np.abs(gap[s1.contact.ravel()]).max() <= 1e-9 * H.delta
+    kept = len(ns._sets)
+    s2 = ns.solve(approach=H.delta * (1 + 1e-7), p_start=s1.p)
+    assert np.array_equal(s1.contact, s2.contact) and len(ns._sets) == kept
+    u, w, _, _ = ns._sets[np.flatnonzero(s1.contact.ravel()).tobytes()]
+    np.testing.assert_allclose(s2.p.ravel()[s1.contact.ravel()] - s1.p.ravel()[s1.contact.ravel()],
+                               H.delta * 1e-7 * u, rtol=1e-5)
+
+
+def _pair(**kw):
+    return [TransientContact(A, B, G, NU, MU, 0.5e-3, 0.5e-3, WINDOW, solver=s, **kw) for s in ("krylov", "newton")]
+
+
+@pytest.mark.parametrize("gy, gw", [(-0.002, 0.0), (-0.002, 0.5), (-0.01, 0.0), (-0.0005, -1.0)])
+def test_krylov_tang_matches_newton_in_the_squeal_loop_condition(gy, gw):
+    """60 steps from rest with the approach varying every step (1 %) and a random lateral shift, partial
+    and full slip, with and without spin: forces, moment, stick mask and tractions as the dense Newton."""
+    new, old = _pair()
+    rng = np.random.default_rng(5)
+    for k in range(60):
+        kw = dict(approach=H.delta * (1 + 0.01 * np.sin(0.3 * k)), gy=gy, gw=gw, shift2=rng.normal(0, 1e-7))
+        a, b = new.step(**kw), old.step(**kw)
+        scale = MU * b.F3
+        assert a.F3 == pytest.approx(b.F3, rel=1e-10)
+        assert abs(a.F1 - b.F1) <= SOLVER_TOL * scale and abs(a.F2 - b.F2) <= SOLVER_TOL * scale
+        assert abs(a.Mz - b.Mz) <= SOLVER_TOL * scale * 6e-3
+        assert np.array_equal(a.stick, b.stick)
+        assert np.abs(a.py - b.py).max() <= 1e-7 * MU * H.p0
+
+
+@pytest.mark.slow
+def test_krylov_tang_on_100x100_matches_gmres_newton():
+    """The FFT path of both solvers on a large grid (GMRES Newton there): a few transient steps."""
+    win = (-1.15 * H.a, 1.15 * H.a, -1.15 * H.b, 1.15 * H.b)
+    dx, dy = 2 * 1.15 * H.a / 100, 2 * 1.15 * H.b / 100
+    new, old = (TransientContact(A, B, G, NU, MU, dx, dy, win, solver=s) for s in ("krylov", "newton"))
+    for k in range(3):
+        a, b = new.step(load=N, gy=-0.002), old.step(load=N, gy=-0.002)
+        assert abs(a.F2 - b.F2) <= 1e-6 * MU * N  # GMRES Newton: inner rtol 1e-7
+        assert abs(int(a.stick.sum()) - int(b.stick.sum())) <= 2
+
+
+def test_squeal_loop_forces_unchanged_over_the_first_50_ms_of_case_5():
+    """``simulate(default_case(duration=0.05), model="contact")`` against the forces stored from the solver
+    before issue 16 (commit 815abe4, ``tests/data/contact_case5_50ms.npz``): F2, F3 within 1e-8 of their
+    largest value at every step (measured 1.3e-12, 1.6e-13); F1 is zero by symmetry, its round-off within
+    1e-8 mu N (measured 2.7e-11 mu N)."""
+    from kernels import default_case, simulate
+
+    ref = np.load(Path(__file__).parent / "data" / "contact_case5_50ms.npz")
+    case = default_case(duration=0.05)
+    th = simulate(case, model="contact")
+    for k in ("F2", "F3"):
+        assert np.abs(getattr(th, k) - ref[k]).max() <= 1e-8 * np.abs(ref[k]).max()
+    assert np.abs(th.F1 - ref["F1"]).max() <= 1e-8 * case.mu * case.preload
