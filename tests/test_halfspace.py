@@ -114,10 +114,9 @@ def test_tangential_on_a_subset_equals_the_dense_submatrix():
     for _ in range(2):  # buffers are reused: a second call must give the same
         np.testing.assert_allclose(apply(t).ravel(), C[np.ix_(sub, sub)] @ t.ravel(), rtol=0,
                                    atol=1e-12 * np.abs(C).max() * 40)
-    mask = rng.random(40) < 0.5
     full = np.zeros((2, 63))
-    full[:, idx[mask]] = t[:, mask]
-    np.testing.assert_allclose(precondition(t, mask), hs.precondition_tangential(full.reshape(2, 9, 7)).reshape(2, 63)[:, idx],
+    full[:, idx] = t
+    np.testing.assert_allclose(precondition(t), hs.precondition_tangential(full.reshape(2, 9, 7)).reshape(2, 63)[:, idx],
                                rtol=1e-12, atol=0)
 
 

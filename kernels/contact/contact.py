@@ -175,9 +175,8 @@ class _Tangential:
     def restricted(self, idx: np.ndarray):
         """(apply, precondition, diag) of the transient C on contact elements ``idx`` (flat), by FFT.
 
-        ``apply(t)``: C t for tractions t (2, m); ``precondition(r, mask)``: the tangential Strang
-        inverse of r (2, m) restricted to the elements ``mask``; ``diag``: (C_xx, C_yy) of an element on
-        itself, m/Pa.
+        ``apply(t)``: C t for tractions t (2, m); ``precondition(r)``: the tangential Strang inverse of
+        r (2, m) restricted to the elements; ``diag``: (C_xx, C_yy) of an element on itself, m/Pa.
         """
         hs = self.hs
         apply, precondition = hs.tangential_on(idx)

@@ -229,8 +229,12 @@ class HalfSpace:
         """Inverse of the tangential Strang circulant applied to a field (2, nx, ny) (FFT preconditioner)."""
         ixx, ixy, iyy = self._tangential_circulant_inverse
         R = sfft.rfft2(r, axes=(1, 2), workers=1)
-        Z = np.stack([ixx * R[0] + ixy * R[1], ixy * R[0] + iyy * R[1]])
-        return sfft.irfft2(Z, s=(self.nx, self.ny), axes=(1, 2), workers=1)
+        r0 = R[0].copy()
+        R[0] *= ixx
+        R[0] += ixy * R[1]
+        R[1] *= iyy
+        R[1] += ixy * r0
+        return sfft.irfft2(R, s=(self.nx, self.ny), axes=(1, 2), workers=1)
 
     @cached_property
     def _tangential_fft(self):
@@ -240,9 +244,9 @@ class HalfSpace:
         """Products restricted to the elements ``idx`` (flat ``ix * ny + iy``), by FFT.
 
         Returns ``(apply, precondition)``: ``apply(t)`` is the tangential displacement (2, m) of
-        tractions t (2, m) on those elements; ``precondition(r, mask)`` the Strang-circulant inverse
-        (:meth:`precondition_tangential`) of r (2, m) placed on the elements ``idx[mask]``, read back on
-        all of ``idx``. Buffers are kept between calls (one pair of FFTs per call, no padding copies).
+        tractions t (2, m) on those elements; ``precondition(r)`` the Strang-circulant inverse
+        (:meth:`precondition_tangential`) of r (2, m) on those elements, read back on them. Buffers are
+        kept between calls (one pair of FFTs per call, no padding copies).
         """
         nx, ny = self.nx, self.ny
         ix, iy = np.divmod(np.asarray(idx), ny)
@@ -265,12 +269,9 @@ class HalfSpace:
             Q[1] += kxy * q0
             return sfft.irfft2(Q, s=shape, axes=(1, 2), workers=1).reshape(2, -1)[:, pidx]
 
-        def precondition(r, mask):
-            sub = idx[mask]
-            gflat[:, sub] = r[:, mask]
-            out = self.precondition_tangential(grid).reshape(2, -1)[:, idx]
-            gflat[:, sub] = 0.0
-            return out
+        def precondition(r):
+            gflat[:, idx] = r
+            return self.precondition_tangential(grid).reshape(2, -1)[:, idx]
 
         return apply, precondition
 

@@ -15,8 +15,8 @@ symmetric, and positive definite because C is (elastic energy) and :math:`-d_i\c
 when element i slips against its traction (a negative value, met only while the directions are still
 wrong, is replaced by 0, which keeps K positive definite). So each Newton step is solved by conjugate
 gradients (``scipy.sparse.linalg.cg``) with the products :math:`C v` by FFT and a block preconditioner:
-the restricted Strang-circulant inverse of C on the stick elements (Vollebregt, J. Comput. Phys. 257,
-2014) and the diagonal of K on the slip elements. The Newton steps are inexact (forcing term below);
+the restricted Strang-circulant inverse of C (Vollebregt, J. Comput. Phys. 257, 2014) seen through Q,
+or the diagonal of K in full slip. The Newton steps are inexact (forcing term below);
 the residual that decides convergence is always the true one, to the same tolerance as
 :func:`kernels.contact.tang.solve_tang`, whose dense Newton stays as the cross-check and fallback.
 
@@ -39,6 +39,8 @@ from .tang import TangSolution
 ETA_MAX = 1e-2
 #: residual (relative to the slip scale) below which the stick/slip sets are updated before convergence
 EARLY = 1e-4
+#: a Newton step that leaves more than this fraction of the residual has stalled: sets are updated
+STALL = 0.5
 #: at most this many such early updates per solve (then Kalker's: converge on each set first)
 EARLY_UPDATES = 10
 
@@ -58,8 +60,8 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     g : ndarray (m,)
         Traction bound :math:`\mu p`, Pa (> 0).
     precondition : callable, optional
-        ``precondition(r, stick)``: an approximation of :math:`C_{HH}^{-1}` applied to r (2, m), used on
-        the stick elements (mask ``stick``); default the inverse diagonal.
+        ``precondition(r)``: an approximation of :math:`C^{-1}` applied to r (2, m) (the restricted
+        Strang-circulant inverse); default the inverse diagonal.
     diag : (float, float)
         :math:`C_{xx}`, :math:`C_{yy}` of an element on itself, m/Pa (the slip-element preconditioner).
     tau0, stick0 : ndarray, optional
@@ -98,6 +100,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     cxx, cyy = diag
     it = 0
     early_left = EARLY_UPDATES
+    fprev = np.inf
     while True:
         H = np.flatnonzero(stick)
         L = np.flatnonzero(~stick)
@@ -109,7 +112,11 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
         F = np.concatenate([S[0, H], S[1, H], c * S[1, L] - s * S[0, L]])
         fmax = np.abs(F).max()
         converged = fmax <= tol * scale
-        if converged or (early_left > 0 and fmax <= EARLY * scale):
+        # Newton on a wrong set may not converge (elements slipping along their traction): update the
+        # sets once the residual is small or Newton stalls
+        stalled = fmax > STALL * fprev
+        fprev = fmax
+        if converged or (early_left > 0 and (fmax <= EARLY * scale or stalled)):
             # active-set update (as solve_tang); before convergence only the changes that the
             # residual cannot undo (margins of the residual's size), the rest once converged
             margin = 0.0 if converged else fmax
@@ -123,6 +130,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
                 stick[wrong] = True
                 tau[:, wrong] *= 1.0 - 1e-12  # inside the bound
                 early_left -= not converged
+                fprev = np.inf
                 if it < max_newton:
                     continue
             if converged:
@@ -133,7 +141,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
         DL = -(c * S[0, L] + s * S[1, L]) / g[L]
         # scaled to O(1) (C ~ 1e-13 m/Pa): MINRES' stopping test is not scale-free
         K = _newton_matrix(apply, m, H, L, c, s, DL, 1.0 / cxx)
-        P = _preconditioner(precondition, m, H, L, c, s, np.abs(DL), cxx, cyy, stick, cxx)
+        P = _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, cxx)
         # forcing term: Newton's error is quadratic, so no more accuracy than the residual (relative to
         # the slip scale) promises, and none beyond what the tolerance needs (Eisenstat & Walker 1996)
         eta = max(min(ETA_MAX, fmax / scale), min(ETA_MAX, 0.1 * tol * scale / fmax), 1e-14)
@@ -172,25 +180,29 @@ def _newton_matrix(apply, m, H, L, c, s, DL, f):
     return spla.LinearOperator((n, n), matvec=mv, dtype=float)
 
 
-def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, stick, f):
-    """Block preconditioner of f K: ~C_HH^-1 / f on the stick elements, 1 / (f diag K) on the slip ones."""
+def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, f):
+    r"""Preconditioner of f K (SPD): the Strang inverse :math:`P^{-1} \approx C^{-1}` seen through Q.
+
+    :math:`D^{1/2} Q^T P^{-1} Q D^{1/2}` with :math:`D = 1` on the stick elements and
+    :math:`t^TC_0t / (t^TC_0t + DL)` on the slip ones (their own flexibility :math:`t^TC_0t` against
+    the direction term DL of K); without stick elements (full slip, K dominated by its diagonal) or
+    without ``precondition``, the inverse diagonal of K.
+    """
     nh, n = H.size, 2 * H.size + L.size
-    dl = 1.0 / (s * s * cxx + c * c * cyy + DL)
+    t0 = s * s * cxx + c * c * cyy
+    if nh == 0 or precondition is None:
+        inv = np.concatenate([np.full(nh, 1.0 / cxx), np.full(nh, 1.0 / cyy), 1.0 / (t0 + np.abs(DL))]) * f
+        return spla.LinearOperator((n, n), matvec=lambda r: r * inv, dtype=float)
+    dh = np.sqrt(t0 / (t0 + np.abs(DL)))
     r2 = np.zeros((2, m))
 
     def mv(r):
-        out = np.empty(n)
-        if nh:
-            if precondition is None:
-                out[:nh] = r[:nh] / cxx
-                out[nh:2 * nh] = r[nh:2 * nh] / cyy
-            else:
-                r2[0, H] = r[:nh]
-                r2[1, H] = r[nh:2 * nh]
-                zh = precondition(r2, stick)
-                out[:nh] = zh[0, H]
-                out[nh:2 * nh] = zh[1, H]
-        out[2 * nh:] = r[2 * nh:] * dl
-        return out * f
+        r2[0, H] = r[:nh]
+        r2[1, H] = r[nh:2 * nh]
+        rl = r[2 * nh:] * dh
+        r2[0, L] = -s * rl
+        r2[1, L] = c * rl
+        z = precondition(r2)
+        return f * np.concatenate([z[0, H], z[1, H], (c * z[1, L] - s * z[0, L]) * dh])
 
     return spla.LinearOperator((n, n), matvec=mv, dtype=float)
