@@ -1,69 +1,169 @@
-"""Benchmark CONTACT (kernels.contact.contact): per-step transient NORM+TANG and one friction curve.
+"""Benchmark CONTACT (kernels.contact.contact): CPU time per transient step, new solver against the previous.
 
-Run: ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/bench_contact.py``
-Prints a small table (figure, value, machine, threads).
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/bench_contact.py [--quick]
+        [--vollebregt /path/to/contact_exe]
+
+Issue 16's default contact (A = 1/0.78, B = 1/0.6 1/m, N = 40 kN, G = E/2.6, nu = 0.3, mu = 0.4) on the
+window x in [-6, 6] mm, y in [-5.5, 5.5] mm. CPU time is ``time.process_time`` per step; the solvers
+(``solver="krylov"``, the default, and ``"newton"``, the previous one) run alternately in the same
+process, each from a fresh solver, and the minimum over the repeats is printed.
+
+* issue 16's table condition: 200 steps of transient rolling from rest at eta = -0.01 on 24 x 22
+  elements, the load unchanged (NORM skipped) or the approach changing every step (1 %, as the squeal
+  loop's ``_Contact.step``) with a random lateral shift (1e-7 m);
+* the same with the approach changing on 48 x 44 and 100 x 100 elements (fewer steps, steps 2 to n+1
+  from rest), and at eta = -0.002 (partial slip, a large stick area); the TANG part of a step is
+  printed separately (issue 16's goal: a 100 x 100 TANG step below 1 s).
+
+``--vollebregt`` also times Vollebregt's CONTACT (an executable of github.com/eve70a/CONTACT) on the
+"from rest" sequence with the approach changing, from its child-process CPU time.
 """
 
 from __future__ import annotations
 
+import argparse
+import glob
 import os
 import platform
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 
 import numpy as np
 
-from kernels.contact.contact import TransientContact, hertz_window
+from kernels.contact.contact import TransientContact
 from kernels.contact.global_friction import _cached as _friction_curve_cached, friction_curve_from_contact
 from kernels.contact.hertz import hertz
 
-A, B, N, G, NU, MU = 1 / (2 * 0.39), 1 / (2 * 0.30), 50e3, 207e9 / 2.6, 0.3, 0.4
-V, DX = 50 / 3.6, 0.5e-3
+A, B, N, G, NU, MU = 1 / 0.78, 1 / 0.6, 40e3, 207e9 / 2.6, 0.3, 0.4
+WINDOW = (-6e-3, 6e-3, -5.5e-3, 5.5e-3)
+H = hertz(A, B, N, G, NU)
+#: issue 16's table, ms per step at 24 x 22 (its machine: 2 cores, 1 thread)
+ISSUE = {"CONTACT TangCG": 5.6, "CONTACT ConvexGS": 4.6, "load unchanged": 5.5, "approach changing": 14.4}
 
 
-def _steps(s, n, vary_load):
+def _solver(nx, ny, solver):
+    return TransientContact(A, B, G, NU, MU, 12e-3 / nx, 11e-3 / ny, WINDOW, solver=solver)
+
+
+def _inputs(n, gy, vary):
     rng = np.random.default_rng(0)
-    h = hertz(A, B, N, G, NU)
-    s.step(load=N, gy=-0.01)
-    t = []
-    for k in range(n):
-        kw = dict(approach=h.delta * (1 + 0.01 * np.sin(0.3 * k))) if vary_load else dict(load=N)
-        t0 = time.perf_counter()
-        s.step(gy=-0.01, shift2=rng.normal(0, 1e-7), **kw)
-        t.append(time.perf_counter() - t0)
-    return 1e3 * np.median(t)
+    return [dict(gy=gy, shift2=rng.normal(0, 1e-7) if vary else 0.0,
+                 approach=H.delta * (1 + 0.01 * np.sin(0.3 * k)) if vary else None,
+                 load=None if vary else N) for k in range(n)]
+
+
+def _time_steps(s, inputs):
+    """(ms per step, ms of TANG per step) over ``inputs``, CPU time."""
+    tang = [0.0]
+    inner = s._tangential
+
+    def timed(*a, **k):
+        t0 = time.process_time()
+        out = inner(*a, **k)
+        tang[0] += time.process_time() - t0
+        return out
+
+    s._tangential = timed
+    t0 = time.process_time()
+    for kw in inputs:
+        s.step(**kw)
+    total = time.process_time() - t0
+    return 1e3 * total / len(inputs), 1e3 * tang[0] / len(inputs)
+
+
+def from_rest(nx, ny, gy, vary, n_new, n_old, repeats):
+    """Steps 2..n+1 of rolling from rest (the first, at the load, untimed): min over repeats, alternated.
+
+    Returns {solver: (ms per step, TANG ms per step)}.
+    """
+    best = {}
+    for _ in range(repeats):
+        for solver, n in (("krylov", n_new), ("newton", n_old)):
+            if n == 0:
+                continue
+            s = _solver(nx, ny, solver)
+            s.step(gy=gy, load=N)
+            r = _time_steps(s, _inputs(n, gy, vary))
+            best[solver] = min(best.get(solver, (np.inf, np.inf)), r)
+    return best
+
+
+def vollebregt(exe, repeats, convexgs):
+    """CPU ms per step of Vollebregt's CONTACT on the 200-step sequence with the approach changing.
+
+    As issue 16's table: EPS = 1e-5, NORM solved every step; each step starts from the previous
+    solution (I = 3); no traction files, little output.
+    """
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "data"))
+    from make_contact_vollebregt import _case
+
+    kw = dict(eps=1e-5, convexgs=convexgs, matfil=0, output=1, warm=True)
+    inputs = _inputs(199, -0.01, True)
+    text = _case(True, 2, fn=N, ceta=-0.01, **kw) + "".join(
+        _case(False, 2, pen=i["approach"], ceta=-0.01 + i["shift2"] / 0.5e-3, **kw) for i in inputs)
+    best = np.inf
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            with open(os.path.join(tmp, "b.inp"), "w") as f:
+                f.write(text + " 0 MODULE\n")
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([exe, "2", "b"], cwd=tmp, check=True, capture_output=True)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            with open(os.path.join(tmp, "b.out")) as f:
+                assert f.read().count(" Case ") >= 200
+        cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+        best = min(best, 1e3 * cpu / 200)
+    return best
 
 
 def main():
-    rows = []
-    win = hertz_window(A, B, N, G, NU)
-    s = TransientContact(A, B, G, NU, MU, DX, DX, win)
-    g = s.grid
-    rows.append((f"step, default contact {g.nx}x{g.ny} dense, constant load (NORM reused)",
-                 f"{_steps(s, 200, False):.2f} ms"))
-    s = TransientContact(A, B, G, NU, MU, DX, DX, win)
-    rows.append((f"step, default contact {g.nx}x{g.ny} dense, approach varies every step",
-                 f"{_steps(s, 200, True):.2f} ms"))
-    h = hertz(A, B, N, G, NU)
-    dx, dy = 2 * 1.15 * h.a / 100, 2 * 1.15 * h.b / 100
-    s = TransientContact(A, B, G, NU, MU, dx, dy, win, dense=False)
-    t0 = time.perf_counter()
-    s.solve_normal(load=N)
-    rows.append(("NORM, 100x100 FFT products + CG, prescribed load", f"{1e3 * (time.perf_counter() - t0):.0f} ms"))
-    rows.append(("step, 100x100 FFT products (GMRES), constant load", f"{_steps(s, 2, False):.0f} ms"))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, no 100 x 100 previous solver")
+    ap.add_argument("--vollebregt", help="path to an executable of Vollebregt's CONTACT")
+    args = ap.parse_args()
+    rep = 1 if args.quick else 3
+    rows, tang_rows = [], []
+    t_start = time.time()
+    for vary, label in ((False, "load unchanged"), (True, "approach changing")):
+        b = from_rest(24, 22, -0.01, vary, 199, 199, rep)
+        rows.append((f"24x22, eta -0.01, 200 steps, {label}", b["krylov"][0], b["newton"][0], ISSUE[label]))
+        if vary:
+            tang_rows.append(("24x22, eta -0.01: TANG part of a step", b["krylov"][1], b["newton"][1]))
+    if args.vollebregt:
+        for convexgs, name in ((False, "TangCG"), (True, "ConvexGS")):
+            rows.append((f"  Vollebregt's CONTACT here, {name}, EPS 1e-5", vollebregt(args.vollebregt, rep, convexgs),
+                         np.nan, ISSUE[f"CONTACT {name}"]))
+    grids = ((24, 22, 199, 199, rep), (48, 44, 40, 4, rep), (100, 100, 4, 0 if args.quick else 2, 1))
+    for nx, ny, n_new, n_old, r in grids:
+        for gy in (-0.01, -0.002):
+            if nx == 24 and gy == -0.01:
+                continue  # the row above
+            b = from_rest(nx, ny, gy, True, n_new, n_old, r)
+            old = b.get("newton", (np.nan, np.nan))
+            rows.append((f"{nx}x{ny}, eta {gy:g}, {n_new + 1} steps, approach changing", b["krylov"][0], old[0],
+                         np.nan))
+            tang_rows.append((f"{nx}x{ny}, eta {gy:g}: TANG part of a step", b["krylov"][1], old[1]))
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["CURVE_SQUEAL_CACHE"] = tmp
         _friction_curve_cached.cache_clear()
-        t0 = time.perf_counter()
-        friction_curve_from_contact(MU, A, B, N, G, NU, V)
-        rows.append(("friction curve (48 steady states, dx = 0.5 mm), uncached", f"{time.perf_counter() - t0:.2f} s"))
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus"
+        t0 = time.process_time()
+        friction_curve_from_contact(MU, 1 / 0.78, 1 / 0.6, 50e3, G, NU, 50 / 3.6)
+        curve_s = time.process_time() - t0
+    w = max(len(r[0]) for r in rows + tang_rows)
+    print(f"{'CPU ms per step':<{w}}  {'new':>9}  {'previous':>9}  {'speed-up':>8}  {'issue':>6}  {'new/issue':>9}")
+    for name, new, old, issue in rows:
+        print(f"{name:<{w}}  {new:9.2f}  {old:9.2f}  {old / new:8.2f}  {issue:6.1f}  {new / issue:9.2f}")
+    for name, new, old in tang_rows:
+        print(f"{name:<{w}}  {new:9.2f}  {old:9.2f}  {old / new:8.2f}")
+    print(f"friction curve (48 steady states, default contact at 50 kN, dx = 0.5 mm), uncached: {curve_s:.2f} s CPU")
     threads = os.environ.get("OPENBLAS_NUM_THREADS", os.environ.get("OMP_NUM_THREADS", "default"))
-    w = max(len(r[0]) for r in rows)
-    print(f"{'figure':<{w}}  {'value':>10}")
-    for name, val in rows:
-        print(f"{name:<{w}}  {val:>10}")
-    print(f"machine: {machine}; BLAS threads: {threads}")
+    load = os.getloadavg()
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, load average "
+          f"{load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; BLAS threads {threads} (the solver caps BLAS at 1); "
+          f"FFT workers 1; wall {time.time() - t_start:.0f} s")
 
 
 if __name__ == "__main__":

@@ -104,3 +104,30 @@ def test_squeal_loop_forces_unchanged_over_the_first_50_ms_of_case_5():
     for k in ("F2", "F3"):
         assert np.abs(getattr(th, k) - ref[k]).max() <= 1e-8 * np.abs(ref[k]).max()
     assert np.abs(th.F1 - ref["F1"]).max() <= 1e-8 * case.mu * case.preload
+
+
+def test_krylov_tang_matches_newton_in_case_5_stick_slip():
+    """Case 5's stick-slip limit cycle (from a state recorded before step 9000 of the 0.5 s run, then the
+    recorded approach and lateral shift of 200 steps, 1/3 of them with stick): both solvers from the
+    same state give the same forces (1e-8 mu N) and the same stick areas at every step."""
+    from kernels import default_case
+    from kernels.contact.contact import hertz_window
+
+    rec = np.load(Path(__file__).parent / "data" / "contact_case5_stickslip.npz")
+    c = default_case()
+    g, m = c.geometry, c.material
+    state = {"p": rec["p"], "tau": rec["tau"], "stick": rec["stick"], "approach": float(rec["state_approach"]),
+             "normal_key": (float(rec["state_approach"]), None)}
+    pair = []
+    for solver in ("krylov", "newton"):
+        s = TransientContact(g.A, g.B, m.G, m.nu, c.mu, c.dx, c.dx, hertz_window(g.A, g.B, c.preload, m.G, m.nu),
+                             solver=solver)
+        s.restore(state)
+        pair.append(s)
+    sticky = 0
+    for d, x2 in zip(rec["approach"], rec["shift2"]):
+        a, b = (s.step(approach=float(d), gx=c.gx, gy=c.gy, gw=c.gw, shift2=float(x2)) for s in pair)
+        assert abs(a.F2 - b.F2) <= SOLVER_TOL * c.mu * b.F3 and a.F3 == pytest.approx(b.F3, rel=1e-10)
+        assert np.array_equal(a.stick, b.stick)
+        sticky += bool(b.stick.any())
+    assert sticky >= 50  # the stretch is stick-slip, not full slip

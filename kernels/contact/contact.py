@@ -29,7 +29,12 @@ towards the leading edge, as in Vollebregt's CONTACT (user guide, rigid shift in
 ``facphi = 1/6`` in its sources). With the lever arm at the centre (the code before issue 16) the spin
 cases were up to 5.7 % off CONTACT in the lateral force; with it, steady and transient rolling agree
 with CONTACT to CONTACT's output accuracy, about 1e-6 of :math:`\mu N`
-(``tests/test_contact_vollebregt.py``). Without spin nothing changes.
+(``tests/test_contact_vollebregt.py``). Without spin nothing changes. It is CONTACT's convention, an
+O(dx) choice, not a more accurate discretisation: both placements converge to the same limit, at first
+order (default contact, eta = -0.002, steady Fy/(mu N) at dx = 0.5 / 0.25 mm: phi = +0.5 1/m centre
+0.2815 / 0.2719, offset 0.2704 / 0.2663, both extrapolating to 0.2623; phi = -0.5 1/m centre 0.8576 /
+0.8569, offset 0.8636 / 0.8599, both to 0.8562), so the offset is kept to make the project's referee
+agree with Vollebregt's.
 
 Solvers (``solver=``): ``"krylov"`` (default) solves NORM by the per-contact-set affine solution of
 :class:`kernels.contact.norm.NormalSolver` (``method="pcg"``) and the transient TANG matrix-free by
@@ -42,6 +47,7 @@ problem, solved once per case) uses ``solve_tang`` in both. BLAS runs on one thr
 from __future__ import annotations
 
 import copy
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +66,8 @@ MARGIN = 1.15
 SOLVERS = ("krylov", "newton")
 #: spin lever-arm offset towards the leading edge, in elements (CONTACT's facphi)
 SPIN_OFFSET = 1.0 / 6.0
+#: contact sets whose restricted FFT operators are kept (the set changes back and forth in stick-slip)
+_SETS_KEPT = 8
 
 _blas = None
 
@@ -145,6 +153,7 @@ class _Tangential:
         self.dense = dense
         self.n = hs.nx * hs.ny
         self._key = None
+        self._restricted = OrderedDict()
 
     def _block(self, ix, iy, shift):
         """Dense (2m, 2m) matrix C(x_a - x_b + shift dx); zero columns whose source leaves the grid."""
@@ -178,9 +187,17 @@ class _Tangential:
         ``apply(t)``: C t for tractions t (2, m); ``precondition(r)``: the tangential Strang inverse of
         r (2, m) restricted to the elements; ``diag``: (C_xx, C_yy) of an element on itself, m/Pa.
         """
-        hs = self.hs
-        apply, precondition = hs.tangential_on(idx)
-        return apply, precondition, (hs.xx.K[hs.nx - 1, hs.ny - 1], hs.yy.K[hs.nx - 1, hs.ny - 1])
+        key = idx.tobytes()
+        hit = self._restricted.get(key)
+        if hit is None:
+            hs = self.hs
+            hit = hs.tangential_on(idx) + ((hs.xx.K[hs.nx - 1, hs.ny - 1], hs.yy.K[hs.nx - 1, hs.ny - 1]),)
+            self._restricted[key] = hit
+            if len(self._restricted) > _SETS_KEPT:
+                self._restricted.popitem(last=False)
+        else:
+            self._restricted.move_to_end(key)
+        return hit
 
     def _operator(self, idx, steady):
         n, shape = self.n, (2, self.hs.nx, self.hs.ny)

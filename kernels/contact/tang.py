@@ -22,6 +22,9 @@ Newton-Raphson on the unknowns :math:`(\tau_H, \theta_L)`, slip tractions
 solve, stick elements with :math:`|\tau_i| > g_i` move to L and slip elements whose slip points along
 their traction (:math:`S_i \cdot d_i > 0`) move to H. Dense LU for small grids, GMRES with the
 operator (FFT products) for large ones.
+
+This dense solver does steady rolling (a non-symmetric M) and is the fallback and cross-check of the
+matrix-free transient solver :func:`kernels.contact.tang_krylov.solve_tang_krylov` (issue 16).
 """
 
 from __future__ import annotations

@@ -12,13 +12,18 @@ With the unknowns :math:`z = (\delta\tau_H, g_L\,\delta\theta_L)` the Newton mat
     Q = \mathrm{blockdiag}(I_2 \text{ on } H,\ t_i \text{ on } L),
 
 symmetric, and positive definite because C is (elastic energy) and :math:`-d_i\cdot S_i = |S_i| > 0`
-when element i slips against its traction (a negative value, met only while the directions are still
-wrong, is replaced by 0, which keeps K positive definite). So each Newton step is solved by conjugate
-gradients (``scipy.sparse.linalg.cg``) with the products :math:`C v` by FFT and a block preconditioner:
-the restricted Strang-circulant inverse of C (Vollebregt, J. Comput. Phys. 257, 2014) seen through Q,
-or the diagonal of K in full slip. The Newton steps are inexact (forcing term below);
+when element i slips against its traction (a negative value, met while the sets or directions are
+still wrong, can make K indefinite: then the step is solved by MINRES). So each Newton step is solved by
+conjugate gradients (``scipy.sparse.linalg.cg``) with the products :math:`C v` by FFT and a
+preconditioner: the restricted Strang-circulant inverse of C (Vollebregt, J. Comput. Phys. 257, 2014)
+seen through Q, or the diagonal of K in full slip. The Newton steps are inexact (forcing term below);
 the residual that decides convergence is always the true one, to the same tolerance as
 :func:`kernels.contact.tang.solve_tang`, whose dense Newton stays as the cross-check and fallback.
+
+The stick/slip sets are updated as in ``solve_tang`` once Newton has converged on them, and earlier,
+for the elements whose violation exceeds the current residual, when the residual is below ``EARLY`` of
+the slip scale or a Newton step stalls (an element slipping along its traction can keep Newton on a
+wrong set from converging); at most ``EARLY_UPDATES`` such updates per solve, then Kalker's order.
 
 The role of Vollebregt's TangCG (CONTACT user guide, solver G = 0) is the same: matrix-free, FFT
 products, nothing assembled or factorised; here the outer iteration is Newton's so that the tolerance
@@ -143,7 +148,8 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
         K = _newton_matrix(apply, m, H, L, c, s, DL, 1.0 / cxx)
         P = _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, cxx)
         # forcing term: Newton's error is quadratic, so no more accuracy than the residual (relative to
-        # the slip scale) promises, and none beyond what the tolerance needs (Eisenstat & Walker 1996)
+        # the slip scale) promises, and none beyond what the tolerance needs (in the spirit of
+        # Eisenstat & Walker, SIAM J. Sci. Comput. 17, 1996)
         eta = max(min(ETA_MAX, fmax / scale), min(ETA_MAX, 0.1 * tol * scale / fmax), 1e-14)
         rhs = -F / cxx
         z, info = spla.cg(K, rhs, rtol=eta, atol=0.0, maxiter=10 * F.size + 50, M=P)

@@ -35,14 +35,24 @@ WINDOW = (-6e-3, 6e-3, -5.5e-3, 5.5e-3)
 NX, NY, DX = 24, 22, 0.5e-3
 
 
-def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0):
-    """One CONTACT case (mm, N, rad/mm), flags as in CONTACT's examples; MATFIL = 1 writes tractions."""
+def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1e-6, convexgs=False,
+          matfil=1, output=3, warm=False):
+    """One CONTACT case (SI in, CONTACT's mm, N, rad/mm out), flags as in CONTACT's examples.
+
+    MATFIL = 1 writes the tractions to a ``.mat`` file; ``convexgs``: solver ConvexGS (G = 2, CONTACT's
+    default relaxation 0.9 / 1.0) instead of the default TangCG for transient rolling; ``warm``: a step
+    after the first starts from the previous solution (I = 3) instead of a rough estimate (I = 0).
+    """
+    gdigit = (2 if convexgs else 0) if first else 1
+    idigit = 3 if warm and not first else 0
     lines = [" 3 MODULE",
              f"  {2 if first else 0}0{tang}{1 if fn is not None else 0}00     P-B-T-N-F-S",
              "  022020     L-D-C-M-Z-E" if first else "  100000     L-D-C-M-Z-E",
-             f" 00{0 if first else 1}01341   X-H-G-I-A-O-W-R"]
+             f" 00{gdigit}{idigit}{matfil}{output}41   X-H-G-I-A-O-W-R"]
     if first:
-        lines.append("   999  200   30    1   1e-06    MAXGS, MAXIN, MAXNR, MAXOUT, EPS")
+        lines.append(f"   999  200   30    1   {eps:g}    MAXGS, MAXIN, MAXNR, MAXOUT, EPS")
+        if convexgs:
+            lines.append("   0.9  1.0  0  0.5    OMEGAH, OMEGAS, INISLP, OMGSLP")
     value = fn if fn is not None else pen * 1e3
     lines.append(f"  {float(value)!r}  {float(cksi)!r}  {float(ceta)!r}  {float(cphi) * 1e-3!r}   FN/PEN, CKSI, CETA, CPHI")
     if first:
