@@ -61,6 +61,44 @@ class TangSolution:
     iterations: int
 
 
+def warm_start(g: np.ndarray, tau0: np.ndarray | None, stick0: np.ndarray | None):
+    """Start of the active-set iteration: (tau (2, m), stick (m,), theta (m,)) from a previous step.
+
+    Unloaded elements start in stick, those beyond the bound slip along their traction.
+    """
+    m = g.size
+    if tau0 is None:
+        tau = np.zeros((2, m))
+        stick = np.ones(m, bool)
+    else:
+        tau = np.array(tau0, float).reshape(2, m)
+        stick = np.ones(m, bool) if stick0 is None else np.array(stick0, bool)
+    mag = np.hypot(*tau)
+    stick = (stick | (mag == 0)) & (mag <= g)
+    return tau, stick, np.arctan2(tau[1], tau[0])
+
+
+def set_violations(tau, theta, S, stick, g, slip_tol, traction_margin=0.0):
+    r"""Elements in the wrong set: (over, wrong) masks.
+
+    ``over``: stick elements whose traction exceeds the bound g (relative 1e-9, plus
+    ``traction_margin``, Pa); ``wrong``: slip elements whose slip points along their traction
+    direction :math:`(\cos\theta, \sin\theta)` by more than ``slip_tol`` (m).
+    """
+    mag = np.hypot(*tau)
+    over = stick & (mag > g * (1.0 + 1e-9) + traction_margin)
+    Sd_all = S[0] * np.cos(theta) + S[1] * np.sin(theta)
+    return over, (~stick) & (Sd_all > slip_tol)
+
+
+def update_sets(tau, theta, stick, over, wrong):
+    """Move ``over`` to slip along their traction and ``wrong`` to stick (just inside the bound), in place."""
+    theta[over] = np.arctan2(tau[1, over], tau[0, over])
+    stick[over] = False
+    stick[wrong] = True
+    tau[:, wrong] *= 1.0 - 1e-12
+
+
 def _newton_step_dense(M32, H, L, g, c, s, Sd, R):
     """Newton correction of (tau_H, theta_L) from the dense Jacobian (one gather, float32 LU)."""
     m = M32.shape[0] // 2
@@ -116,17 +154,7 @@ def solve_tang(M: np.ndarray | Callable, b: np.ndarray, g: np.ndarray, *, tau0: 
     M32 = (M.astype(np.float32) if single else M) if dense else None
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
-    if tau0 is None:
-        tau = np.zeros((2, m))
-        stick = np.ones(m, bool)
-    else:
-        tau = np.array(tau0, float).reshape(2, m)
-        stick = np.ones(m, bool) if stick0 is None else np.array(stick0, bool)
-    # start: stick elements beyond the bound slip in the direction of their traction
-    # unloaded elements start in stick, those beyond the bound slip along their traction
-    mag = np.hypot(*tau)
-    stick = (stick | (mag == 0)) & (mag <= g)
-    theta = np.arctan2(tau[1], tau[0])
+    tau, stick, theta = warm_start(g, tau0, stick0)
     S = (mv(tau.ravel())).reshape(2, m) + b
     scale = max(np.abs(b).max(), np.abs(S).max(), 1e-300)
     it = 0
@@ -171,16 +199,10 @@ def solve_tang(M: np.ndarray | Callable, b: np.ndarray, g: np.ndarray, *, tau0: 
             dth = dz[2 * nh:]
             theta[L] += np.clip(dth, -0.5, 0.5)
         # active-set update
-        mag = np.hypot(*tau)
-        over = stick & (mag > g * (1.0 + 1e-9))
-        Sd_all = S[0] * np.cos(theta) + S[1] * np.sin(theta)
-        wrong = (~stick) & (Sd_all > tol * scale)
+        over, wrong = set_violations(tau, theta, S, stick, g, tol * scale)
         if not (over.any() or wrong.any()) or it >= max_newton:
             break
-        theta[over] = np.arctan2(tau[1, over], tau[0, over])
-        stick[over] = False
-        stick[wrong] = True
-        tau[:, wrong] *= 1.0 - 1e-12  # inside the bound
+        update_sets(tau, theta, stick, over, wrong)
     if it >= max_newton:
         raise TangentialSolveError(f"TANG did not converge in {max_newton} Newton iterations")
     S[:, stick] = 0.0

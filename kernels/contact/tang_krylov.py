@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from ..errors import TangentialSolveError
-from .tang import TangSolution
+from .tang import TangSolution, set_violations, update_sets, warm_start
 
 #: cap of the inner relative tolerance (forcing term) of a Newton step
 ETA_MAX = 1e-2
@@ -90,16 +90,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     b = np.asarray(b, float).reshape(2, m)
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
-    if tau0 is None:
-        tau = np.zeros((2, m))
-        stick = np.ones(m, bool)
-    else:
-        tau = np.array(tau0, float).reshape(2, m)
-        stick = np.ones(m, bool) if stick0 is None else np.array(stick0, bool)
-    # unloaded elements start in stick, those beyond the bound slip along their traction
-    mag = np.hypot(*tau)
-    stick = (stick | (mag == 0)) & (mag <= g)
-    theta = np.arctan2(tau[1], tau[0])
+    tau, stick, theta = warm_start(g, tau0, stick0)
     S = apply(tau) + b
     scale = max(np.abs(b).max(), np.abs(S).max(), 1e-300)
     cxx, cyy = diag
@@ -125,15 +116,9 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
             # active-set update (as solve_tang); before convergence only the changes that the
             # residual cannot undo (margins of the residual's size), the rest once converged
             margin = 0.0 if converged else fmax
-            mag = np.hypot(*tau)
-            over = stick & (mag > g * (1.0 + 1e-9) + margin / cxx)
-            Sd_all = S[0] * np.cos(theta) + S[1] * np.sin(theta)
-            wrong = (~stick) & (Sd_all > tol * scale + margin)
+            over, wrong = set_violations(tau, theta, S, stick, g, tol * scale + margin, margin / cxx)
             if over.any() or wrong.any():
-                theta[over] = np.arctan2(tau[1, over], tau[0, over])
-                stick[over] = False
-                stick[wrong] = True
-                tau[:, wrong] *= 1.0 - 1e-12  # inside the bound
+                update_sets(tau, theta, stick, over, wrong)
                 early_left -= not converged
                 fprev = np.inf
                 if it < max_newton:
