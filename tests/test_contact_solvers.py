@@ -131,3 +131,18 @@ def test_krylov_tang_matches_newton_in_case_5_stick_slip():
         assert np.array_equal(a.stick, b.stick)
         sticky += bool(b.stick.any())
     assert sticky >= 50  # the stretch is stick-slip, not full slip
+
+
+def test_cattaneo_mindlin_shift_same_with_both_solvers():
+    """The shift problem of tests/test_contact.py (one transient step without rolling) and the transient
+    build-up from rest: forces within 1e-8 mu N, equal stick areas."""
+    from kernels.contact.contact import contact_shift
+
+    Ac = 1.0
+    kw = dict(A=Ac, B=Ac, N=50e3, G=G, nu=0.0, mu=0.3, shift1=2e-6, nx=40, ny=40)
+    a, b = contact_shift(**kw, solver="krylov"), contact_shift(**kw, solver="newton")
+    assert abs(a.F1 - b.F1) <= SOLVER_TOL * 0.3 * b.F3 and np.array_equal(a.stick, b.stick)
+    new, old = _pair()
+    for _ in range(40):
+        a, b = new.step(load=N, gy=-2e-3), old.step(load=N, gy=-2e-3)
+        assert abs(a.F2 - b.F2) <= SOLVER_TOL * MU * N and np.array_equal(a.stick, b.stick)
