@@ -91,8 +91,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
     tau, stick, theta = warm_start(g, tau0, stick0)
-    S = apply(tau) + b
-    scale = max(np.abs(b).max(), np.abs(S).max(), 1e-300)
+    scale = None
     cxx, cyy = diag
     it = 0
     early_left = EARLY_UPDATES
@@ -105,6 +104,9 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
         tau[0, L] = g[L] * c
         tau[1, L] = g[L] * s
         S = apply(tau) + b
+        if scale is None:
+            # the slip scale of the start (as solve_tang, there before the slip tractions follow the bound)
+            scale = max(np.abs(b).max(), np.abs(S).max(), 1e-300)
         F = np.concatenate([S[0, H], S[1, H], c * S[1, L] - s * S[0, L]])
         fmax = np.abs(F).max()
         converged = fmax <= tol * scale
