@@ -159,14 +159,24 @@ def spoint_step(c: SpointConstants, curve, F_prev, x_prev, h) -> tuple[np.ndarra
     -------
     F (3,) N, x (2,) m, s (2,) m/s, Newton iterations.
     """
-    F = np.array(F_prev, dtype=float)
-    scale = max(c.N0, 1.0)
-    r, J, x, s_vec = _residual(c, curve, F, F_prev, x_prev, h)
+    return newton(lambda F: _residual(c, curve, F, F_prev, x_prev, h), F_prev, c.N0, "SPOINT")
+
+
+def newton(residual, F_start, N0: float, name: str):
+    """Newton-Raphson on (F1, F2, F3) with the backtracking line search of :func:`spoint_step`, for any
+    point model whose ``residual(F)`` returns (r N, dr/dF, x m, s m/s): SPOINT, SPOINT-T.
+
+    Returns F (3,) N, x (2,) m, s (2,) m/s and the Newton iterations; raises ``ContactSolveError`` (naming
+    the model ``name``) on a singular Jacobian or no convergence in ``NEWTON_MAX_ITER`` iterations.
+    """
+    F = np.array(F_start, dtype=float)
+    scale = max(N0, 1.0)
+    r, J, x, s_vec = residual(F)
     for it in range(1, NEWTON_MAX_ITER + 1):
         try:
             step = np.linalg.solve(J, -r)
         except np.linalg.LinAlgError as exc:
-            raise ContactSolveError(f"SPOINT Jacobian singular: {exc}") from exc
+            raise ContactSolveError(f"{name} Jacobian singular: {exc}") from exc
         if np.max(np.abs(step)) <= NEWTON_RTOL * scale:
             return F, x, s_vec, it
         norm0 = float(np.sqrt(r @ r))
@@ -174,11 +184,11 @@ def spoint_step(c: SpointConstants, curve, F_prev, x_prev, h) -> tuple[np.ndarra
         for _ in range(LINE_SEARCH_HALVINGS + 1):
             Fn = F + lam * step
             Fn[2] = max(Fn[2], 0.0)  # the normal force cannot pull
-            trial = _residual(c, curve, Fn, F_prev, x_prev, h)
+            trial = residual(Fn)
             if float(np.sqrt(trial[0] @ trial[0])) < (1.0 - SUFFICIENT_DECREASE * lam) * norm0:
                 break
             lam *= 0.5
         F = Fn
         r, J, x, s_vec = trial
-    raise ContactSolveError(f"SPOINT Newton iteration did not converge in {NEWTON_MAX_ITER} iterations "
+    raise ContactSolveError(f"{name} Newton iteration did not converge in {NEWTON_MAX_ITER} iterations "
                             f"(last correction {np.max(np.abs(step)):.3g} N)")

@@ -33,10 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate as v
-from ..errors import ContactSolveError
 from .friction import hermite_eval
-from .spoint import (LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS, SUFFICIENT_DECREASE,
-                     steady_creep_force)
+from .spoint import S_EPS, newton, steady_creep_force
 
 @dataclass(frozen=True, eq=False)
 class SpointTCalibration:
@@ -251,29 +249,7 @@ def step(c: SpointTConstants, F_prev, x_prev, h):
     F (3,) N, x (2,) m, s (2,) m/s slip velocity of the wheel relative to the rail, Newton iterations.
     """
     coef = step_coefficients(c, F_prev)
-    F = np.array(F_prev, dtype=float)
-    scale = max(c.N0, 1.0)
-    r, J, x, s_vec = _residual(c, F, F_prev, x_prev, h, coef)
-    for it in range(1, NEWTON_MAX_ITER + 1):
-        try:
-            dF = np.linalg.solve(J, -r)
-        except np.linalg.LinAlgError as exc:
-            raise ContactSolveError(f"SPOINT-T Jacobian singular: {exc}") from exc
-        if np.max(np.abs(dF)) <= NEWTON_RTOL * scale:
-            return F, x, s_vec, it
-        norm0 = float(np.sqrt(r @ r))
-        lam = 1.0
-        for _ in range(LINE_SEARCH_HALVINGS + 1):
-            Fn = F + lam * dF
-            Fn[2] = max(Fn[2], 0.0)
-            trial = _residual(c, Fn, F_prev, x_prev, h, coef)
-            if float(np.sqrt(trial[0] @ trial[0])) < (1.0 - SUFFICIENT_DECREASE * lam) * norm0:
-                break
-            lam *= 0.5
-        F = Fn
-        r, J, x, s_vec = trial
-    raise ContactSolveError(f"SPOINT-T Newton iteration did not converge in {NEWTON_MAX_ITER} iterations "
-                            f"(last correction {np.max(np.abs(dF)):.3g} N)")
+    return newton(lambda F: _residual(c, F, F_prev, x_prev, h, coef), F_prev, c.N0, "SPOINT-T")
 
 
 __all__ = ["SpointTCalibration", "SpointTConstants", "check_calibration", "constants", "step",
