@@ -75,7 +75,7 @@ CONTACT_MODELS = {m.name: m for m in (
     ContactModel("spoint", "single-point contact, Hertz normal + CONTACT-derived global friction curve",
                  "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True, False),
     ContactModel("spoint-t", "SPOINT with tangential dynamics calibrated from CONTACT's transfer function",
-                 "kernels.squeal.steppers:SpointTStepper", None, True, False),
+                 "kernels.squeal.steppers:SpointTStepper", "kernels.batch.spoint_t:run_batch", True, False),
     ContactModel("fastsim", "Kalker's FASTSIM on the Hertz ellipse, transient (with memory)",
                  "kernels.squeal.steppers:FastsimStepper", "kernels.batch.fastsim:run_batch"),
     ContactModel("fastsim-steady", "Kalker's steady FASTSIM called every step (no memory)",
