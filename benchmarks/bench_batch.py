@@ -1,8 +1,8 @@
 """Throughput of the Taichi batch kernels against the machine's limit.
 
-    python benchmarks/bench_batch.py [--model spoint|fastsim] [--cases 2000] [--duration 0.5] [--threads 2]
-                                     [--rail wfe] [--repeats 3] [--reference-cases 1]
-                                     [--scaling 100 1000] [--modes 0 8 16 31]
+    python benchmarks/bench_batch.py [--model spoint|spoint-t|fastsim] [--baseline spoint] [--cases 2000]
+                                     [--duration 0.5] [--threads 2] [--rail wfe] [--repeats 3]
+                                     [--reference-cases 1] [--scaling 100 1000] [--modes 0 8 16 31]
 
 Prints, for the batch kernel of ``--model`` on the default dynamics (mu x gy grid, 4 friction
 coefficients, so 4 CONTACT-derived friction curves):
@@ -13,7 +13,10 @@ coefficients, so 4 CONTACT-derived friction curves):
 * case-steps per second (wall and per CPU-second, ``time.process_time`` of all threads) of the batch
   kernel, min of ``--repeats`` (the pre-issue-20 kernels were 4.7x (SPOINT) and 3.35x (FASTSIM) slower in
   CPU time, measured alternated in the same run before they were removed: README);
-* the load average (the machine may be shared) and the speed-up over the numpy reference.
+* the load average (the machine may be shared) and the speed-up over the numpy reference;
+* with ``--baseline MODEL``: that model's batch kernel on the same cases, timed alternately with the
+  kernel in the same process (repeat by repeat), and the ratio of their CPU times (min of the repeats, and
+  per repeat): e.g. ``--model spoint-t --baseline spoint``, the cost of SPOINT-T's calibrated step.
 
 The kernels are timed through their runners (``run_batch``: packing + kernel + reading), the same path
 ``simulate_batch`` takes; compilation is outside the timing (offline cache).
@@ -42,6 +45,12 @@ FLOPS_PER_CHANNEL = 18
 #: directions 8, D 8, residual 7, |r|^2 and the line-search test 9, Jacobian 24, solve 28, step length 1;
 #: sqrt and division counted as 1; selections, compares and integer bookkeeping not counted)
 FLOPS_PER_SPOINT_PASS = 129
+#: SPOINT-T's pass (kernels.batch.spoint_t.step): SPOINT's plus the load term of the slip, e3 = T3 - F3' and
+#: beta f_t' e3 in both directions 5, and the Jacobian's extra column d s_t / d F3 in J02 and J12 4
+FLOPS_PER_SPOINT_T_PASS = FLOPS_PER_SPOINT_PASS + 9
+#: SPOINT-T's per-step constants (outside the Newton passes): f' = F'/F3' 2, utilisation 6, two table
+#: look-ups with stored slopes 5, a = K/dt 1, beta f' 2, d s_1/d F3 1, d s_2/d F3 2; the full-slip utilisation 5
+FLOPS_PER_SPOINT_T_STEP = 24
 #: flops per element of a transient FASTSIM step (kernels.batch.fastsim._march): bound shape 2, travel 1,
 #: rigid slip 4, trial traction 6, bound 1, |p*| 4, projection 3, u = L p 2, force sums 2 (per-row
 #: terms not counted)
@@ -101,25 +110,28 @@ def run_probe(threads, repeats):
     return flops / wall / 1e9, flops / cpu / 1e9
 
 
-def spoint_passes(cases, dyn):
-    """Mean residual evaluations per step of the numpy reference (= kernel passes per lane) on ``cases``."""
+def spoint_passes(cases, dyn, model="spoint"):
+    """Mean residual evaluations per step of the numpy reference (= kernel passes per lane) on ``cases``
+    (``model``: ``"spoint"`` or ``"spoint-t"``)."""
     import kernels.contact.spoint as sp
+    import kernels.contact.spoint_t as spt
 
+    mod = sp if model == "spoint" else spt
     count = {"res": 0}
-    original = sp._residual
+    original = mod._residual
 
     def counted(*args):
         count["res"] += 1
         return original(*args)
 
-    sp._residual = counted
+    mod._residual = counted
     try:
         steps = 0
         for c in cases:
-            simulate(c, "spoint", dynamics=dyn)
+            simulate(c, model, dynamics=dyn)
             steps += c.n_steps
     finally:
-        sp._residual = original
+        mod._residual = original
     return count["res"] / steps
 
 
@@ -146,12 +158,14 @@ def flops_per_step(model, cases, dyn, reference_cases):
 
     terms = len(channels(dyn.total))
     rec = FLOPS_PER_CHANNEL * terms
-    if model == "spoint":
+    if model in ("spoint", "spoint-t"):
         sample = [c.replace(duration=min(c.duration, 0.1)) for c in cases[:: max(1, len(cases) // 4)][:4]]
-        passes = spoint_passes(sample, dyn) if reference_cases else 2.7
-        return (rec + FLOPS_PER_SPOINT_PASS * passes,
+        passes = spoint_passes(sample, dyn, model) if reference_cases else 2.7
+        per_pass, per_step = ((FLOPS_PER_SPOINT_PASS, 0) if model == "spoint" else
+                              (FLOPS_PER_SPOINT_T_PASS, FLOPS_PER_SPOINT_T_STEP))
+        return (rec + per_pass * passes + per_step,
                 f"{terms} recursion channels x {FLOPS_PER_CHANNEL} + {passes:.2f} residual evaluations x "
-                f"{FLOPS_PER_SPOINT_PASS}"
+                f"{per_pass}" + (f" + {per_step} per step" if per_step else "")
                 + (" (numpy reference, 4 cases x 0.1 s)" if reference_cases else " (assumed)"))
     full, computed, rows = fastsim_elements(cases[0])
     return (rec + FLOPS_PER_FASTSIM_ELEMENT * computed + FLOPS_PER_FASTSIM_TOTAL * rows,
@@ -168,7 +182,10 @@ def time_runner(runner, cases, dyns, frs, threads):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model", default="spoint", choices=("spoint", "fastsim"))
+    batch_models = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
+    ap.add_argument("--model", default="spoint", choices=batch_models)
+    ap.add_argument("--baseline", default=None, choices=batch_models,
+                    help="also time this model's kernel on the same cases, alternated, and print the CPU ratio")
     ap.add_argument("--cases", type=int, default=2000)
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--threads", type=int, default=os.cpu_count())
@@ -186,7 +203,11 @@ def main():
     dyn = case_dynamics(cases[0])
     curves = {mu: friction_curve_for(default_case(mu=mu)) for mu in sorted({c.mu for c in cases})}
     dyns = [dyn] * len(cases)
-    frs = [curves[c.mu] if CONTACT_MODELS[args.model].friction_curve else None for c in cases]
+
+    def frictions(model):
+        return [curves[c.mu] if CONTACT_MODELS[model].friction_curve else None for c in cases]
+
+    frs = frictions(args.model)
     steps = sum(c.n_steps for c in cases)
     ensure_taichi(args.threads)
     print(f"machine: {platform.processor() or platform.machine()} ({_cpu_name()}), {os.cpu_count()} cores; "
@@ -201,13 +222,17 @@ def main():
     print(f"flops per case-step: {flops:.0f} ({how})")
 
     runners = {"kernel": load(CONTACT_MODELS[args.model].batch)}
-    for r in runners.values():  # compile (or load from the offline cache) outside the timing
-        r(cases[:2], dyns[:2], frs[:2], 1000, [], args.threads)
+    runner_frs = {"kernel": frs}
+    if args.baseline:
+        runners[args.baseline] = load(CONTACT_MODELS[args.baseline].batch)
+        runner_frs[args.baseline] = frictions(args.baseline)
+    for name, r in runners.items():  # compile (or load from the offline cache) outside the timing
+        r(cases[:2], dyns[:2], runner_frs[name][:2], 1000, [], args.threads)
     times = {name: [] for name in runners}
     runs = {}
     for _ in range(args.repeats):
         for name, r in runners.items():
-            cpu, wall, runs[name] = time_runner(r, cases, dyns, frs, args.threads)
+            cpu, wall, runs[name] = time_runner(r, cases, dyns, runner_frs[name], args.threads)
             times[name].append((cpu, wall))
     best = {}
     for name, t in times.items():
@@ -219,6 +244,11 @@ def main():
                 if name == "kernel" else "")
         print(f"{name:8s}: wall {wall:7.2f} s  cpu {cpu:7.2f} s  {rate / 1e6:6.2f} M case-steps/s "
               f"({rate_cpu / 1e6:.2f} M per CPU-second){frac}; failed {int((runs[name].status != 1).sum())}")
+    if args.baseline:
+        pairs = [k[0] / b[0] for k, b in zip(times["kernel"], times[args.baseline])]
+        print(f"CPU time {args.model} / {args.baseline}: {best['kernel'][0] / best[args.baseline][0]:.3f} "
+              f"(min of {args.repeats} alternated repeats; per repeat {' '.join(f'{p:.3f}' for p in pairs)}); "
+              f"wall {best['kernel'][1] / best[args.baseline][1]:.3f}")
     print(f"load average after: {_load()}")
 
     for n in sorted(set(args.scaling)):
