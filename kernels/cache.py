@@ -20,6 +20,7 @@ import ast
 import functools
 import hashlib
 import importlib.util
+import io
 import inspect
 import json
 import os
@@ -139,11 +140,17 @@ def npz_cached(kind: str, key, build: Callable[[], dict], code: Callable) -> dic
                           stacklevel=2)
     with threadpool_limits(1):
         data = build()
+    buf = io.BytesIO()
+    np.savez(buf, __key__=np.asarray(text), __sha256__=np.asarray(content_hash(data)), **data)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez(tmp, __key__=np.asarray(text), __sha256__=np.asarray(content_hash(data)), **data)
+        tmp.write_bytes(buf.getvalue())
         os.replace(tmp, path)
     except OSError:
         pass
-    return data
+    # what a later load returns: the same values *and memory layout* (a fresh array may be a strided view,
+    # and numpy's reductions over another layout round differently), so cold and warm caches agree bitwise
+    buf.seek(0)
+    with np.load(buf) as f:
+        return {k: f[k] for k in f.files if k not in ("__key__", "__sha256__")}

@@ -79,3 +79,41 @@ def test_cold_and_warm_cache_are_bitwise_equal_across_blas_threads(tmp_path, mon
     assert cold_2 == cold_1 == warm
     if two < 2:
         pytest.skip("BLAS runs on one thread here: the 2-thread side of the comparison was not exercised")
+
+
+def test_a_fresh_entry_is_returned_as_a_later_load_returns_it(tmp_path, monkeypatch):
+    """Same values and the same memory layout: a freshly fitted Green's function's residues were a strided
+    view, the loaded ones contiguous, and numpy rounds a reduction over another layout differently."""
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))
+    base = np.arange(24.0).reshape(2, 3, 4) * (1 + 1e-3j)
+
+    def build():
+        return {"R": base.transpose(2, 0, 1)}  # a view with strides of another order
+
+    cold = cache.npz_cached("layout", 1, build, build)["R"]
+    warm = cache.npz_cached("layout", 1, build, build)["R"]
+    assert np.array_equal(cold, warm) and cold.strides == warm.strides and cold.flags.c_contiguous
+
+
+@pytest.mark.slow
+def test_a_case_gives_bitwise_the_same_forces_from_a_cold_and_a_warm_cache(tmp_path, monkeypatch):
+    """Measured before fresh entries came back as loaded ones: a SPOINT batch case on the beam rail differed
+    by 7.3e-12 N in F2 (and the numpy reference by 5.6e-17 m/s in s2) between a cold and a warm cache."""
+    from kernels import simulate, simulate_batch
+    from kernels.contact import global_friction
+    from kernels.dynamics import case as dyn, rail_beam
+
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))
+    case = default_case(mu=0.3, gy=-0.03, rail_model="beam", duration=0.3)
+
+    def run():
+        for lru in (dyn._case_dynamics, rail_beam._moving_exponential, global_friction._cached):
+            lru.cache_clear()
+        return (simulate_batch([case], "spoint", tail=200, n_window=500)["F2_tail"],
+                simulate(case, "spoint").s2)
+
+    try:
+        cold, warm = run(), run()
+    finally:
+        dyn._case_dynamics.cache_clear()
+    assert np.array_equal(cold[0], warm[0]) and np.array_equal(cold[1], warm[1])
