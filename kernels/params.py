@@ -20,6 +20,10 @@ from . import _validate as v
 from . import registry
 
 KMH = 1.0 / 3.6  # m/s per km/h
+#: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
+DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
+#: how a case's run ends (kernels.squeal.state)
+RUN_UNTIL = ("decided", "duration")
 
 #: contact models of the time-domain squeal model (:data:`kernels.registry.CONTACT_MODELS`)
 MODELS = tuple(registry.CONTACT_MODELS)
@@ -138,7 +142,13 @@ class Case:
     mu : float
         Coulomb friction coefficient, -. Seed case 5: 0.4.
     duration : float
-        Simulated time, s (assumption: 0.5 s).
+        The cap of the simulated time, s: a case runs until its state is decided (decaying, limit cycle,
+        irregular; :mod:`kernels.squeal.state`) and then for its analysis window, at most ``duration``
+        (default 3 s: every case of the shipped specs decides within it; the paper's fixed 0.5 s reports the
+        growth phase of slowly growing cases).
+    run_until : str
+        ``"decided"`` (default): stop once the state is decided and the analysis window after it is done;
+        ``"duration"``: run the whole ``duration`` and classify at the end (the paper's fixed-time protocol).
     model : str
         Contact model, one of ``MODELS``.
     contact_offset : float
@@ -155,10 +165,13 @@ class Case:
         (Timoshenko beams on a pad: fast, the cross-check).
     tangential_stiffness_factor : float
         SPOINT: tangential contact stiffness / normal contact stiffness (seed: 1.2, after [12]).
-    seed_force : float
-        Lateral contact-force perturbation added in the first step only, N: the static start is an exact
-        equilibrium, and an unstable equilibrium needs a seed to leave it (assumption: 100 N, 0.5 % of
-        the default creep force; 0 for none).
+    seed_impulse : float
+        Lateral impulse added to the contact force in the first step, N s (the force ``seed_impulse / dt``
+        for one step): the static start is an exact equilibrium, and an unstable equilibrium needs a seed to
+        leave it. An impulse, not a force, so that the start of the growth does not move with the step
+        (a force for one step is an impulse proportional to dt: halving dx started it 6 dB lower).
+        Default 3.6e-3 N s = 100 N for the default step of 36 us (0.5 % of the default creep force); 0 for
+        none.
     material : Material
         Wheel and rail material (identical bodies).
     geometry : ContactGeometry
@@ -172,14 +185,15 @@ class Case:
     gy: float = _field(-0.01, "1", "lateral creepage")
     gw: float = _field(0.0, "1/m", "spin creepage")
     mu: float = _field(0.4, "1", "Coulomb friction coefficient")
-    duration: float = _field(0.5, "s", "simulated time")
+    duration: float = _field(3.0, "s", "cap of the simulated time")
+    run_until: str = _field("decided", "1", "how a run ends: once its state is decided, or at its duration")
     model: str = _field("spoint", "1", "contact model")
     contact_offset: float = _field(0.0, "m", "lateral contact position on the tread from the rolling circle")
     rail_contact_offset: float = _field(0.0, "m", "lateral contact position on the rail head from its centre "
                                         "line, positive towards the gauge side")
     rail_model: str = _field("wfe", "1", "rail model")
     tangential_stiffness_factor: float = _field(1.2, "1", "SPOINT tangential over normal contact stiffness")
-    seed_force: float = _field(100.0, "N", "initial lateral force perturbation")
+    seed_impulse: float = _field(DEFAULT_SEED_IMPULSE, "N s", "initial lateral impulse on the contact")
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
 
@@ -198,6 +212,7 @@ class Case:
         # s: a minute of curving at 50 km/h is 830 m of curve; the step count has its own cap in sweeps
         v.real("Case.duration", self.duration, lo=0.0, lo_open=True, hi=60.0)
         v.choice("Case.model", self.model, MODELS)
+        v.choice("Case.run_until", self.run_until, RUN_UNTIL)
         # the tread of the default wheel profile (kernels.dynamics.wheel_profile.WheelProfile().tread)
         v.real("Case.contact_offset", self.contact_offset, lo=-0.065, hi=0.035)
         # half the head width of the default rail section (kernels.dynamics.rail_section.RailSection().head_width)
@@ -205,8 +220,9 @@ class Case:
         v.choice("Case.rail_model", self.rail_model, RAIL_MODELS)
         v.real("Case.tangential_stiffness_factor", self.tangential_stiffness_factor, lo=0.0, lo_open=True,
                hi=10.0)
-        # a perturbation, not a load: at most the preload
-        v.real("Case.seed_force", self.seed_force, lo=-float(self.preload), hi=float(self.preload))
+        # a perturbation, not a load: its one-step force at most the preload
+        v.real("Case.seed_impulse", self.seed_impulse, lo=-float(self.preload) * self.dx / self.speed,
+               hi=float(self.preload) * self.dx / self.speed)
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
@@ -220,6 +236,11 @@ class Case:
     def dt(self) -> float:
         """Time step dt = dx / V, s."""
         return self.dx / self.speed
+
+    @property
+    def seed_force(self) -> float:
+        """The seed's force in the first step, ``seed_impulse / dt``, N."""
+        return self.seed_impulse / self.dt
 
     @property
     def n_steps(self) -> int:

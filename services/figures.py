@@ -47,7 +47,7 @@ PANEL_PARAMETERS = ("speed", "preload", "contact_offset", "model")
 _IDENTITY = ("case", "case_key")
 #: numerical settings of a case, not matched when pairing models (CONTACT may run with its own); pairs
 #: that differ in duration or step (hence analysis window) are shown but not compared
-MODEL_SETTINGS = ("dx", "duration", "tangential_stiffness_factor", "seed_force")
+MODEL_SETTINGS = ("dx", "duration", "run_until", "tangential_stiffness_factor", "seed_impulse")
 #: cells are annotated with their values up to this many cells per panel
 _ANNOTATE_MAX_CELLS = 64
 #: drawing order of models on one axes: the first is drawn first (below), SPOINT last (on top)
@@ -66,7 +66,7 @@ DISPLAY = {
     "dx": ("Δx", "mm", 1e3),
     "duration": ("duration", "s", 1.0),
     "tangential_stiffness_factor": ("K_t/K_n", "", 1.0),
-    "seed_force": ("seed force", "N", 1.0),
+    "seed_impulse": ("seed impulse", "mN s", 1e3),
 }
 #: axis titles of the map axes
 _AXIS = {"mu": "friction coefficient μ", "gy": "lateral creepage γ2", "speed": "speed V (km/h)"}

@@ -838,7 +838,7 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
     their values. The caller holds the writer lock.
     """
     import zarr  # noqa: PLC0415
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    from kernels.squeal.metrics import METRIC_ATTRS, METRICS  # noqa: PLC0415
     ds = open_dataset(url, storage_options, load=False)
     missing = [m for m in METRICS if m not in ds.variables]
     missing_2d = [m for m in MODE_ARRAYS if m not in ds.variables]
@@ -852,7 +852,8 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
             units, long_name = METRICS[name]
             arr = group.create_array(name, shape=(n,), chunks=(max(min(chunk, n), 1),), dtype="float64",
                                      fill_value=np.nan, compressors=_codecs(), dimension_names=("case",),
-                                     attributes={"units": units, "long_name": long_name, **stamp})
+                                     attributes={"units": units, "long_name": long_name,
+                                                 **METRIC_ATTRS.get(name, {}), **stamp})
             del arr  # the fill value (NaN) is every case's value until a case is computed
         if missing_2d:
             modes = _wheel_modes()
@@ -1183,7 +1184,7 @@ def _case_block(cases, spec, start: int):
     """A Dataset of pending entries for ``cases``, numbered from ``start``."""
     import dask.array as da  # noqa: PLC0415
     import xarray as xr  # noqa: PLC0415
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    from kernels.squeal.metrics import METRIC_ATTRS, METRICS  # noqa: PLC0415
     from kernels.params import case_key, case_record, parameter_attrs  # noqa: PLC0415
     n = len(cases)
     attrs = parameter_attrs()
@@ -1196,7 +1197,7 @@ def _case_block(cases, spec, start: int):
         arr = np.array(vals, dtype=object) if isinstance(vals[0], str) else np.array(vals, float)
         units, long_name = attrs[name]
         coords[name] = ("case", arr, {"units": units, "long_name": long_name})
-    data = {name: ("case", np.full(n, np.nan), {"units": u, "long_name": ln})
+    data = {name: ("case", np.full(n, np.nan), {"units": u, "long_name": ln, **METRIC_ATTRS.get(name, {})})
             for name, (u, ln) in METRICS.items()}
     data["status"] = ("case", np.zeros(n, np.int8), dict(STATUS_ATTRS))
     data["reason"] = ("case", np.array([""] * n, dtype=object), _attrs("reason"))

@@ -34,7 +34,7 @@ Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
     duration = 0.2                         # optional, else [run] duration
 
     [run]
-    duration = 0.5                         # simulated time of every case, s
+    duration = 3.0                         # cap of every case's simulated time, s (it stops once decided)
     tail = 0                               # F2/F3 samples kept at the end of every case
     chunk = 64                             # cases per store chunk (and per Taichi batch)
     max_cases = 100000                     # refuse larger sweeps (raise it to run one on purpose)

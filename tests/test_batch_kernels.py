@@ -157,8 +157,8 @@ def test_fastsim_failure_at_the_reference_step():
     """A kick that grows the contact beyond its grid fails at the step the numpy reference fails at;
     the other case of the batch is as alone."""
     # the largest seed a case allows (its preload) on a strongly coupled wheel mode
-    kicked = default_case(duration=0.01, seed_force=50e3, model="fastsim")
-    calm = default_case(duration=0.01, model="fastsim", seed_force=99.0)
+    kicked = default_case(duration=0.01, seed_impulse=50e3 * 3.6e-5, model="fastsim")
+    calm = default_case(duration=0.01, model="fastsim", seed_impulse=99.0 * 3.6e-5)
     strong, weak = one_mode_dynamics(kicked, 3.0), one_mode_dynamics(calm, 0.3)
 
     def dyn(c):

@@ -117,7 +117,7 @@ def test_contact_opening_equals_reference():
     """A 50 kN lateral kick on a strongly coupled wheel mode opens the contact (measured: 5 open steps, 2
     openings; an open contact releases its tractions, so the next step's table is read at xi = 0): the
     same openings, the same forces to 1e-9 as the numpy reference."""
-    c = default_case(duration=0.05, seed_force=50e3)
+    c = default_case(duration=0.05, seed_impulse=50e3 * 3.6e-5)
     dyn = one_mode_dynamics(c, -3.0, phi2=3.0)
     ref = simulate(c, "spoint-t", dynamics=dyn)
     out = simulate_batch([c], "spoint-t", dynamics=dyn, histories=[0])

@@ -81,7 +81,7 @@ def test_caps_have_an_explicit_override():
     (dict(mu=0.0), "Case.mu = 0.0 is not allowed: must be > 0"),
     (dict(duration=1e6), "Case.duration = 1000000.0 is not allowed"),
     (dict(dx=0.05), "Case.dx = 0.05 is not allowed"),
-    (dict(seed_force=6e4), "Case.seed_force = 60000.0 is not allowed"),
+    (dict(seed_impulse=6e4 * 3.6e-5), "Case.seed_impulse = 2.16 is not allowed"),
 ])
 def test_case_refuses_strings_and_unphysical_values(kw, fragment):
     with pytest.raises(ValueError) as info:

@@ -197,7 +197,7 @@ def test_transfer_function_within_1_5_db_at_full_reversal(stored, cal):
 def test_squeal_loop_starts_in_equilibrium_and_dissipates(cal):
     """No seed force, rigid bodies: the steady state is kept exactly; with the waveguide rail and the seed,
     friction power F . s <= 0 at every step (F = -mu(s) F3 s/|s| by construction)."""
-    c = CASE.replace(duration=0.01, seed_force=0.0)
+    c = CASE.replace(duration=0.01, seed_impulse=0.0)
     th = simulate(c, "spoint-t", dynamics=Dynamics.rigid(c.dt))
     st = spt.constants(c, cal, np.zeros((2, 2))).F_static
     np.testing.assert_allclose(th.F2, st[1], rtol=1e-12)

@@ -21,8 +21,15 @@ Layouts (packed by the functions below and the models' packers):
 * the recursion state, the complex :math:`s_c` of every channel and lane, lives in the kernel's local
   memory for the whole run (``(2 c + (re, im)) * LANES + l``): it never makes a round trip through
   global memory;
-* ``tail[case, k, :]`` = (F1, F2, F3, s1, s2, full_slip, open) of the last steps; ``hist[h, k, :]`` =
+* ``tail[case, k % n_tail, :]`` = (F1, F2, F3, s1, s2, full_slip, open), a ring buffer over the run whose
+  last ``n_tail`` steps are read back (:meth:`KernelOutputs.result`); ``hist[h, k, :]`` =
   (F1, F2, F3, s1, s2) over the whole run for the cases with ``hist_index >= 0``;
+* the state (:mod:`kernels.squeal.state`, the numpy loop's :class:`~kernels.squeal.state.StateMonitor`
+  step for step): per lane the envelope sums over windows of ``env_steps[case]`` steps, each window's
+  ln rms and frequency written to ``env_a[case, j]``, ``env_w[case, j]``, the last ``STATE_WINDOWS``
+  levels kept in local memory for the decision (:func:`decide_lane`); once decided (or at the cap) a lane
+  runs its ``n_window`` analysis steps and stops (``stop[case]``, ``k_decided[case]``, ``state[case]``),
+  and the block's time loop ends when its last lane stops;
 * the wheel's modal velocities and powers (:mod:`kernels.squeal.wheel_power`; static flag ``sound``): the
   wheel's modes are the first ``n_wheel[group]`` channels (one per mode, :func:`pack_sound`), with
   ``snd[group, SOUND_COLUMNS * c + ...]`` = (a, b_2, b_3) (re, im each) so that the modal velocity is
@@ -40,6 +47,8 @@ the lane (its case is reported failed at this step).
 """
 
 import taichi as ti
+
+from ..squeal import state as st
 
 TERM_COLUMNS = 8
 #: columns per wheel channel of ``snd``: a (re, im), b_2 (re, im), b_3 (re, im)
@@ -137,6 +146,65 @@ def window_sound(q: ti.template(), snd: ti.template(), vel: ti.template(), b: ti
     return ti.Matrix.rows([u2, u3])
 
 
+@ti.func
+def _fit_ring(ring: ti.template(), W: ti.template(), K: ti.template(), l, j, n):
+    """Least-squares line through the lane's last ``n`` levels (windows j-n+1 .. j, ring of ``K`` per lane):
+    (slope per window, rms residual), :func:`kernels.squeal.state.fit_line`."""
+    jb = 0.5 * ti.cast(n - 1, ti.f64)
+    sxx = ti.cast(n * (n * n - 1), ti.f64) / 12.0
+    am = 0.0
+    for i in range(n):
+        am += ring[((j - n + 1 + i) % K) * W + l]
+    am = am / ti.cast(n, ti.f64)
+    b = 0.0
+    for i in range(n):
+        b += (ti.cast(i, ti.f64) - jb) * ring[((j - n + 1 + i) % K) * W + l]
+    b = b / sxx
+    r2 = 0.0
+    for i in range(n):
+        res = ring[((j - n + 1 + i) % K) * W + l] - am - b * (ti.cast(i, ti.f64) - jb)
+        r2 += res * res
+    return b, ti.sqrt(r2 / ti.cast(n, ti.f64))
+
+
+@ti.func
+def _drift_ring(ring: ti.template(), W: ti.template(), K: ti.template(), l, j):
+    """Mean of the lane's last K levels less the mean of the K before (ring of 2 K per lane), or inf before
+    there are 2 K: :meth:`kernels.squeal.state.StateMonitor._drift`."""
+    d = ti.math.inf
+    if j + 1 >= 2 * K:
+        s_new = 0.0
+        s_old = 0.0
+        for i in range(K):
+            s_new += ring[((j - K + 1 + i) % (2 * K)) * W + l]
+            s_old += ring[((j - 2 * K + 1 + i) % (2 * K)) * W + l]
+        d = (s_new - s_old) / ti.cast(K, ti.f64)
+    return d
+
+
+@ti.func
+def decide_lane(b, spread, drift, a_j, a_min, a_max, rough, n_windows, M, dt, at_cap):
+    """:func:`kernels.squeal.state.classify`, the same rules and arithmetic: (state, rough)."""
+    rate = b / (ti.cast(M, ti.f64) * dt)
+    flat = ti.abs(rate) <= st.FLAT_RATE
+    smooth = spread * st.DB <= st.FLAT_SPREAD_DB
+    state = st.UNDECIDED
+    r = 0
+    if rate < -st.FLAT_RATE and (at_cap or (n_windows >= 2 * st.STATE_WINDOWS
+                                            and (a_max - a_j) * st.DB >= st.DECAY_DROP_DB
+                                            and (smooth or a_j * st.DB <= st.QUIET_FLOOR_DB))):
+        state = st.DECAYING
+    elif flat and (a_j - a_min) * st.DB >= st.GROWN_DB and smooth:
+        state = st.LIMIT_CYCLE
+    elif (a_j - a_min) * st.DB >= st.GROWN_DB and not smooth and ti.abs(drift) * st.DB <= st.IRREGULAR_BAND_DB:
+        r = rough + 1
+        if at_cap or r >= st.IRREGULAR_WINDOWS:
+            state = st.IRREGULAR
+    elif at_cap and rate > st.FLAT_RATE:
+        state = st.GROWING
+    return state, r
+
+
 def batch_kernel(model):
     """The Taichi kernel of ``model`` (module docstring): one time loop for every batch model."""
     from .runtime import taichi_config
@@ -169,6 +237,13 @@ def batch_kernel(model):
             n_window: ti.i32,
             vel: ti.types.ndarray(dtype=ti.f64, ndim=2),
             work: ti.types.ndarray(dtype=ti.f64, ndim=1),
+            env_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            decide: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            env_a: ti.types.ndarray(dtype=ti.f64, ndim=2),
+            env_w: ti.types.ndarray(dtype=ti.f64, ndim=2),
+            state: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            k_decided: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            stop: ti.types.ndarray(dtype=ti.i32, ndim=1),
             max_terms: ti.template(), dims: ti.template(), sound: ti.template()):
         ti.loop_config(block_dim=block_dim)
         for b in range(lane_case.shape[0]):
@@ -195,22 +270,104 @@ def batch_kernel(model):
             up3 = ti.Vector([0.0] * W)
             wk = ti.Vector([0.0] * W)
             nw = n_wheel[gi]
-            k_first = n_max  # first step any lane needs its modal displacement (the one before its window)
-            for l in ti.static(range(W)):
-                k_first = ti.min(k_first, ns[l] - n_window - 1)
+            # the state (module docstring): envelope sums, the last levels, the decision and the stop
+            dt = lanes_of(cst, C.dt)
+            Mv = ti.Vector([env_steps[case[l]] for l in ti.static(range(W))])
+            dec = ti.Vector([decide[case[l]] for l in ti.static(range(W))])
+            kstop = ns
+            kcap = ns - n_window - 1
+            wstart = ns - n_window  # first step of the analysis window (the decision moves it)
+            kdec = ti.Vector([-1] * W)
+            lstate = ti.Vector([st.UNDECIDED] * W)
+            rough = ti.Vector([0] * W)
+            e_cnt = ti.Vector([0] * W)
+            e_j = ti.Vector([0] * W)
+            e_s1 = ti.Vector([0.0] * W)
+            e_s2 = ti.Vector([0.0] * W)
+            e_p = ti.Vector([0.0] * W)
+            e_c = ti.Vector([0.0] * W)
+            e_prev = ti.Vector([0.0] * W)
+            e_prev2 = ti.Vector([0.0] * W)
+            amin = ti.Vector([ti.math.inf] * W)
+            amax = ti.Vector([-ti.math.inf] * W)
+            ring = ti.Vector.zero(ti.f64, 2 * st.STATE_WINDOWS * W)  # the last 2 K levels per lane
             for k in range(n_max):
-                active = alive * ti.cast(ns > k, ti.i32)
+                running = 0
+                for l in ti.static(range(W)):
+                    running += alive[l] * ti.cast(kstop[l] > k, ti.i32)
+                if running == 0:
+                    break
+                active = alive * ti.cast(kstop > k, ti.i32)
                 r = model.step(cst, icst, ms, h, active, ftab, itab, dims)
                 d2 = ti.Vector([r[1, l] - static[0, l] for l in ti.static(range(W))])
                 d3 = ti.Vector([r[2, l] - static[1, l] for l in ti.static(range(W))])
                 if k == 0:
                     d2 += lanes_of(cst, C.seed)
+                for l in range(W):  # a dynamic loop: the decision is too large to unroll per lane
+                    if active[l] == 1:
+                        x = d2[l]
+                        e_s1[l] += x
+                        e_s2[l] += x * x
+                        e_p[l] += e_prev[l] * e_prev[l]
+                        e_c[l] += e_prev[l] * (x + e_prev2[l])
+                        e_prev2[l] = e_prev[l]
+                        e_prev[l] = x
+                        e_cnt[l] += 1
+                        if e_cnt[l] == Mv[l]:
+                            Mf = ti.cast(Mv[l], ti.f64)
+                            mean = e_s1[l] / Mf
+                            a = 0.5 * ti.log(ti.max(e_s2[l] / Mf - mean * mean, st.VAR_FLOOR))
+                            den = 2.0 * e_p[l]
+                            cw = 1.0
+                            if den > 0.0:
+                                cw = ti.min(1.0, ti.max(-1.0, e_c[l] / den))
+                            j = e_j[l]
+                            if real[l] == 1 and j < env_a.shape[1]:
+                                env_a[case[l], j] = a
+                                env_w[case[l], j] = ti.acos(cw) / dt[l]
+                            ring[(j % (2 * st.STATE_WINDOWS)) * W + l] = a
+                            amin[l] = ti.min(amin[l], a)
+                            amax[l] = ti.max(amax[l], a)
+                            e_s1[l] = 0.0
+                            e_s2[l] = 0.0
+                            e_p[l] = 0.0
+                            e_c[l] = 0.0
+                            e_cnt[l] = 0
+                            e_j[l] = j + 1
+                            if lstate[l] == st.UNDECIDED and dec[l] == 1 and j + 1 >= st.STATE_WINDOWS \
+                                    and k < kcap[l]:
+                                slope, spread = _fit_ring(ring, W, 2 * st.STATE_WINDOWS, l, j, st.STATE_WINDOWS)
+                                drift = _drift_ring(ring, W, st.STATE_WINDOWS, l, j)
+                                s_new, r_new = decide_lane(slope, spread, drift, a, amin[l], amax[l], rough[l], j + 1,
+                                                           Mv[l], dt[l], False)
+                                rough[l] = r_new
+                                if s_new != st.UNDECIDED:
+                                    lstate[l] = s_new
+                                    kdec[l] = k
+                                    kstop[l] = k + 1 + n_window
+                                    wstart[l] = k + 1
+                        if kdec[l] < 0 and k == kcap[l]:
+                            nf = ti.min(st.STATE_WINDOWS, e_j[l])
+                            if nf >= 2:
+                                jl = e_j[l] - 1
+                                slope, spread = _fit_ring(ring, W, 2 * st.STATE_WINDOWS, l, jl, nf)
+                                drift = _drift_ring(ring, W, st.STATE_WINDOWS, l, jl)
+                                s_cap, r_cap = decide_lane(slope, spread, drift,
+                                                           ring[(jl % (2 * st.STATE_WINDOWS)) * W + l],
+                                                           amin[l], amax[l], rough[l], e_j[l], Mv[l], dt[l], True)
+                                lstate[l] = s_cap
+                                rough[l] = r_cap
+                            kdec[l] = k
                 h = advance_lanes(q, terms, gi, nt, d2, d3)
                 if ti.static(sound):
-                    if k >= k_first:
+                    need = 0  # a lane needs its modal displacement from the step before its window
+                    for l in ti.static(range(W)):
+                        if k >= wstart[l] - 1 and k < kstop[l]:
+                            need = 1
+                    if need == 1:
                         win = ti.Vector([0.0] * W)
                         for l in ti.static(range(W)):
-                            if k >= ns[l] - n_window and k < ns[l] and real[l] == 1:
+                            if k >= wstart[l] and k < kstop[l] and real[l] == 1:
                                 win[l] = 1.0
                         u = window_sound(q, snd, vel, b, gi, nw, win)
                         for l in ti.static(range(W)):
@@ -230,8 +387,10 @@ def batch_kernel(model):
                             was_open[l] = is_open
                             if real[l] == 1:
                                 c = case[l]
-                                kt = k - (ns[l] - tail.shape[1])
-                                if kt >= 0:
+                                # the tail's steps: those before the stop, which a decision moves (the
+                                # analysis window's steps follow it; a longer tail reaches back before it)
+                                if k >= kstop[l] - tail.shape[1] or tail.shape[1] > n_window + 1:
+                                    kt = k % tail.shape[1]
                                     for j in ti.static(range(6)):
                                         tail[c, kt, j] = r[j, l]
                                     tail[c, kt, 6] = ti.cast(is_open, ti.f64)
@@ -243,6 +402,9 @@ def batch_kernel(model):
                 if real[l] == 1:
                     n_open[case[l]] = opened[l]
                     status[case[l]] = 1 if alive[l] == 1 else 2
+                    state[case[l]] = lstate[l]
+                    k_decided[case[l]] = kdec[l]
+                    stop[case[l]] = kstop[l]
                     if ti.static(sound):
                         work[case[l]] = wk[l]
 
@@ -371,6 +533,14 @@ class KernelOutputs:
 
         n = len(cases)
         self.n_steps = np.array([c.n_steps for c in cases], np.int32)
+        self.env_steps = np.array([st.envelope_steps(c.dt) for c in cases], np.int32)
+        self.decide = np.array([c.run_until == "decided" for c in cases], np.int32)
+        n_env = int(np.max(self.n_steps // self.env_steps)) + 1
+        self.env_a = np.full((n, n_env), np.nan)
+        self.env_w = np.full((n, n_env), np.nan)
+        self.state = np.zeros(n, np.int32)
+        self.k_decided = np.full(n, -1, np.int32)
+        self.stop = self.n_steps.copy()
         self.hist_ids = list(hist_ids)
         self.hist_index = np.full(n, -1, np.int32)
         for j, h in enumerate(self.hist_ids):
@@ -388,6 +558,11 @@ class KernelOutputs:
         """(tail, hist_index, hist, n_open, status, fail_step): the kernels' trailing arguments."""
         return self.tail, self.hist_index, self.hist, self.n_open, self.status, self.fail_step
 
+    @property
+    def state_arrays(self) -> tuple:
+        """(env_steps, decide, env_a, env_w, state, k_decided, stop): the kernels' state arguments."""
+        return self.env_steps, self.decide, self.env_a, self.env_w, self.state, self.k_decided, self.stop
+
     def result(self, cases, why: str, sound=None):
         """The :class:`kernels.batch.simulate.BatchRun`; a failed case's reason is ``why`` at its step.
 
@@ -401,9 +576,15 @@ class KernelOutputs:
         reason = ["" if self.status[i] == 1 else
                   f"{why} at step {self.fail_step[i]} (t = {self.fail_step[i] * c.dt:.6g} s)"
                   for i, c in enumerate(cases)]
-        hist = {h: self.hist[j, :self.n_steps[h]].copy() for j, h in enumerate(self.hist_ids)
+        hist = {h: self.hist[j, :self.stop[h]].copy() for j, h in enumerate(self.hist_ids)
                 if self.status[h] == 1}
-        run = BatchRun(self.status, reason, self.tail, self.n_open, hist)
+        # the ring buffer's last n_tail steps before each case's stop, in time order
+        n_tail = self.tail.shape[1]
+        rows = (self.stop[:, None] - n_tail + np.arange(n_tail)[None, :]) % n_tail
+        tail = np.take_along_axis(self.tail, rows[:, :, None], axis=1)
+        run = BatchRun(self.status, reason, tail, self.n_open, hist, state=self.state, k_decided=self.k_decided,
+                       stop=self.stop, envelope=self.env_a, envelope_frequency=self.env_w,
+                       envelope_steps=self.env_steps)
         if sound is None:
             return run
         group, wt, n_window, lane_case, lane_real = sound
@@ -470,6 +651,6 @@ def run_model(model, cases, dynamics, prm, iprm, ftab, itab, dims, n_tail, hist_
         _KERNELS[model.NAME] = batch_kernel(model)
     _KERNELS[model.NAME](out.n_steps, np.ascontiguousarray(prm), np.ascontiguousarray(iprm), lane_case,
                          lane_real, block_group, n_terms, terms, np.ascontiguousarray(ftab),
-                         np.ascontiguousarray(itab), *out.arrays, n_wheel, snd, n_window, out.vel, out.work, P,
-                         tuple(int(d) for d in dims), sound)
+                         np.ascontiguousarray(itab), *out.arrays, n_wheel, snd, n_window, out.vel, out.work,
+                         *out.state_arrays, P, tuple(int(d) for d in dims), sound)
     return out.result(cases, why, (group, wt, n_window, lane_case, lane_real) if sound else None)

@@ -27,7 +27,7 @@ from ..errors import SolveError
 from ..params import Case
 from ..registry import CONTACT_MODELS, load
 from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
-                              rail_metrics_many, sound_metrics, window_metrics)
+                              rail_metrics_many, sound_metrics, state_metrics, window_metrics)
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
 TAICHI_MODELS = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
@@ -58,6 +58,13 @@ class BatchRun:
         wheel without modal data); None when the run did not accumulate it (``sound=False``).
     P_wheel, P_wheel_damping : (n,) float, optional
         Mean power the contact feeds into the wheel and mean power of its modal damping, W.
+    state, k_decided, stop : (n,) int, optional
+        The state reached (:mod:`kernels.squeal.state`), the step it was decided at (-1: never) and the step
+        the run stopped at (its length).
+    envelope, envelope_frequency : (n, n_env) float, optional
+        ln rms (ln N) and frequency (rad/s) of F2 per envelope window (NaN beyond the run).
+    envelope_steps : (n,) int, optional
+        Steps per envelope window.
     """
 
     status: np.ndarray
@@ -68,6 +75,12 @@ class BatchRun:
     modal_velocity_ms: np.ndarray | None = None
     P_wheel: np.ndarray | None = None
     P_wheel_damping: np.ndarray | None = None
+    state: np.ndarray | None = None
+    k_decided: np.ndarray | None = None
+    stop: np.ndarray | None = None
+    envelope: np.ndarray | None = None
+    envelope_frequency: np.ndarray | None = None
+    envelope_steps: np.ndarray | None = None
 
 
 def _as_cases(cases) -> list[Case]:
@@ -257,8 +270,11 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
             continue
         tb = run.tail[i]
         ms = run.modal_velocity_ms[i]
+        M, stop = int(run.envelope_steps[i]), int(run.stop[i])
         _store(out, i, window_metrics(tb[:, 1], tb[:, 2], c.dt, tb[:, 5], tb[:, 6], int(run.n_open[i]),
-                                      n_window, **thresholds)
+                                      n_window, state=int(run.state[i]), **thresholds)
+               | state_metrics(int(run.state[i]), int(run.k_decided[i]), run.envelope[i, :stop // M],
+                               run.envelope_frequency[i, :stop // M], M, c.dt, stop, n_window)
                | {"P_wheel": run.P_wheel[i], "P_wheel_damping": run.P_wheel_damping[i]}
                | sound_metrics(ms[np.isfinite(ms)]) | rail[i])
         _modal_array(out, i, ms[np.isfinite(ms)])

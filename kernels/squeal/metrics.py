@@ -9,7 +9,11 @@ Every metric is computed from the analysis window, the last ``n`` samples (paper
   in the window; resolution one FFT bin, :math:`1/(n\Delta t)`.
 * Tonality: that peak over the median of the periodogram, dB.
 * Squeal flag: :math:`L_{F2}` above ``SQUEAL_LEVEL_DB`` **and** tonality above ``SQUEAL_TONALITY_DB``,
-  i.e. a strong *and* tonal lateral force oscillation (our threshold, documented, not the paper's).
+  i.e. a strong *and* tonal lateral force oscillation (our threshold, documented, not the paper's), in a
+  case that does not decay (:mod:`kernels.squeal.state`: a limit cycle, irregular, or still growing at
+  the cap; a decaying case is quiet however loud its window).
+* State, growth rate and frequency, window start (:func:`state_metrics`): what the run's envelope decided
+  (:mod:`kernels.squeal.state`); the window is the ``n`` samples after the decision.
 * Stick fraction: steps of the window in which part of the contact adheres (not full slip); slip
   fraction: steps in full slip. Steps with the contact open count in neither.
 * Loss-of-contact count: number of contact openings (closed -> open transitions) over the whole run.
@@ -21,6 +25,7 @@ import numpy as np
 from scipy import signal
 
 from ..sound.power import SOUND_METRICS, wheel_sound
+from .state import DECAYING, STATE_FLAGS, UNDECIDED, growth
 from ..sound.rail import RAIL_SOUND_METRICS, rail_sound
 
 #: lateral force level above which an oscillation counts as squeal, dB re 1 N (100 N rms)
@@ -44,7 +49,16 @@ METRICS = {
     # kernels.squeal.wheel_power: accumulated in the time loop, not computed from the force tails
     "P_wheel": ("W", "mean power the contact feeds into the wheel in the window"),
     "P_wheel_damping": ("W", "mean power dissipated by the wheel's modal damping in the window"),
+    # kernels.squeal.state: the run's envelope, from the numpy loop and the batch kernels alike
+    "state": ("1", "state the case reached: 0 undecided, 1 decaying, 2 growing (at the cap), 3 limit cycle, "
+                   "4 irregular"),
+    "growth_rate": ("1/s", "growth rate of the F2 envelope in its exponential phase (negative: decaying)"),
+    "growth_frequency": ("Hz", "frequency of F2 in the exponential phase of its envelope"),
+    "window_start": ("s", "time of the analysis window's first sample"),
+    "simulated_time": ("s", "time the case was simulated for (its state decided and its window done, or its cap)"),
 }
+#: extra attributes of stored metrics (CF flags)
+METRIC_ATTRS = {"state": STATE_FLAGS}
 # the sound radiated by the wheel (from its modal velocities) and by the rail (upper bound), issue 21
 METRICS.update(SOUND_METRICS)
 METRICS.update(RAIL_SOUND_METRICS)
@@ -91,11 +105,12 @@ def spectrum_peak(F2, dt: float, n: int = N_WINDOW) -> tuple[float, float]:
 
 
 def window_metrics(F2, F3, dt, full_slip, contact_open, n_openings: int, n: int = N_WINDOW,
-                   level_db: float = SQUEAL_LEVEL_DB, tonality_db: float = SQUEAL_TONALITY_DB) -> dict:
-    """All metrics of ``METRICS`` from the last ``n`` samples of the histories (tails are enough).
+                   level_db: float = SQUEAL_LEVEL_DB, tonality_db: float = SQUEAL_TONALITY_DB,
+                   state: int = UNDECIDED) -> dict:
+    """The window's metrics of ``METRICS`` from the last ``n`` samples of the histories (tails are enough).
 
     ``n_openings`` is the number of contact openings over the whole run (counted by the caller, which
-    has seen every step).
+    has seen every step); ``state`` the run's (:mod:`kernels.squeal.state`): a decaying case is quiet.
     """
     L = lateral_force_level(F2, n)
     f_dom, ton = spectrum_peak(F2, dt, n)
@@ -105,13 +120,25 @@ def window_metrics(F2, F3, dt, full_slip, contact_open, n_openings: int, n: int 
         "L_F2": L,
         "dominant_frequency": f_dom,
         "tonality": ton,
-        "squeal": bool(L > level_db and ton > tonality_db),
+        "squeal": bool(L > level_db and ton > tonality_db and state != DECAYING),
         "stick_fraction": float(np.mean(~slip & ~win_open)),
         "slip_fraction": float(np.mean(slip & ~win_open)),
         "loss_of_contact": int(n_openings),
         "F2_mean": float(np.mean(_window(F2, n))),
         "F3_mean": float(np.mean(_window(F3, n))),
     }
+
+
+def state_metrics(state: int, k_decided: int, envelope, envelope_frequency, M: int, dt: float, n_run: int,
+                  n: int = N_WINDOW) -> dict:
+    """``state``, ``growth_rate``, ``growth_frequency``, ``window_start``, ``simulated_time`` of a run of
+    ``n_run`` steps decided at step ``k_decided`` (-1: never) with the envelope ``envelope`` (ln N per window
+    of ``M`` steps) and ``envelope_frequency`` (rad/s), the window its last ``n`` steps
+    (:func:`kernels.squeal.state.growth`)."""
+    n_decided = (k_decided + 1) // M if k_decided >= 0 else len(envelope)
+    g = growth(envelope, envelope_frequency, state, n_decided, M, dt)
+    return {"state": int(state), "growth_rate": g.rate, "growth_frequency": g.frequency,
+            "window_start": (n_run - n) * dt, "simulated_time": n_run * dt}
 
 
 def sound_metrics(modal_velocity_ms) -> dict:

@@ -26,7 +26,9 @@ import numpy as np
 
 from ..dynamics.case import Dynamics, case_dynamics
 from ..dynamics.greens import RecursiveConvolution
-from .metrics import N_WINDOW, RAIL_SOUND_METRICS, count_openings, rail_metrics, sound_metrics, window_metrics
+from .metrics import (N_WINDOW, RAIL_SOUND_METRICS, count_openings, rail_metrics, sound_metrics, state_metrics,
+                      window_metrics)
+from .state import UNDECIDED, StateMonitor
 from .wheel_power import WheelTerms, WindowPower, check_window, no_wheel_modes
 from ..contact.global_friction import check_friction, friction_curve_for
 from ..errors import ContactSolveError
@@ -54,7 +56,10 @@ class TimeHistory:
     modal velocity of each wheel mode (empty for a wheel without modal data), ``P_wheel`` : W, mean power
     the contact feeds into the wheel, ``P_wheel_damping`` : W, mean power of the wheel's modal damping
     (NaN without modal data); ``rail_green`` : the rail's Green's function of the run (its sound metrics,
-    :func:`kernels.squeal.metrics.rail_metrics`).
+    :func:`kernels.squeal.metrics.rail_metrics`); the run's state (:mod:`kernels.squeal.state`): ``state``
+    (code), ``k_decided`` (the step it was decided at, -1: never), ``envelope`` (n_windows,) ln(N) and
+    ``envelope_frequency`` (n_windows,) rad/s per window of ``envelope_steps`` steps. The histories end
+    where the run stopped: the analysis window after the decision, or the cap.
     """
 
     case: Case
@@ -76,6 +81,11 @@ class TimeHistory:
     P_wheel: float = np.nan
     P_wheel_damping: float = np.nan
     rail_green: object = None
+    state: int = UNDECIDED
+    k_decided: int = -1
+    envelope: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    envelope_frequency: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    envelope_steps: int = 1
 
     @property
     def power(self) -> np.ndarray:
@@ -88,7 +98,9 @@ class TimeHistory:
         those accumulated over the run's window, NaN for another ``n`` (they are not stored per step), and so
         the wheel's sound; the rail's sound is taken from the forces of any window."""
         out = window_metrics(self.F2, self.F3, self.case.dt, self.full_slip, self.contact_open,
-                             count_openings(self.contact_open), n, **thresholds)
+                             count_openings(self.contact_open), n, state=self.state, **thresholds)
+        out.update(state_metrics(self.state, self.k_decided, self.envelope, self.envelope_frequency,
+                                 self.envelope_steps, self.case.dt, len(self.t), n))
         same = n == self.n_window
         out["P_wheel"] = self.P_wheel if same else np.nan
         out["P_wheel_damping"] = self.P_wheel_damping if same else np.nan
@@ -102,13 +114,15 @@ class TimeHistory:
 
 def _run(case: Case, stepper, dyn: Dynamics, friction, n_window: int | None = None) -> TimeHistory:
     """The squeal loop, one for every contact model: per step the stepper's forces from the history of
-    the dynamics, then the force change from the static state committed to the recursions; the wheel's
-    modal velocities and powers accumulated over the last ``n_window`` steps."""
+    the dynamics, then the force change from the static state committed to the recursions; the run's
+    state decided from the envelope of F2 (:mod:`kernels.squeal.state`), after which the wheel's modal
+    velocities and powers are accumulated over ``n_window`` steps and the run stops."""
     F_static = stepper.start()
     n = case.n_steps
     n_window = check_window(n_window, n)
     terms = WheelTerms.of(dyn.wheel)
     sound = WindowPower(terms, case.dt, n, n_window) if terms is not None else None
+    monitor = StateMonitor(case.dt, n, n_window, decide=case.run_until == "decided")
     conv_w, conv_r = RecursiveConvolution(dyn.wheel), RecursiveConvolution(dyn.rail)
     F = np.empty((n, 3))
     S = np.empty((n, 2))
@@ -119,6 +133,8 @@ def _run(case: Case, stepper, dyn: Dynamics, friction, n_window: int | None = No
     level = logging.INFO if CONTACT_MODELS[case.model].batch is None else logging.DEBUG
     every, t0 = max(int(n * LOG_EVERY), 1), time.perf_counter()
     for k in range(n):
+        if k == monitor.stop:
+            break
         h = conv_w.history() + conv_r.history()
         try:
             F[k], S[k], full_slip[k] = stepper.step(h)
@@ -127,6 +143,8 @@ def _run(case: Case, stepper, dyn: Dynamics, friction, n_window: int | None = No
         dF = F[k, 1:] - F_static[1:]
         if k == 0:
             dF = dF + np.array([case.seed_force, 0.0])
+        if monitor.step(k, dF[0]) and sound is not None:
+            sound.start_at(k + 1)
         chi_w[k] = conv_w.step(dF)
         chi_r[k] = conv_r.step(dF)
         if sound is not None:
@@ -136,9 +154,13 @@ def _run(case: Case, stepper, dyn: Dynamics, friction, n_window: int | None = No
             log.log(level, "%s mu = %g, gy = %g, %.4g km/h: step %d/%d (%.0f %%), %.1f s, about %.0f s left",
                     case.model, case.mu, case.gy, case.speed / KMH, k + 1, n, 100.0 * (k + 1) / n, el,
                     el * (n - k - 1) / (k + 1))
-    return TimeHistory(case, case.model, np.arange(n) * case.dt, F[:, 0], F[:, 1], F[:, 2], S[:, 0], S[:, 1],
+    m = monitor.stop
+    F, S, chi_w, chi_r, full_slip = F[:m], S[:m], chi_w[:m], chi_r[:m], full_slip[:m]
+    return TimeHistory(case, case.model, np.arange(m) * case.dt, F[:, 0], F[:, 1], F[:, 2], S[:, 0], S[:, 1],
                        chi_w, chi_r, full_slip, F[:, 2] <= 0.0, friction, stepper.extra(), n_window,
-                       **(sound.result() if sound is not None else no_wheel_modes()), rail_green=dyn.rail)
+                       **(sound.result() if sound is not None else no_wheel_modes()), rail_green=dyn.rail,
+                       state=monitor.state, k_decided=monitor.k_decided, envelope=np.array(monitor.a),
+                       envelope_frequency=np.array(monitor.w), envelope_steps=monitor.M)
 
 
 def simulate(case: Case, model: str | None = None, *, dynamics: Dynamics | None = None,

@@ -106,6 +106,11 @@ class WindowPower:
         self._ms = np.zeros(len(terms.z))
         self._work = 0.0
 
+    def start_at(self, k0: int):
+        """Begin the window at step ``k0`` instead (the step after the case's state was decided,
+        :mod:`kernels.squeal.state`); call it before :meth:`step` of step ``k0 - 1``."""
+        self.k0 = int(k0)
+
     def step(self, k: int, dF: np.ndarray):
         t = self.terms
         self._Q = t.z * self._Q + t.phi @ dF

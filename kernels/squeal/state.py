@@ -1,0 +1,289 @@
+r"""The state a case reaches, decided from the envelope of its lateral force while it runs (issue 25).
+
+A fixed simulated time reports the growth phase of every case that has not saturated by then, and that
+phase depends on the duration, the seed and the step (measured: μ = 0.3, γ2 = −0.01 shows 31.9 dB at 0.5 s
+and a 43.4 dB limit cycle from 0.65 s). So every case runs until its **state** is decided, and its metrics
+are taken over the window that follows the decision.
+
+The envelope
+    The force change from the static state, :math:`x_k = F_{2,k} - F_2^s` (the seed included), is cut
+    into windows of :math:`M` = round(``ENVELOPE_WINDOW`` / Δt) steps. Per window :math:`j`
+
+    .. math::
+        a_j = \tfrac12 \ln\big(\overline{x^2} - \bar x^2\big), \qquad
+        \cos(\omega_j \Delta t) = \frac{\sum x_{k-1} (x_k + x_{k-2})}{2 \sum x_{k-1}^2},
+
+    the log of the rms about the window mean (N; :math:`20 a_j/\ln 10` is the window's L_F2) and the
+    window's mean angular frequency: :math:`x_{k+1} + x_{k-1} = 2\cos(\omega\Delta t)\, x_k` holds
+    exactly for a sinusoid, so the estimate is exact for any window of one, and for a growing or decaying
+    one :math:`x_k = A e^{\sigma k}\cos(\omega k + \varphi)` off by :math:`O(\sinh\sigma)` of the partial
+    period (measured 0.05 % at 444 Hz, 15 1/s; the one-sided lag-one correlation was 2.6 % off). For a
+    mixture it is the power-weighted mean of :math:`\cos\omega`.
+    Both are sums over the steps, accumulated step by step in the same order by the numpy loop and the
+    batch kernels.
+
+The decision, at the end of every window from the ``STATE_WINDOWS``-th on, from the least-squares line
+through the last ``STATE_WINDOWS`` values :math:`a_j` (rate :math:`r`, 1/s, and rms residual, dB):
+
+* **decaying** (1): :math:`r < -` ``FLAT_RATE`` on a smooth line (residual :math:`\le` ``FLAT_SPREAD_DB``:
+  one mode's decay), no earlier than window ``2 STATE_WINDOWS`` (the first line would span the seed's fast
+  transient, under which a growing mode can hide: measured at μ = 0.3, γ2 = −0.01, which falls 25 dB in
+  50 ms and then grows), and the level at least ``DECAY_DROP_DB`` below the largest window so far; or,
+  from the same window on, fallen below ``QUIET_FLOOR_DB`` (numerical silence, where round-off makes the
+  line rough);
+* **limit cycle** (3): the envelope is flat (:math:`|r| \le` ``FLAT_RATE``) and smooth (residual
+  :math:`\le` ``FLAT_SPREAD_DB``) after it has grown at least ``GROWN_DB`` above its lowest window: a
+  saturated, periodic oscillation;
+* **irregular** (4): grown, not smooth, and no longer rising or falling on average (the means of the last
+  two ``STATE_WINDOWS`` windows within ``IRREGULAR_BAND_DB``; a rough envelope's line is too noisy to be
+  flat) for ``IRREGULAR_WINDOWS`` windows in a row;
+* at the cap (the case's ``duration`` less its analysis window) an undecided case is classified from its
+  last line: **growing** (2) where :math:`r >` ``FLAT_RATE`` (the cap was too short: never called quiet),
+  decaying where :math:`r < -` ``FLAT_RATE``, limit cycle or irregular by the residual where it is flat
+  after growing; flat without having grown it stays **undecided** (0; e.g. lightly damped modes ringing at
+  a constant level), which no verdict calls quiet either.
+
+After the decision at step :math:`k_d` the case runs ``n_window`` steps more, the analysis window of every
+metric (:mod:`kernels.squeal.metrics`), and stops (``Case.run_until = "decided"``); with
+``run_until = "duration"`` (the paper's fixed-time protocol) it runs to ``duration`` and is classified at
+the cap.
+
+The growth rate and frequency (:func:`growth`) are read afterwards from the stored envelope: the slope of
+:math:`a_j` over the exponential phase (from ``EXP_START_DB`` above the envelope's lowest window before
+saturation, ``EXP_START_DB``, to ``EXP_END_DB`` below the saturated level), the frequency the median of
+:math:`\omega_j` over the upper half of that phase; for a decaying case the decision line's slope.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: envelope window, s: five periods of the (2, 0) wheel mode at 445 Hz, ten of its 889 Hz harmonic
+ENVELOPE_WINDOW = 0.012
+#: windows of the line the decision is read from (about 0.1 s)
+STATE_WINDOWS = 8
+#: |rate| below which the envelope counts as flat, 1/s (0.1 dB per window; the slowest growth measured on
+#: the 3 x 3 grid is 11.7 1/s, a lightly damped wheel mode alone decays at 2 pi 445 Hz 1e-4 = 0.28 1/s)
+FLAT_RATE = 1.0
+#: rms residual of the decision line below which a flat envelope is a limit cycle, dB
+FLAT_SPREAD_DB = 0.5
+#: growth above the envelope's lowest window before a flat envelope counts as saturated, dB
+GROWN_DB = 10.0
+#: drop below the largest window before a falling envelope counts as decayed, dB
+DECAY_DROP_DB = 20.0
+#: consecutive saturated but rough decision windows that make a case irregular
+IRREGULAR_WINDOWS = 3 * STATE_WINDOWS
+#: largest change between the means of the last two spans of STATE_WINDOWS windows of a saturated rough
+#: envelope, dB (+-3 dB random window levels: 0.85 dB rms; growth at 11.7 1/s: 10 dB)
+IRREGULAR_BAND_DB = 3.0
+#: the exponential phase starts this far above the envelope's trough (the lightly damped modes the seed
+#: set ringing are 10 dB below the growing one there) and ends this far below the saturated level (where a
+#: smooth saturation, amplitude A of A_s, has slowed the growth by (A/A_s)^p: 1 % for p = 4), dB
+EXP_START_DB = 10.0
+EXP_END_DB = 10.0
+#: a level below this is numerical silence, dB re 1 N (1e-5 N rms: far below anything audible, far above
+#: the round-off of a 20 kN creep force, -154 dB); the growth of a decaying case is fitted above it
+QUIET_FLOOR_DB = -100.0
+#: floor of a window's variance, N^2 (-300 dB: an exactly constant force has no logarithm)
+VAR_FLOOR = 1e-30
+
+#: dB per neper of amplitude
+DB = 20.0 / math.log(10.0)
+
+UNDECIDED, DECAYING, GROWING, LIMIT_CYCLE, IRREGULAR = 0, 1, 2, 3, 4
+#: state code -> name (CF flag_meanings)
+STATE_NAMES = ("undecided", "decaying", "growing", "limit_cycle", "irregular")
+#: the store's attributes of the ``state`` variable
+STATE_FLAGS = {"flag_values": list(range(len(STATE_NAMES))), "flag_meanings": " ".join(STATE_NAMES)}
+
+
+def envelope_steps(dt: float) -> int:
+    """Steps per envelope window, round(``ENVELOPE_WINDOW`` / dt), at least 2."""
+    return max(2, int(round(ENVELOPE_WINDOW / dt)))
+
+
+def fit_line(a) -> tuple[float, float]:
+    r"""Least-squares line through ``a`` (equally spaced windows): (slope per window, rms residual), both in
+    the units of ``a``; the closed form the kernels use, :math:`b = \sum (j - \bar j) a_j / \sum (j - \bar j)^2`."""
+    a = [float(x) for x in a]
+    K = len(a)
+    jb = 0.5 * (K - 1)
+    sxx = K * (K * K - 1) / 12.0
+    am = 0.0  # sums in order, as the kernels add them
+    for x in a:
+        am += x
+    am /= K
+    b = 0.0
+    for i, x in enumerate(a):
+        b += (i - jb) * x
+    b /= sxx
+    r2 = 0.0
+    for i, x in enumerate(a):
+        res = x - am - b * (i - jb)
+        r2 += res * res
+    return b, math.sqrt(r2 / K)
+
+
+def classify(b: float, spread: float, drift: float, a_j: float, a_min: float, a_max: float, rough: int,
+             n_windows: int, M: int, dt: float, at_cap: bool) -> tuple[int, int]:
+    """The decision at the end of window ``n_windows - 1`` (module docstring): ``(state, rough)`` from the
+    last line's slope ``b`` (nepers per window) and residual ``spread`` (nepers), the change ``drift``
+    between the means of the last two spans of windows (nepers; inf before there are two), the window's level
+    ``a_j``, the lowest and largest levels so far and the count of rough saturated windows before it.
+    ``at_cap``: the last chance. The batch kernels implement the same rules (:mod:`kernels.batch.common`)."""
+    rate = b / (M * dt)
+    flat = abs(rate) <= FLAT_RATE
+    smooth = spread * DB <= FLAT_SPREAD_DB
+    if rate < -FLAT_RATE and (at_cap or (n_windows >= 2 * STATE_WINDOWS and (a_max - a_j) * DB >= DECAY_DROP_DB
+                                         and (smooth or a_j * DB <= QUIET_FLOOR_DB))):
+        return DECAYING, 0
+    grown = (a_j - a_min) * DB >= GROWN_DB
+    if flat and grown and smooth:
+        return LIMIT_CYCLE, 0
+    if grown and not smooth and abs(drift) * DB <= IRREGULAR_BAND_DB:
+        rough += 1
+        if at_cap or rough >= IRREGULAR_WINDOWS:
+            return IRREGULAR, rough
+        return UNDECIDED, rough
+    if at_cap and rate > FLAT_RATE:
+        return GROWING, 0
+    return UNDECIDED, 0
+
+
+class StateMonitor:
+    """The envelope and the decision of one case, step by step (the numpy loop's; module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        Time step, s.
+    n_steps : int
+        The cap: the case's steps (``Case.n_steps``).
+    n_window : int
+        Steps of the analysis window after the decision.
+    decide : bool
+        Stop once decided (``Case.run_until == "decided"``); else run to the cap and classify there.
+    """
+
+    def __init__(self, dt: float, n_steps: int, n_window: int, decide: bool = True):
+        self.dt, self.n_steps, self.n_window, self.decide = float(dt), int(n_steps), int(n_window), bool(decide)
+        self.M = envelope_steps(dt)
+        self.k_cap = self.n_steps - self.n_window - 1  # last step the decision may be taken at
+        self.stop = self.n_steps
+        self.k_decided = -1
+        self.state = UNDECIDED
+        self.a, self.w = [], []
+        self._s1 = self._s2 = self._p = self._c = self._prev = self._prev2 = 0.0
+        self._cnt = 0
+        self._rough = 0
+        self._amin, self._amax = math.inf, -math.inf
+
+    def _drift(self) -> float:
+        """Mean of the last STATE_WINDOWS levels less the mean of the STATE_WINDOWS before, sums in order."""
+        K = STATE_WINDOWS
+        if len(self.a) < 2 * K:
+            return math.inf
+        s_new = s_old = 0.0
+        for i in range(K):
+            s_new += self.a[-K + i]
+            s_old += self.a[-2 * K + i]
+        return (s_new - s_old) / K
+
+    def step(self, k: int, x: float) -> bool:
+        """Take step ``k``'s force change ``x`` (N); True when the decision was taken at this step (the
+        analysis window starts at the next step and the run stops at :attr:`stop`)."""
+        x = float(x)
+        self._s1 += x
+        self._s2 += x * x
+        self._p += self._prev * self._prev
+        self._c += self._prev * (x + self._prev2)
+        self._prev2 = self._prev
+        self._prev = x
+        self._cnt += 1
+        decided_now = False
+        if self._cnt == self.M:
+            M = float(self.M)
+            var = max(self._s2 / M - (self._s1 / M) ** 2, VAR_FLOOR)
+            a = 0.5 * math.log(var)
+            den = 2.0 * self._p
+            cw = min(1.0, max(-1.0, self._c / den)) if den > 0.0 else 1.0
+            self.a.append(a)
+            self.w.append(math.acos(cw) / self.dt)
+            self._amin, self._amax = min(self._amin, a), max(self._amax, a)
+            self._s1 = self._s2 = self._p = self._c = 0.0
+            self._cnt = 0
+            if self.state == UNDECIDED and self.decide and len(self.a) >= STATE_WINDOWS and k < self.k_cap:
+                b, spread = fit_line(self.a[-STATE_WINDOWS:])
+                self.state, self._rough = classify(b, spread, self._drift(), a, self._amin, self._amax,
+                                                   self._rough, len(self.a), self.M, self.dt, False)
+                decided_now = self.state != UNDECIDED
+        if self.state == UNDECIDED and k == self.k_cap:
+            n = min(STATE_WINDOWS, len(self.a))
+            if n >= 2:
+                b, spread = fit_line(self.a[-n:])
+                self.state, self._rough = classify(b, spread, self._drift(), self.a[-1], self._amin, self._amax,
+                                                   self._rough, len(self.a), self.M, self.dt, True)
+            decided_now = True
+        if decided_now:
+            self.k_decided = k
+            self.stop = k + 1 + self.n_window
+        return decided_now
+
+
+@dataclass(frozen=True)
+class Growth:
+    """Growth of a case's envelope (:func:`growth`): ``rate`` 1/s (negative: decaying), ``frequency`` Hz,
+    ``first``, ``last``: the windows fitted (inclusive; -1 when none)."""
+
+    rate: float
+    frequency: float
+    first: int = -1
+    last: int = -1
+
+
+def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
+    """Growth rate and frequency from the envelope ``a`` (ln rms per window) and ``w`` (rad/s per window) of a
+    case whose state ``state`` was decided after ``n_decided`` complete windows (module docstring).
+
+    NaN where the envelope has too few windows to tell (fewer than three in the phase)."""
+    a = np.asarray(a, float)[:n_decided]
+    w = np.asarray(w, float)[:n_decided]
+    T = M * dt
+    nan = Growth(np.nan, np.nan)
+    if len(a) < 2 or state == UNDECIDED:
+        return nan
+    if state == DECAYING:  # the last line above numerical silence
+        idx = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
+        if len(idx) < 2:
+            return nan
+        b = np.polyfit(idx.astype(float), a[idx], 1)[0]
+        return Growth(float(b / T), float(np.median(w[idx])) / (2 * np.pi), int(idx[0]), int(idx[-1]))
+    # saturated level: the decision line's mean; growing: no saturation, the phase runs to the end
+    sat = float(np.mean(a[-STATE_WINDOWS:])) if state in (LIMIT_CYCLE, IRREGULAR) else np.inf
+    reach = np.flatnonzero(a >= sat - EXP_END_DB / DB)
+    i_sat = int(reach[0]) if len(reach) else len(a) - 1
+    i_min = int(np.argmin(a[:i_sat + 1]))
+    lo, hi = a[i_min] + EXP_START_DB / DB, sat - EXP_END_DB / DB
+    idx = np.arange(i_min, i_sat + 1)
+    idx = idx[(a[idx] >= lo) & (a[idx] <= hi)]
+    if len(idx) < 3:
+        idx = np.arange(i_min, i_sat + 1)
+        if len(idx) < 3:
+            return nan
+    slope = np.polyfit(idx.astype(float), a[idx], 1)[0]
+    # the frequency where the growing mode dominates most: the upper half of the phase (the lag-one estimate
+    # is power-weighted, and the ringing modes it outgrows are higher, measured: 1160 Hz at the trough
+    # falling to 441-465 Hz for the 444 Hz mode)
+    top = idx[len(idx) // 2:]
+    return Growth(float(slope / T), float(np.median(w[top])) / (2 * np.pi), int(idx[0]), int(idx[-1]))
+
+
+def state_name(code) -> str:
+    """The name of a state code (NaN: 'missing')."""
+    try:
+        return STATE_NAMES[int(code)]
+    except (ValueError, IndexError, TypeError):
+        return "missing"

@@ -1,0 +1,177 @@
+"""Run to the decided state (issue 25): the envelope, the decision, the growth rate and the converged verdicts.
+
+The decision rules (:mod:`kernels.squeal.state`) are checked on signals whose answer is known in closed form
+(a damped or growing sinusoid, a logistic saturation, a rough plateau); the squeal model's decided metrics are
+checked for what makes them a verdict: the same at half the step, a later window and a smaller seed.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from kernels import default_case, simulate_batch
+from kernels.squeal import state as st
+
+DT = 0.5e-3 / (50 / 3.6)
+
+
+def _monitor(x, n_window=1000, decide=True):
+    m = st.StateMonitor(DT, len(x), n_window, decide)
+    for k, v in enumerate(x):
+        if k == m.stop:
+            break
+        m.step(k, v)
+    return m
+
+
+def _growth(m):
+    n_dec = (m.k_decided + 1) // m.M if m.k_decided >= 0 else len(m.a)
+    return st.growth(m.a, m.w, m.state, n_dec, m.M, DT)
+
+
+def test_window_frequency_is_exact_for_a_growing_sinusoid():
+    """The lag-one estimate of a window's frequency: exact for A e^{sigma t} cos(omega t) up to the window's
+    partial period (here within 0.05 %)."""
+    t = np.arange(40000) * DT
+    for f, sigma in ((444.4, 15.0), (889.0, -8.0), (2162.0, 0.0)):
+        m = _monitor(np.exp(sigma * t) * np.cos(2 * np.pi * f * t + 0.3), decide=False)
+        np.testing.assert_allclose(np.array(m.w[2:20]) / (2 * np.pi), f, rtol=5e-4)
+
+
+def test_decaying_sinusoid():
+    """A damped oscillation decays: state decaying, rate sigma (within 0.5 %: a window's rms of a decaying
+    sinusoid wobbles with its partial period, measured 0.4 %), frequency f (1e-3), decided once it has fallen
+    DECAY_DROP_DB and no earlier than 2 STATE_WINDOWS windows."""
+    t = np.arange(int(3.0 / DT)) * DT
+    m = _monitor(100.0 * np.exp(-20.0 * t) * np.cos(2 * np.pi * 444.4 * t))
+    g = _growth(m)
+    assert m.state == st.DECAYING
+    assert g.rate == pytest.approx(-20.0, rel=5e-3) and g.frequency == pytest.approx(444.4, rel=1e-3)
+    windows = (m.k_decided + 1) // m.M
+    assert windows == 2 * st.STATE_WINDOWS  # 20 1/s: 40 dB after 0.23 s, flat line of residual 0
+    assert m.stop == m.k_decided + 1 + 1000
+
+
+def saturating(t, sigma, A0, As, p=4):
+    r"""A generalised logistic amplitude, :math:`A = (A_0^{-p} e^{-p\sigma t} + A_s^{-p})^{-1/p}`: exponential
+    growth at sigma that saturates at :math:`A_s` with a knee of sharpness ``p``, its log-slope slowed by
+    :math:`(A/A_s)^p` (the squeal model's envelope saturates as sharply: case 5 on the beam rail grows by 3.2,
+    2.9, 2.4 dB per window in its last three before the limit cycle)."""
+    return (A0 ** -p * np.exp(-p * sigma * t) + As ** -p) ** (-1.0 / p)
+
+
+def test_growth_to_a_limit_cycle():
+    """Growth to saturation (:func:`saturating`): a limit cycle at A_s, decided within 0.4 s of saturating,
+    the growth rate of its exponential phase within 1 % of sigma."""
+    t = np.arange(int(3.0 / DT)) * DT
+    sigma, A0, As = 15.0, 1.0, 1000.0
+    A = saturating(t, sigma, A0, As)
+    m = _monitor(A * np.cos(2 * np.pi * 444.4 * t))
+    g = _growth(m)
+    assert m.state == st.LIMIT_CYCLE
+    assert g.rate == pytest.approx(sigma, rel=0.01)
+    assert g.frequency == pytest.approx(444.4, rel=1e-3)
+    t_sat = math.log(As / A0) / sigma  # 0.46 s
+    assert t_sat < m.k_decided * DT < t_sat + 0.4
+
+
+def test_growth_hidden_under_a_decaying_transient_is_not_called_decaying():
+    """The seed's fast transient (here 60 dB above a mode growing at 12 1/s, decaying at 300 1/s) falls
+    more than DECAY_DROP_DB in the first windows: the case must not be called decaying before its growth
+    shows (measured on the squeal model at mu = 0.3, gy = -0.01 before the rule waited 2 STATE_WINDOWS)."""
+    t = np.arange(int(3.0 / DT)) * DT
+    x = saturating(t, 12.0, 1e-3, 50.0) * np.cos(2 * np.pi * 444.4 * t) \
+        + 1.0 * np.exp(-300.0 * t) * np.cos(2 * np.pi * 2162 * t)
+    m = _monitor(x)
+    assert m.state == st.LIMIT_CYCLE
+    assert _growth(m).rate == pytest.approx(12.0, rel=0.01)
+
+
+def test_still_growing_at_the_cap_is_growing():
+    """A growth that has not saturated by the cap is 'growing' (never quiet), its rate that of the line."""
+    t = np.arange(int(0.5 / DT)) * DT
+    m = _monitor(1e-3 * np.exp(10.0 * t) * np.cos(2 * np.pi * 444.4 * t))
+    assert m.state == st.GROWING
+    assert m.k_decided == m.n_steps - 1000 - 1 and m.stop == m.n_steps
+    assert _growth(m).rate == pytest.approx(10.0, rel=1e-3)
+
+
+def test_rough_plateau_is_irregular():
+    """Saturated after growth, but its window levels jump by several dB at random: irregular, after
+    IRREGULAR_WINDOWS rough decision windows."""
+    rng = np.random.default_rng(1)
+    t = np.arange(int(3.0 / DT)) * DT
+    A = saturating(t, 20.0, 1.0, 1000.0)
+    M = st.envelope_steps(DT)
+    jump = np.repeat(10 ** rng.uniform(-0.15, 0.15, len(t) // M + 1), M)[:len(t)]  # +-3 dB per window
+    m = _monitor(A * jump * np.cos(2 * np.pi * 444.4 * t))
+    assert m.state == st.IRREGULAR
+    assert (m.k_decided + 1) // M >= st.IRREGULAR_WINDOWS
+
+
+def test_fit_line_closed_form():
+    a = 0.3 * np.arange(8) + 2.0
+    b, r = st.fit_line(a)
+    assert b == pytest.approx(0.3, rel=1e-14) and r == pytest.approx(0.0, abs=1e-14)
+
+
+# -- the squeal model, run to its state (SPOINT on the default waveguide rail, batch kernel) ---------------
+
+#: the issue's measurements (SPOINT, waveguide rail, 12 ms envelope windows, an independent estimator):
+#: (mu, gy) -> (growth rate 1/s, limit-cycle L_F2 dB); (0.45, -0.007) decays
+MEASURED = {(0.4, -0.01): (18.7, 43.1), (0.3, -0.01): (11.7, 43.4), (0.35, -0.015): (15.7, 50.2),
+            (0.5, -0.02): (27.2, 55.8)}
+
+
+@pytest.fixture(scope="module")
+def decided():
+    """The four growing cases and a decaying one at dx 0.5 and 0.25 mm, with a tenth of the seed, and the
+    same cases run for a fixed 1.5 s (a later window of the same limit cycle)."""
+    grid = list(MEASURED) + [(0.45, -0.007)]
+    base = [default_case(mu=mu, gy=gy) for mu, gy in grid]
+    runs = {
+        "base": base,
+        "fine": [c.replace(dx=0.25e-3) for c in base],
+        "seed": [c.replace(seed_impulse=c.seed_impulse / 10) for c in base],
+        "later": [c.replace(duration=1.5, run_until="duration") for c in base],
+    }
+    out = {}
+    for name, cases in runs.items():
+        n_window = 2000 if name == "fine" else 1000  # the same 36 ms
+        out[name] = simulate_batch(cases, "spoint", n_window=n_window)
+    return grid, out
+
+
+def test_decided_states_and_growth_match_the_measured(decided):
+    """Every growing case reaches a limit cycle, its growth rate within 3 % and its level within 0.3 dB of the
+    issue's independent measurement; (0.3, -0.01), quiet at 0.5 s (31.9 dB), squeals; (0.45, -0.007) decays."""
+    grid, out = decided
+    r = out["base"]
+    for i, key in enumerate(grid):
+        assert r["status"][i] == 1, r["reason"][i]
+        if key in MEASURED:
+            rate, level = MEASURED[key]
+            assert r["state"][i] == st.LIMIT_CYCLE, key
+            assert r["growth_rate"][i] == pytest.approx(rate, rel=0.03), key
+            assert abs(r["L_F2"][i] - level) <= 0.3, (key, r["L_F2"][i])
+            assert r["squeal"][i], key
+        else:
+            assert r["state"][i] == st.DECAYING and r["growth_rate"][i] < 0 and not r["squeal"][i]
+    assert r["simulated_time"][grid.index((0.3, -0.01))] > 0.6
+
+
+@pytest.mark.parametrize("variant", ["fine", "seed", "later"])
+def test_limit_cycle_level_is_converged(decided, variant):
+    """The squeal metric is converged: the decided limit-cycle level within 0.5 dB at half the step, a
+    tenth of the seed and in the last window of a fixed 1.5 s run; the growth rate within 3 % at half the step
+    and the smaller seed (the seed moves the start of the growth, not its rate)."""
+    grid, out = decided
+    a, b = out["base"], out[variant]
+    for i, key in enumerate(grid):
+        if key not in MEASURED:
+            continue
+        assert abs(a["L_F2"][i] - b["L_F2"][i]) <= 0.5, (variant, key, a["L_F2"][i], b["L_F2"][i])
+        assert b["state"][i] == st.LIMIT_CYCLE, (variant, key)
+        if variant != "later":
+            assert b["growth_rate"][i] == pytest.approx(a["growth_rate"][i], rel=0.03), (variant, key)
