@@ -25,6 +25,7 @@ from .dynamics.case import Dynamics, case_dynamics  # noqa: E402
 from .squeal.metrics import METRICS, lateral_force_level  # noqa: E402
 from .squeal.simulate import TimeHistory, simulate  # noqa: E402
 from .batch.simulate import simulate_batch  # noqa: E402
+from .stability import linear_stability  # noqa: E402
 
 __all__ = [
     "Case", "ContactGeometry", "Material", "MODELS", "STEEL", "default_case",
@@ -33,5 +34,5 @@ __all__ = [
     "FastsimResult", "fastsim", "fastsim_transient", "ContactResult", "TransientContact", "contact_rolling",
     "contact_shift", "friction_curve_from_contact", "hertz_window", "WaveExpansion", "frequency_grid", "moving_green", "fit_exponentials", "BeamRail",
     "RailPad", "Dynamics", "case_dynamics", "METRICS",
-    "lateral_force_level", "TimeHistory", "friction_curve_for", "simulate", "simulate_batch",
+    "lateral_force_level", "TimeHistory", "friction_curve_for", "simulate", "simulate_batch", "linear_stability",
 ]
