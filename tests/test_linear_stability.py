@@ -216,3 +216,37 @@ def test_grid_growth_rates_equal_the_time_loop(rail):
         assert rate == pytest.approx(lin.growth_rate, rel=0.05), (case.mu, case.gy)
         assert abs(f0 - lin.frequency) <= 2 / T, (case.mu, case.gy)
         assert (lin.wheel_mode.n, lin.wheel_mode.circles) == (2, 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model, rail, duration, mode", [("spoint-t", "wfe", 0.45, (2, 0)),
+                                                         ("fastsim", "wfe", 0.45, (4, 0)),
+                                                         ("fastsim-implicit", "beam", 0.35, (2, 0))])
+def test_case5_other_models_equal_the_time_loop(model, rail, duration, mode):
+    """SPOINT-T, transient FASTSIM (dynamics one step late, as in the time loop) and implicitly coupled
+    FASTSIM on case 5, numpy loop. Measured: SPOINT-T 19.23 against 19.22 1/s at 445 Hz ((2, 0));
+    FASTSIM, in full slip at its steady state, 23.89 against 23.91 1/s at 2160 Hz, the (4, 0) axial mode
+    (the lagged coupling's mode, as lagged CONTACT's 2167 Hz in the README); implicit FASTSIM on the beam
+    rail 30.16 against 30.14 1/s at 445 Hz."""
+    case = default_case(duration=duration, rail_model=rail)
+    lin = linear_stability(case, model)
+    assert (lin.wheel_mode.n, lin.wheel_mode.circles) == mode
+    th = simulate(case, model)
+    got, f0, T = envelope_growth(th.F2, case.dt)
+    assert got == pytest.approx(lin.growth_rate, rel=0.05)
+    assert abs(f0 - lin.frequency) <= 2 / T
+
+
+@pytest.mark.slow
+def test_lagged_coupling_moves_the_instability_to_the_4_0_mode():
+    """Case 5 on the waveguide rail with the dynamics one step late (g(0) dropped, the paper's coupling of
+    CONTACT and FASTSIM): the least stable root moves from the (2, 0) mode at 445 Hz to the (4, 0) mode at
+    2160 Hz, and the lagged time loop grows there at that rate (measured 23.13 against 23.15 1/s)."""
+    case = default_case(duration=0.45)
+    implicit = linear_stability(case)
+    lagged = linear_stability(case, lag_dynamics=True)
+    assert (implicit.wheel_mode.n, lagged.wheel_mode.n) == (2, 4)
+    th = simulate(case, "spoint", lag_dynamics=True)
+    got, f0, T = envelope_growth(th.F2, case.dt)
+    assert got == pytest.approx(lagged.growth_rate, rel=0.05)
+    assert abs(f0 - lagged.frequency) <= 2 / T

@@ -26,7 +26,8 @@ from ..params import Case
 from .loop import eigenvector, loop_jacobian, multipliers, realise, roots_of, term_shares
 from .steps import STEP_JACOBIANS
 
-#: contact models with a linearisation; the multi-point CONTACT (nonsmooth active set) has none yet
+#: contact models with a linearisation; CONTACT (nonsmooth active set; its small-signal transfer function
+#: in a frequency-domain characteristic equation is the issue's proposal) has none yet
 LINEAR_MODELS = tuple(STEP_JACOBIANS)
 
 
@@ -134,21 +135,26 @@ def wheel_mode_of(wheel, term: int, share: float) -> WheelMode:
 
 
 def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None, friction=None,
-                     calibration=None) -> LinearStability:
+                     calibration=None, lag_dynamics: bool = False) -> LinearStability:
     r"""The coupled wheel/rail/contact loop of ``case`` linearised about its steady rolling state.
 
     Parameters
     ----------
     case : Case
     model : str, optional
-        Contact model, one of :data:`LINEAR_MODELS` (``"spoint"``, ``"spoint-t"``, ``"fastsim"`` (transient,
-        dynamics one step late as in the time loop), ``"fastsim-steady"``); None: ``case.model``.
+        Contact model, one of :data:`LINEAR_MODELS`: ``"spoint"``, ``"spoint-t"``, ``"fastsim"`` (transient,
+        dynamics one step late as in the time loop), ``"fastsim-steady"``, ``"fastsim-implicit"``; None:
+        ``case.model``.
     dynamics : Dynamics, optional
         Wheel and rail Green's functions; default :func:`kernels.dynamics.case.case_dynamics`.
     friction : FrictionCurve, optional
         SPOINT's and SPOINT-T's global friction curve; default :func:`friction_curve_for`.
     calibration : SpointTCalibration, optional
         SPOINT-T's tables; default derived from CONTACT and cached.
+    lag_dynamics : bool
+        As :func:`kernels.simulate`'s switch: the implicit point models (SPOINT, SPOINT-T) stepped without
+        the dynamics' instantaneous term g(0), so the dynamics lag one step as the paper couples CONTACT and
+        FASTSIM (which always lag).
 
     Returns
     -------
@@ -160,8 +166,8 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     Raises
     ------
     ValueError
-        Before any work: a model without a linearisation (``"contact"``, ``"contact-implicit"``,
-        ``"fastsim-implicit"``), dynamics for another time step, a friction curve for another mu.
+        Before any work: a model without a linearisation (``"contact"``, ``"contact-implicit"``), dynamics
+        for another time step, a friction curve for another mu.
     """
     from ..contact.global_friction import check_friction, friction_curve_for
     from ..dynamics.case import case_dynamics
@@ -172,8 +178,8 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     model = case.model if model is None else model
     if model not in LINEAR_MODELS:
         raise ValueError(f"linear_stability: model = {model!r} is not allowed: must be one of "
-                         f"{list(LINEAR_MODELS)} (CONTACT and the implicit multi-point couplings have no "
-                         "linearisation yet)")
+                         f"{list(LINEAR_MODELS)} (CONTACT, lagged or implicit, has no linearisation yet: its "
+                         "active set is not smooth)")
     case = case.replace(model=model)
     dyn = case_dynamics(case) if dynamics is None else dynamics
     dyn.check_case(case)
@@ -184,6 +190,8 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     else:
         friction = None
     kw = {"calibration": calibration} if entry.calibration and calibration is not None else {}
+    if lag_dynamics and not entry.lagged:
+        kw["lag"] = True
     stepper = load(entry.stepper)(case, dyn, friction, **kw)
     step = STEP_JACOBIANS[model](stepper, case)
 
@@ -201,6 +209,7 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     nw = dyn.wheel.n_terms
     p = int(np.argmax(shares[:nw])) if nw else 0
     mode = wheel_mode_of(dyn.wheel, p, shares[p]) if nw else WheelMode(-1, float("nan"))
+    roots.setflags(write=False)
     return LinearStability(case, model, float(roots[i].real), float(abs(roots[i].imag) / (2 * np.pi)), mode,
                            float(shares[:nw].sum()), roots, int(len(lam)))
 

@@ -6,8 +6,8 @@ states of the wheel and rail Green's functions and the contact step's own memory
 (:mod:`kernels.dynamics.greens`) updates :math:`q_{p,k+1} = z_p q_{p,k} + \Delta F_k` and contributes
 :math:`\mathrm{Re}(z_p R_p q_{p,k})` to the history :math:`h_k` of the relative displacement. Only the range
 of :math:`R_p` is seen by the contact, so each term is kept in its minimal (observable) form: with the
-thin SVD :math:`R_p = U_p S_p W_p^H` (rank :math:`r_p`: singular values above :data:`RANK_RTOL` of the largest of all terms; 1 for a wheel
-mode, :math:`R_p \propto \phi\phi^T`),
+thin SVD :math:`R_p = U_p S_p W_p^H` (rank :math:`r_p`: singular values above :data:`RANK_RTOL` of the
+largest of all terms; 1 for a wheel mode, :math:`R_p \propto \phi\phi^T`),
 :math:`w_p = W_p^H q_p`,
 
 .. math::
@@ -41,6 +41,7 @@ stability of a discrete map, e.g. Åström & Wittenmark, *Computer-Controlled Sy
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,9 +114,12 @@ class Realisation:
     term: np.ndarray
 
 
+@functools.lru_cache(maxsize=32)
 def realise(green) -> Realisation:
     """The minimal real realisation of an :class:`~kernels.dynamics.greens.ExponentialGreen`'s recursion
-    (module docstring): per term the thin SVD of its residue, two real states per retained direction."""
+    (module docstring): per term the thin SVD of its residue, two real states per retained direction.
+    Cached per Green's function object (they are compared by identity): the cases of a sweep that share
+    a :class:`~kernels.dynamics.case.Dynamics` share it."""
     A, B, C, term = [], [], [], []
     svd = [np.linalg.svd(R) for R in green.R]
     smax = max((float(S[0]) for _, S, _ in svd), default=0.0)
@@ -131,7 +135,10 @@ def realise(green) -> Realisation:
     n = 2 * len(A)
     if n == 0:
         return Realisation(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), np.zeros(0, int))
-    return Realisation(sl.block_diag(*A), np.vstack(B), np.hstack(C), np.array(term))
+    arrays = (sl.block_diag(*A), np.vstack(B), np.hstack(C), np.array(term))
+    for a in arrays:  # shared through the cache
+        a.setflags(write=False)
+    return Realisation(*arrays)
 
 
 def loop_jacobian(real: Realisation, step: StepJacobian) -> np.ndarray:
@@ -189,14 +196,12 @@ def term_shares(real: Realisation, vector: np.ndarray, n_terms: int) -> np.ndarr
     """Per Green's function term, its share of the eigenvector's history displacement at the contact:
     :math:`|C_p w_p|^2 / \\sum_q |C_q w_q|^2` (the contact's view of which body, which mode moves)."""
     w = vector[: real.A.shape[0]]
-    out = np.zeros(n_terms)
-    contrib = real.C * w[None, :]  # (2, n_w): each state's contribution to h
-    for p in range(n_terms):
-        sel = real.term == p
-        out[p] = float(np.sum(np.abs(contrib[:, sel].sum(axis=1)) ** 2))
+    contrib = np.zeros((2, n_terms), complex)
+    np.add.at(contrib.T, real.term, (real.C * w[None, :]).T)  # each term's contribution to h
+    out = np.sum(np.abs(contrib) ** 2, axis=0)
     total = out.sum()
     return out / total if total > 0 else out
 
 
-__all__ = ["StepJacobian", "Realisation", "realise", "loop_jacobian", "multipliers", "eigenvector", "roots_of", "term_shares",
-           "RANK_RTOL"]
+__all__ = ["StepJacobian", "Realisation", "realise", "loop_jacobian", "multipliers", "eigenvector", "roots_of",
+           "term_shares", "one_blas_thread", "RANK_RTOL"]

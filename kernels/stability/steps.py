@@ -19,11 +19,18 @@ relative displacement (directions 2, 3), at :math:`m = m^s`, :math:`h = 0` (wher
   Note that the steady state of the regularised friction curve is smooth, so the linearisation is the
   one the time loop sees for small amplitudes; SPOINT-T's tables :math:`K(\xi'), \beta(\xi')` multiply
   :math:`F - F'` and :math:`F_3 - F_3'`, zero at steady state, so their kinks do not enter.
-* **Lagged FASTSIM** (transient, ``"fastsim"``; steady, ``"fastsim-steady"``; :mod:`kernels.squeal.steppers`):
-  the step is explicit, :math:`F = f(u', \delta_0 - h_3, \gamma_2 + (h_2 - x_2')/\Delta x)`, with memory the
-  displacement field :math:`u'` of the elements inside the contact (outside it is zero in every step: its
-  traction bound is zero) and :math:`x' = h`. All derivatives by central differences of the step, steps
-  :data:`STEP_REL` times the field's largest entry and :data:`STEP_REL` :math:`N_0/k_3`.
+* **FASTSIM** (transient, ``"fastsim"``; steady, ``"fastsim-steady"``; :mod:`kernels.squeal.steppers`): the
+  contact step is explicit in the displacement it is given, :math:`F = f(u', \delta_0 - x_3,
+  \gamma_2 + (x_2 - x_2')/\Delta x)`, with memory the displacement field :math:`u'` of the elements inside
+  the contact (outside it is zero in every step: its traction bound is zero) and :math:`x'`. Its
+  derivatives by central differences, steps :data:`STEP_REL` times the field's largest entry and
+  :data:`STEP_REL` :math:`N_0/k_3`. Lagged coupling (the paper's): :math:`x = h`. Implicit coupling
+  (``"fastsim-implicit"``, :mod:`kernels.squeal.implicit`): :math:`x = h + g_0(F_{2,3} - F^s_{2,3})`, so
+
+  .. math::
+      \delta F = \big(I - f_x\,g_0 E\big)^{-1}\big(f_m\,\delta m + f_x\,\delta h\big),
+
+  :math:`E` picking :math:`F_2, F_3` (the Newton solve converged, its tolerance does not enter).
 """
 
 from __future__ import annotations
@@ -85,7 +92,8 @@ def spoint_t_jacobian(stepper, case) -> StepJacobian:
 
 
 def fastsim_jacobian(stepper, case) -> StepJacobian:
-    """Lagged FASTSIM (:class:`kernels.squeal.steppers.FastsimStepper`, transient or steady)."""
+    """FASTSIM (:class:`kernels.squeal.steppers.FastsimStepper`, transient or steady, dynamics one step late;
+    :class:`~kernels.squeal.steppers.FastsimImplicitStepper`, with the dynamics' g(0): module docstring)."""
     stepper.start()
     u0 = None if stepper.u is None else stepper.u.copy()
     if stepper.transient:
@@ -96,30 +104,37 @@ def fastsim_jacobian(stepper, case) -> StepJacobian:
         inside, n_u = None, 0
 
     def step(p):
-        u, xp, h = p[:n_u], p[n_u:n_u + 2], p[n_u + 2:]
+        u, xp, x = p[:n_u], p[n_u:n_u + 2], p[n_u + 2:]
         if n_u:
             full = np.zeros_like(u0)
             full[:, inside] = u.reshape(2, -1)
             stepper.u = full
-        F, _, _ = stepper._step(h[1], h[0] - xp[0])
+        F, _, _ = stepper._step(x[1], x[0] - xp[0])
         u_new = stepper.u[:, inside].ravel() if n_u else np.zeros(0)
-        return np.concatenate([F, u_new, h])
+        return np.concatenate([F, u_new])
 
     p0 = np.concatenate([u0[:, inside].ravel() if n_u else np.zeros(0), np.zeros(4)])
     eu = STEP_REL * max(float(np.max(np.abs(p0[:n_u]))) if n_u else 0.0, 1e-300)
     ex = STEP_REL * case.preload / case.hertz.k3
-    D = _central(step, p0, np.array([eu] * n_u + [ex] * 4))
+    D = _central(step, p0, np.array([eu] * n_u + [ex] * 4))  # d(F, u_new) / d(u', x', x)
     stepper.u = u0
     nm = n_u + 2
-    F_m, F_h = D[:3, :nm], D[:3, nm:]
-    M_m, M_h = D[3:, :nm], D[3:, nm:]
+    Fm, Fx, Um, Ux = D[:3, :nm], D[:3, nm:], D[3:, :nm], D[3:, nm:]
+    g0E = np.zeros((2, 3))  # x = h + g0 (F_23 - F^s_23): zero for the lagged coupling
+    if getattr(stepper, "g0", None) is not None:
+        g0E[:, 1:] = stepper.g0
+    Q = np.linalg.inv(np.eye(3) - Fx @ g0E)  # the implicit step's closure (identity when lagged)
+    F_m, F_h = Q @ Fm, Q @ Fx
+    X_m, X_h = g0E @ F_m, np.eye(2) + g0E @ F_h  # dx / dm, dx / dh; x is the next step's x'
+    M_m = np.vstack([Um + Ux @ X_m, X_m])
+    M_h = np.vstack([Ux @ X_h, X_h])
     names = tuple(f"u{d + 1}[{k}]" for d in range(2) for k in range(n_u // 2)) + ("x2'", "x3'")
     return StepJacobian(F_m, F_h, M_m, M_h, names, STEP_REL ** 2)
 
 
 #: model -> the function linearising its stepper
 STEP_JACOBIANS = {"spoint": spoint_jacobian, "spoint-t": spoint_t_jacobian, "fastsim": fastsim_jacobian,
-                  "fastsim-steady": fastsim_jacobian}
+                  "fastsim-steady": fastsim_jacobian, "fastsim-implicit": fastsim_jacobian}
 
 __all__ = ["STEP_JACOBIANS", "STEP_REL", "point_step_jacobian", "spoint_jacobian", "spoint_t_jacobian",
            "fastsim_jacobian"]
