@@ -3,10 +3,11 @@
     python benchmarks/bench_linear.py [--cases 64] [--td-cases 8] [--duration 0.5] [--repeats 2]
         [--rail wfe] [--models spoint spoint-t fastsim]
 
-A grid of ``--cases`` cases (mu from 0.3 to 0.6 x gy from -0.002 to -0.05, default waveguide rail, case 5's
+A grid of ``--cases`` cases (mu 0.3, 0.4, 0.6 x gy from -0.002 to -0.05, default waveguide rail, case 5's
 contact and speed) sharing one Dynamics; the friction curves (and SPOINT-T's calibrations) are derived
 before timing (cached), so the times are those of a sweep's pre-screen: per case the contact step's
-linearisation, the loop Jacobian and its eigenvalues (one BLAS thread). The time loop for comparison:
+linearisation, the loop Jacobian and its eigenvalues (one BLAS thread). FASTSIM and CONTACT run on an
+eighth and a sixteenth of the cases. The time loop for comparison:
 ``simulate_batch`` (Taichi, one thread) on the first ``--td-cases`` cases for ``--duration`` s each. Each
 of ``--repeats`` rounds times the linear analysis and the time loop alternately; the best of each is
 reported, with the load average (the machine is shared).
@@ -25,10 +26,14 @@ from kernels import case_dynamics, default_case, friction_curve_for, linear_stab
 from kernels.contact.spoint_t_calibration import calibration_for  # noqa: E402
 
 
+#: friction coefficients of the grid: those of the README's grid, whose friction curves and SPOINT-T
+#: calibrations (CONTACT-derived, ~1 min each) a test run has cached
+MUS = (0.3, 0.4, 0.6)
+
+
 def grid(n, rail):
-    k = max(int(round(np.sqrt(n))), 1)
-    return [default_case(mu=mu, gy=gy, rail_model=rail)
-            for mu in np.linspace(0.3, 0.6, k) for gy in np.linspace(-0.002, -0.05, k)][:n]
+    k = max(int(np.ceil(n / len(MUS))), 1)
+    return [default_case(mu=mu, gy=gy, rail_model=rail) for mu in MUS for gy in np.linspace(-0.002, -0.05, k)][:n]
 
 
 def time_linear(cases, model, dyn):
@@ -44,7 +49,7 @@ def main():
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--rail", default="wfe")
-    ap.add_argument("--models", nargs="+", default=["spoint", "spoint-t", "fastsim"])
+    ap.add_argument("--models", nargs="+", default=["spoint", "spoint-t", "fastsim", "contact-implicit"])
     args = ap.parse_args()
     cases = grid(args.cases, args.rail)
     dyn = case_dynamics(cases[0])
@@ -65,7 +70,8 @@ def main():
     results = {}
     for _ in range(args.repeats):
         for m in args.models:
-            n = len(cases) if not m.startswith("fastsim") else max(len(cases) // 8, 1)  # ~1 s per case
+            # FASTSIM ~1 s per case (its displacement field is in the state), CONTACT a few s (its impulse response)
+            n = len(cases) if m.startswith("spoint") else max(len(cases) // (8 if m.startswith("fastsim") else 16), 1)
             per, results[m] = time_linear(cases[:n], m, dyn)
             best[m] = min(best[m], per)
         t0 = time.perf_counter()

@@ -9,7 +9,7 @@ from kernels.contact import spoint as sp
 from kernels.dynamics.case import Dynamics, case_dynamics
 from kernels.squeal.steppers import SpointStepper
 from kernels.stability.loop import StepJacobian, loop_jacobian, multipliers, realise
-from kernels.stability.steps import spoint_jacobian
+from kernels.stability.steps import fir_jacobian, spoint_jacobian
 
 from conftest import one_mode_dynamics
 
@@ -160,10 +160,25 @@ def test_point_step_jacobian_equals_differences_of_the_newton_step():
     assert np.all(ours[:, 4] == 0.0)  # x3' enters nothing: only the lateral displacement's change is a slip
 
 
-def test_models_without_a_linearisation_and_bad_dynamics_are_refused():
+def test_fir_identification_reproduces_the_exact_linearisation():
+    """The impulse-response identification that linearises CONTACT (steps.fir_jacobian), applied to SPOINT
+    alone (its step with g(0) = 0, the contact given the displacement), closed implicitly or lagged: the
+    roots of the exact SPOINT linearisation (implicit, and lag_dynamics) to 1e-6."""
     case = default_case()
-    with pytest.raises(ValueError, match="model = 'contact' is not allowed"):
-        linear_stability(case, "contact")
+    dyn = case_dynamics(case)
+    fr = friction_curve_for(case)
+    real = realise(dyn.total)
+    for g0, lag in ((dyn.total.g0, False), (None, True)):
+        step = fir_jacobian(lambda: SpointStepper(case, dyn, fr, lag=True), case, g0)
+        lam = multipliers(loop_jacobian(real, step))
+        exact = linear_stability(case, lag_dynamics=lag)
+        assert np.log(np.abs(lam)).max() / case.dt == pytest.approx(exact.growth_rate, rel=1e-6)
+
+
+def test_unknown_models_and_bad_dynamics_are_refused():
+    case = default_case()
+    with pytest.raises(ValueError, match="model = 'hertz' is not allowed"):
+        linear_stability(case, "hertz")
     with pytest.raises(ValueError, match="dt"):
         linear_stability(case, dynamics=Dynamics.rigid(2 * case.dt))
 
@@ -250,3 +265,43 @@ def test_lagged_coupling_moves_the_instability_to_the_4_0_mode():
     got, f0, T = envelope_growth(th.F2, case.dt)
     assert got == pytest.approx(lagged.growth_rate, rel=0.05)
     assert abs(f0 - lagged.frequency) <= 2 / T
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["contact-implicit", "contact"])
+def test_contact_verdicts_and_modes_agree_with_the_stored_contact_runs(model):
+    """CONTACT linearised through its identified impulse response, on the 3 x 3 grid (waveguide rail),
+    against the stored CONTACT time-domain runs of docs/contact_references.json (0.5 s): wherever the run
+    squeals, the loop is unstable and the run's dominant frequency is the linear one or its second
+    harmonic (within the window's resolution, 27.8 Hz per harmonic); wherever the run decayed far below
+    the seed (L_F2 < -40 dB), every root decays. Implicit CONTACT squeals at the (2, 0) mode, 445 Hz
+    (889 Hz harmonic), lagged CONTACT at the (4, 0) mode, 2160 Hz (2167 / 4333 Hz), as the lagged point
+    model does (test above)."""
+    import json
+    from pathlib import Path
+
+    rows = json.loads((Path(__file__).parents[1] / "docs" / "contact_references.json").read_text())["rows"]
+    for mu, gy in GRID:
+        case = default_case(mu=mu, gy=gy)
+        ref = rows[f"wfe/{model}/mu={mu}/gy={gy}/dx=0.0005"]
+        lin = linear_stability(case, model)
+        if ref["squeal"]:
+            assert not lin.stable, (mu, gy)
+            k = round(ref["dominant_frequency"] / lin.frequency)
+            assert k in (1, 2) and abs(ref["dominant_frequency"] - k * lin.frequency) <= 27.8 * k, (mu, gy)
+        elif ref["L_F2"] < -40.0:
+            assert lin.stable, (mu, gy)
+
+
+@pytest.mark.slow
+def test_contact_implicit_growth_rate_equals_its_time_loop():
+    """Implicitly coupled CONTACT, case 5 on the beam rail, numpy loop 0.22 s (about 50 s of CPU): the F2
+    envelope grows at the rate of the CONTACT linearisation (measured 29.41 against 29.37 1/s; 29.39 over
+    0.3 s) at its frequency, the (2, 0) mode."""
+    case = default_case(rail_model="beam", duration=0.22)
+    lin = linear_stability(case, "contact-implicit")
+    assert (lin.wheel_mode.n, lin.wheel_mode.circles) == (2, 0)
+    th = simulate(case, "contact-implicit")
+    got, f0, T = envelope_growth(th.F2, case.dt)
+    assert got == pytest.approx(lin.growth_rate, rel=0.05)
+    assert abs(f0 - lin.frequency) <= 2 / T

@@ -26,8 +26,7 @@ from ..params import Case
 from .loop import eigenvector, loop_jacobian, multipliers, realise, roots_of, term_shares
 from .steps import STEP_JACOBIANS
 
-#: contact models with a linearisation; CONTACT (nonsmooth active set; its small-signal transfer function
-#: in a frequency-domain characteristic equation is the issue's proposal) has none yet
+#: contact models with a linearisation (CONTACT through its identified impulse response, steps.fir_jacobian)
 LINEAR_MODELS = tuple(STEP_JACOBIANS)
 
 
@@ -143,8 +142,10 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     case : Case
     model : str, optional
         Contact model, one of :data:`LINEAR_MODELS`: ``"spoint"``, ``"spoint-t"``, ``"fastsim"`` (transient,
-        dynamics one step late as in the time loop), ``"fastsim-steady"``, ``"fastsim-implicit"``; None:
-        ``case.model``.
+        dynamics one step late as in the time loop), ``"fastsim-steady"``, ``"fastsim-implicit"``,
+        ``"contact"`` (lagged), ``"contact-implicit"`` (the CONTACT models through their identified
+        small-signal impulse response, :func:`kernels.stability.steps.fir_jacobian`: seconds per case);
+        None: ``case.model``.
     dynamics : Dynamics, optional
         Wheel and rail Green's functions; default :func:`kernels.dynamics.case.case_dynamics`.
     friction : FrictionCurve, optional
@@ -166,8 +167,7 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     Raises
     ------
     ValueError
-        Before any work: a model without a linearisation (``"contact"``, ``"contact-implicit"``), dynamics
-        for another time step, a friction curve for another mu.
+        Before any work: an unknown model, dynamics for another time step, a friction curve for another mu.
     """
     from ..contact.global_friction import check_friction, friction_curve_for
     from ..dynamics.case import case_dynamics
@@ -178,8 +178,7 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     model = case.model if model is None else model
     if model not in LINEAR_MODELS:
         raise ValueError(f"linear_stability: model = {model!r} is not allowed: must be one of "
-                         f"{list(LINEAR_MODELS)} (CONTACT, lagged or implicit, has no linearisation yet: its "
-                         "active set is not smooth)")
+                         f"{list(LINEAR_MODELS)}")
     case = case.replace(model=model)
     dyn = case_dynamics(case) if dynamics is None else dynamics
     dyn.check_case(case)

@@ -31,6 +31,14 @@ relative displacement (directions 2, 3), at :math:`m = m^s`, :math:`h = 0` (wher
       \delta F = \big(I - f_x\,g_0 E\big)^{-1}\big(f_m\,\delta m + f_x\,\delta h\big),
 
   :math:`E` picking :math:`F_2, F_3` (the Newton solve converged, its tolerance does not enter).
+* **CONTACT** (lagged ``"contact"`` and implicit ``"contact-implicit"``): its state (the tractions and
+  displacements of every element, an active set) is not smooth, so it is linearised through its answer:
+  the contact alone, rolling steadily, is given a small displacement impulse in each direction
+  (:func:`fir_jacobian`); the force answer is its small-signal transfer function as a finite impulse
+  response (:math:`K(\lambda) = \sum_j \kappa_j\lambda^{-j}`, the time-domain form of
+  :func:`kernels.contact.response.contact_response`'s transfer functions), which enters the loop as a step
+  whose memory is the last displacements, closed lagged or implicitly. The same identification applied to
+  SPOINT reproduces its exact linearisation (tests).
 """
 
 from __future__ import annotations
@@ -120,21 +128,92 @@ def fastsim_jacobian(stepper, case) -> StepJacobian:
     stepper.u = u0
     nm = n_u + 2
     Fm, Fx, Um, Ux = D[:3, :nm], D[:3, nm:], D[3:, :nm], D[3:, nm:]
-    g0E = np.zeros((2, 3))  # x = h + g0 (F_23 - F^s_23): zero for the lagged coupling
-    if getattr(stepper, "g0", None) is not None:
-        g0E[:, 1:] = stepper.g0
-    Q = np.linalg.inv(np.eye(3) - Fx @ g0E)  # the implicit step's closure (identity when lagged)
-    F_m, F_h = Q @ Fm, Q @ Fx
-    X_m, X_h = g0E @ F_m, np.eye(2) + g0E @ F_h  # dx / dm, dx / dh; x is the next step's x'
-    M_m = np.vstack([Um + Ux @ X_m, X_m])
-    M_h = np.vstack([Ux @ X_h, X_h])
+    g0 = getattr(stepper, "g0", None)  # the implicit coupling's instantaneous term; None: lagged
     names = tuple(f"u{d + 1}[{k}]" for d in range(2) for k in range(n_u // 2)) + ("x2'", "x3'")
+    F_m, F_h, M_m, M_h = close_step(Fm, Fx, np.vstack([Um, np.zeros((2, nm))]),
+                                    np.vstack([Ux, np.zeros((2, 2))]), g0, rows_x=slice(n_u, n_u + 2))
     return StepJacobian(F_m, F_h, M_m, M_h, names, STEP_REL ** 2)
+
+
+def close_step(Fm, Fx, Mm, Mx, g0, rows_x):
+    r"""A contact step given as derivatives with respect to its memory and the displacement :math:`x` it
+    is stepped with (``Fm, Fx``: of F; ``Mm, Mx``: of the new memory, whose rows ``rows_x`` are
+    :math:`x` itself and are overwritten here) closed with the coupling: lagged (``g0`` None),
+    :math:`x = h`; implicit, :math:`x = h + g_0 (F_{2,3} - F^s_{2,3})`, so
+    :math:`\delta F = (I - F_x g_0 E)^{-1}(F_m\,\delta m + F_x\,\delta h)`. Returns F_m, F_h, M_m, M_h."""
+    g0E = np.zeros((2, 3))
+    if g0 is not None:
+        g0E[:, 1:] = g0
+    Q = np.linalg.inv(np.eye(3) - Fx @ g0E)  # identity when lagged
+    F_m, F_h = Q @ Fm, Q @ Fx
+    X_m, X_h = g0E @ F_m, np.eye(2) + g0E @ F_h  # dx / dm, dx / dh
+    M_m, M_h = Mm + Mx @ X_m, Mx @ X_h
+    M_m[rows_x], M_h[rows_x] = X_m, X_h
+    return F_m, F_h, M_m, M_h
+
+
+#: FIR identification: the impulse response is recorded for this many contact lengths 2a / dx
+FIR_LENGTHS = 4
+#: FIR identification: impulse of the displacement relative to the preload's contact deflection N0 / k3
+FIR_REL = 1e-4
+
+
+def fir_jacobian(make_contact, case, g0=None, n_steps: int | None = None, eps_rel: float = FIR_REL):
+    r"""A contact model identified by its impulse response, as a step with an FIR memory.
+
+    ``make_contact()`` returns a fresh lagged stepper of the model alone (``start()``, then ``step(x)`` with
+    the displacement :math:`x` of this step: :class:`kernels.squeal.steppers.ContactStepper`, or any
+    point model with ``lag=True``). Driven from steady rolling by :math:`x_0 = \pm\epsilon e_j`,
+    :math:`x_k = 0` after (:math:`\epsilon` = ``eps_rel`` :math:`N_0/k_3`, central difference: even orders
+    cancel), the force answer gives the kernel :math:`\kappa_k = \partial F_k/\partial x_0`, so that
+    about steady rolling
+
+    .. math::
+        \delta F_k = \sum_{j=0}^{n} \kappa_j\,\delta x_{k-j},
+
+    exact for a contact whose memory has died out after ``n_steps`` steps (default :data:`FIR_LENGTHS`
+    contact lengths; material leaves the contact in one, CONTACT's normal/tangential coupling settles to
+    0.7 % in two). The memory is the last ``n_steps`` displacements; closed lagged or implicitly with
+    ``g0`` (:func:`close_step`). A nonsmooth contact (CONTACT's active set) is linearised by the central
+    difference: the mean of its one-sided slopes at that amplitude.
+    """
+    hz = case.hertz
+    n = int(np.ceil(FIR_LENGTHS * 2.0 * hz.a / case.dx)) if n_steps is None else int(n_steps)
+    eps = eps_rel * case.preload / hz.k3
+    kappa = np.zeros((n + 1, 3, 2))
+    for j in range(2):
+        out = []
+        for sign in (1.0, -1.0):
+            st = make_contact()
+            st.start()
+            x = np.zeros(2)
+            x[j] = sign * eps
+            F = [st.step(x)[0]]
+            F += [st.step(np.zeros(2))[0] for _ in range(n)]
+            out.append(np.array(F))
+        kappa[:, :, j] = (out[0] - out[1]) / (2.0 * eps)
+    nm = 2 * n  # memory: x_{k-1}, ..., x_{k-n}
+    Fm = np.hstack(list(kappa[1:]))
+    shift = np.zeros((nm, nm))
+    shift[2:, :-2] = np.eye(nm - 2)
+    Mx = np.zeros((nm, 2))
+    F_m, F_h, M_m, M_h = close_step(Fm, kappa[0], shift, Mx, g0, rows_x=slice(0, 2))
+    names = tuple(f"x{d}[k-{k}]" for k in range(1, n + 1) for d in (2, 3))
+    return StepJacobian(F_m, F_h, M_m, M_h, names, eps_rel ** 2)
+
+
+def contact_jacobian(stepper, case) -> StepJacobian:
+    """CONTACT (:class:`kernels.squeal.steppers.ContactStepper` or its implicit coupling): identified by
+    :func:`fir_jacobian` from the lagged CONTACT alone, closed with the coupling of ``stepper``."""
+    from ..squeal.steppers import ContactStepper
+
+    return fir_jacobian(lambda: ContactStepper(case), case, getattr(stepper, "g0", None))
 
 
 #: model -> the function linearising its stepper
 STEP_JACOBIANS = {"spoint": spoint_jacobian, "spoint-t": spoint_t_jacobian, "fastsim": fastsim_jacobian,
-                  "fastsim-steady": fastsim_jacobian, "fastsim-implicit": fastsim_jacobian}
+                  "fastsim-steady": fastsim_jacobian, "fastsim-implicit": fastsim_jacobian,
+                  "contact": contact_jacobian, "contact-implicit": contact_jacobian}
 
-__all__ = ["STEP_JACOBIANS", "STEP_REL", "point_step_jacobian", "spoint_jacobian", "spoint_t_jacobian",
-           "fastsim_jacobian"]
+__all__ = ["STEP_JACOBIANS", "STEP_REL", "FIR_LENGTHS", "FIR_REL", "point_step_jacobian", "spoint_jacobian",
+           "spoint_t_jacobian", "fastsim_jacobian", "close_step", "fir_jacobian", "contact_jacobian"]
