@@ -82,8 +82,12 @@ def main():
         unstable = sum(not x.stable for x in r)
         print(f"linear {m:9s}: {best[m] * 1e3:8.2f} ms per case ({len(r)} cases, {unstable} unstable, "
               f"{r[0].n_states} states)")
-    print(f"time loop spoint (simulate_batch, {args.duration:g} s): {best_td:8.3f} s per case; "
-          f"linear spoint is {best_td / best['spoint']:.0f}x faster" if "spoint" in best else "")
+    line = (f"time loop spoint (simulate_batch, {args.duration:g} s per case): {best_td * 1e3:8.2f} ms per case, "
+            f"{best_td / args.duration * 1e3:.2f} ms per simulated second")
+    if "spoint" in best:
+        line += (f"; linear spoint costs as much as {best['spoint'] / best_td * args.duration:.2f} simulated s "
+                 "of the batch loop")
+    print(line)
 
 
 if __name__ == "__main__":
