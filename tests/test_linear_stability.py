@@ -122,7 +122,7 @@ def test_one_mode_roots_converge_to_the_closed_form_at_first_order(phi3):
     s_ref = continuous_roots(default_case(), phi3=phi3)[0]
     rates, freqs = [], []
     for dx in (0.125e-3, 0.0625e-3, 0.03125e-3):
-        case = default_case(dx=dx, duration=0.01)
+        case = default_case(dx=dx, duration=0.01, run_until="duration")
         r = linear_stability(case, dynamics=one_mode_dynamics(case, phi3), friction=FrictionCurve.coulomb(case.mu))
         rates.append(r.growth_rate)
         freqs.append(r.frequency)
@@ -189,7 +189,7 @@ def test_unknown_models_and_bad_dynamics_are_refused():
 def test_case5_growth_rate_and_mode_equal_the_time_loop():
     """Case 5 on the waveguide rail (SPOINT, numpy reference, 0.45 s): the F2 envelope grows at the linear
     growth rate (measured 19.23 against 19.22 1/s) at its frequency, the (2, 0) axial wheel mode."""
-    case = default_case(duration=0.45)
+    case = default_case(duration=0.45, run_until="duration")
     lin = linear_stability(case)
     assert lin.wheel_mode.n == 2 and lin.wheel_mode.circles == 0 and lin.wheel_mode.kind == "axial"
     assert lin.wheel_mode.share > 0.9 and not lin.stable
@@ -202,7 +202,7 @@ def test_case5_growth_rate_and_mode_equal_the_time_loop():
 def test_decaying_case_decays_in_both():
     """(0.45, -0.007), beam rail: every root decays, and so does the time loop's F2, no slower than the least
     stable root allows (measured on the waveguide rail: decays, linear -5.5 1/s)."""
-    case = default_case(mu=0.45, gy=-0.007, rail_model="beam", duration=0.4)
+    case = default_case(mu=0.45, gy=-0.007, rail_model="beam", duration=0.4, run_until="duration")
     lin = linear_stability(case)
     assert lin.stable
     th = simulate(case, "spoint")
@@ -219,7 +219,7 @@ def test_grid_growth_rates_equal_the_time_loop(rail):
     (waveguide / beam) at (0.6, -0.01), which saturates 25 dB above the seed."""
     from kernels import simulate_batch
 
-    cases = [default_case(mu=mu, gy=gy, rail_model=rail, duration=0.8) for mu, gy in GRID]
+    cases = [default_case(mu=mu, gy=gy, rail_model=rail, duration=0.8, run_until="duration") for mu, gy in GRID]
     out = simulate_batch(cases, "spoint", histories=range(len(cases)))
     for k, case in enumerate(cases):
         lin = linear_stability(case)
@@ -243,7 +243,7 @@ def test_case5_other_models_equal_the_time_loop(model, rail, duration, mode):
     FASTSIM, in full slip at its steady state, 23.89 against 23.91 1/s at 2160 Hz, the (4, 0) axial mode
     (the lagged coupling's mode, as lagged CONTACT's 2167 Hz in the README); implicit FASTSIM on the beam
     rail 30.16 against 30.14 1/s at 445 Hz."""
-    case = default_case(duration=duration, rail_model=rail)
+    case = default_case(duration=duration, rail_model=rail, run_until="duration")
     lin = linear_stability(case, model)
     assert (lin.wheel_mode.n, lin.wheel_mode.circles) == mode
     th = simulate(case, model)
@@ -257,7 +257,7 @@ def test_lagged_coupling_moves_the_instability_to_the_4_0_mode():
     """Case 5 on the waveguide rail with the dynamics one step late (g(0) dropped, the paper's coupling of
     CONTACT and FASTSIM): the least stable root moves from the (2, 0) mode at 445 Hz to the (4, 0) mode at
     2160 Hz, and the lagged time loop grows there at that rate (measured 23.13 against 23.15 1/s)."""
-    case = default_case(duration=0.45)
+    case = default_case(duration=0.45, run_until="duration")
     implicit = linear_stability(case)
     lagged = linear_stability(case, lag_dynamics=True)
     assert (implicit.wheel_mode.n, lagged.wheel_mode.n) == (2, 4)
@@ -298,7 +298,7 @@ def test_contact_implicit_growth_rate_equals_its_time_loop():
     """Implicitly coupled CONTACT, case 5 on the beam rail, numpy loop 0.22 s (about 50 s of CPU): the F2
     envelope grows at the rate of the CONTACT linearisation (measured 29.41 against 29.37 1/s; 29.39 over
     0.3 s) at its frequency, the (2, 0) mode."""
-    case = default_case(rail_model="beam", duration=0.22)
+    case = default_case(rail_model="beam", duration=0.22, run_until="duration")
     lin = linear_stability(case, "contact-implicit")
     assert (lin.wheel_mode.n, lin.wheel_mode.circles) == (2, 0)
     th = simulate(case, "contact-implicit")

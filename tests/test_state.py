@@ -175,3 +175,29 @@ def test_limit_cycle_level_is_converged(decided, variant):
         assert b["state"][i] == st.LIMIT_CYCLE, (variant, key)
         if variant != "later":
             assert b["growth_rate"][i] == pytest.approx(a["growth_rate"][i], rel=0.03), (variant, key)
+
+
+@pytest.mark.parametrize("rail", ["wfe", "beam"])
+def test_time_loop_growth_rate_equals_the_linear_analysis(rail):
+    """Issue 25's target: wherever a case grows on the 3 x 3 grid, the growth rate the batch kernel reads
+    from its envelope (:func:`kernels.squeal.state.growth`, broadband window rms) is within 5 % of
+    :func:`kernels.linear_stability`'s least stable root and at its wheel mode (the growth frequency nearer
+    to the root's frequency than to any other mode's); where the loop decays, so does the linear root.
+    The rms estimate is biased low by the slower second unstable root, the (3, 0) mode at 1.2 kHz (2-4 %,
+    measured by the linear analysis' author with a band-limited estimator, which agrees to 0.1 %)."""
+    from kernels import linear_stability
+
+    grid = [(mu, gy) for mu in (0.3, 0.4, 0.6) for gy in (-0.005, -0.01, -0.03)]
+    cases = [default_case(mu=mu, gy=gy, rail_model=rail) for mu, gy in grid]
+    out = simulate_batch(cases, "spoint")
+    for i, c in enumerate(cases):
+        lin = linear_stability(c, "spoint")
+        state, rate = int(out["state"][i]), float(out["growth_rate"][i])
+        if state == st.DECAYING:
+            assert lin.growth_rate < 0 and rate < 0, (grid[i], rate, lin.growth_rate)
+            continue
+        assert lin.growth_rate > 0, (grid[i], state, lin.growth_rate)
+        assert rate == pytest.approx(lin.growth_rate, rel=0.05), (grid[i], rate, lin.growth_rate)
+        f = float(out["growth_frequency"][i])
+        others = [m for m in (1207.0, 2162.0) if abs(m - lin.frequency) > 100]
+        assert all(abs(f - lin.frequency) < abs(f - m) for m in others), (grid[i], f, lin.frequency)
