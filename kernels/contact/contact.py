@@ -58,6 +58,7 @@ from .norm import DENSE_MAX, Grid, NormalSolver
 from .tang import solve_tang
 from .tang_krylov import solve_tang_krylov
 from .halfspace import HalfSpace
+from .restricted import RestrictedTangential
 from .hertz import hertz
 
 #: default window around the Hertz ellipse: semi-axes times this factor
@@ -182,16 +183,12 @@ class _Tangential:
         return M
 
     def restricted(self, idx: np.ndarray):
-        """(apply, precondition, diag) of the transient C on contact elements ``idx`` (flat), by FFT.
-
-        ``apply(t)``: C t for tractions t (2, m); ``precondition(r)``: the tangential Strang inverse of
-        r (2, m) restricted to the elements; ``diag``: (C_xx, C_yy) of an element on itself, m/Pa.
-        """
+        """The transient C and its FFT preconditioner on contact elements ``idx`` (flat), kept per set:
+        a :class:`kernels.contact.restricted.RestrictedTangential`."""
         key = idx.tobytes()
         hit = self._restricted.get(key)
         if hit is None:
-            hs = self.hs
-            hit = hs.tangential_on(idx) + ((hs.xx.K[hs.nx - 1, hs.ny - 1], hs.yy.K[hs.nx - 1, hs.ny - 1]),)
+            hit = RestrictedTangential(self.hs, idx)
             self._restricted[key] = hit
             if len(self._restricted) > _SETS_KEPT:
                 self._restricted.popitem(last=False)
@@ -337,10 +334,10 @@ class TransientContact:
         with _one_blas_thread():
             sol = None
             if self.solver == "krylov" and not steady:
-                apply, precondition, diag = self.tang.restricted(idx)
+                op = self.tang.restricted(idx)
                 try:
-                    sol = solve_tang_krylov(apply, b, bound, precondition=precondition, diag=diag,
-                                            tau0=tau0, stick0=stick0)
+                    sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
+                                            precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0)
                 except TangentialSolveError:
                     sol = None  # the dense Newton below is the fallback
             if sol is None:

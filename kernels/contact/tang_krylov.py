@@ -50,7 +50,8 @@ STALL = 0.5
 EARLY_UPDATES = 10
 
 
-def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondition: Callable | None = None,
+def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fast: Callable | None = None,
+                      precondition: Callable | None = None,
                       diag: tuple[float, float] = (1.0, 1.0), tau0: np.ndarray | None = None,
                       stick0: np.ndarray | None = None, tol: float = 1e-10, max_newton: int = 200) -> TangSolution:
     r"""Solve :math:`S = C\tau + b`, :math:`|\tau_i| \le g_i` (module docstring) without a matrix.
@@ -59,7 +60,10 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     ----------
     apply : callable
         ``apply(t)``: the slip :math:`C t` (2, m) of tractions t (2, m) on the contact elements, m/Pa * Pa.
-        C must be symmetric positive definite (a transient step).
+        C must be symmetric positive definite (a transient step). It decides convergence.
+    apply_fast : callable, optional
+        An approximation of ``apply`` (e.g. float32, relative error about 1e-7) for the Krylov
+        iterations of the Newton steps; default ``apply``.
     b : ndarray (2, m)
         Slip at zero traction, m.
     g : ndarray (m,)
@@ -90,6 +94,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     b = np.asarray(b, float).reshape(2, m)
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
+    apply_fast = apply if apply_fast is None else apply_fast
     tau, stick, theta = warm_start(g, tau0, stick0)
     scale = None
     cxx, cyy = diag
@@ -132,7 +137,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
         it += 1
         DL = -(c * S[0, L] + s * S[1, L]) / g[L]
         # scaled to O(1) (C ~ 1e-13 m/Pa): MINRES' stopping test is not scale-free
-        K = _newton_matrix(apply, m, H, L, c, s, DL, 1.0 / cxx)
+        K = _newton_matrix(apply_fast, m, H, L, c, s, DL, 1.0 / cxx)
         P = _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, cxx)
         # forcing term: Newton's error is quadratic, so no more accuracy than the residual (relative to
         # the slip scale) promises, and none beyond what the tolerance needs (in the spirit of
