@@ -113,11 +113,16 @@ class Kernel:
         return sfft.rfft2(c, workers=1)
 
     def apply(self, p: np.ndarray) -> np.ndarray:
-        """Displacement ``u[i, j] = sum_kl K(i-k, j-l) p[k, l]`` for a traction field (nx, ny), by FFT."""
+        """Displacement ``u[i, j] = sum_kl K(i-k, j-l) p[k, l]`` for a traction field (nx, ny), by FFT.
+
+        Pruned: the y-transforms run over the nx rows of p only (the padding rows are zero) and back
+        over the nx rows that are read (a quarter fewer transforms than the full 2nx x 2ny grid).
+        """
         nx, ny = self.nx, self.ny
-        u = sfft.irfft2(self._fft * sfft.rfft2(p, s=(2 * nx, 2 * ny), workers=1),
-                        s=(2 * nx, 2 * ny), workers=1)
-        return u[:nx, :ny]
+        P = sfft.fft(sfft.rfft(p, n=2 * ny, axis=1, workers=1), n=2 * nx, axis=0, overwrite_x=True, workers=1)
+        P *= self._fft
+        U = sfft.ifft(P, axis=0, overwrite_x=True, workers=1)[:nx]
+        return sfft.irfft(U, n=2 * ny, axis=1, workers=1)[:, :ny]
 
     @cached_property
     def circulant(self) -> np.ndarray:
@@ -211,10 +216,11 @@ class HalfSpace:
     def apply_tangential(self, q: np.ndarray) -> np.ndarray:
         """Tangential displacement (2, nx, ny) from tangential tractions (2, nx, ny), by FFT."""
         nx, ny = self.nx, self.ny
-        shape = (2 * nx, 2 * ny)
-        Q = sfft.rfft2(q, s=shape, axes=(1, 2), workers=1)
+        # pruned as Kernel.apply: y-transforms of the nx rows that are non-zero / read only
+        Q = sfft.fft(sfft.rfft(q, n=2 * ny, axis=2, workers=1), n=2 * nx, axis=1, overwrite_x=True, workers=1)
         U = np.stack([self.xx._fft * Q[0] + self.xy._fft * Q[1], self.xy._fft * Q[0] + self.yy._fft * Q[1]])
-        return sfft.irfft2(U, s=shape, axes=(1, 2), workers=1)[:, :nx, :ny]
+        U = sfft.ifft(U, axis=1, overwrite_x=True, workers=1)[:, :nx]
+        return sfft.irfft(U, n=2 * ny, axis=2, workers=1)[:, :, :ny]
 
     @cached_property
     def _tangential_circulant_inverse(self):
