@@ -15,6 +15,17 @@ process, each from a fresh solver, and the minimum over the repeats is printed.
   from rest), and at eta = -0.002 (partial slip, a large stick area); the TANG part of a step is
   printed separately (issue 16's goal: a 100 x 100 TANG step below 1 s).
 
+``--issue26 [--against TREE]``: issue 26's rows, each as its own process (whole process and marginal
+per step): 24 x 22 at 50 kN with the approach changing every step for 2000 steps, full slip
+(eta = -0.01) and partial slip (eta = -0.002), and 100 x 100 at 40 kN, steps 2 to 5. ``--against``
+names another source tree of this project (e.g. the previous commit, ``git worktree add /tmp/old
+HEAD~3``): both trees then run as alternated pairs of processes, ``--repeats`` times, and the minimum
+CPU time of each is printed with the ratio, and the largest force difference between the two trees
+(of mu F3). Each process reports: the marginal CPU time per step (steps 2..n+1, after import, set-up
+and the first step), and its whole CPU time (import, set-up, every step) per step. Rows at
+``tang_tol = 1e-6`` (the accuracy of Vollebregt's EPS = 1e-6, kernels.contact.contact's tolerance
+policy) are added for this tree.
+
 ``--vollebregt`` also times Vollebregt's CONTACT (an executable of github.com/eve70a/CONTACT) on the
 "from rest" sequence with the approach changing, from its child-process CPU time.
 """
@@ -23,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+import json
 import os
 import platform
 import resource
@@ -119,11 +131,95 @@ def vollebregt(exe, repeats, convexgs):
     return best
 
 
+#: issue 26's rows: (label, nx, ny, load N, eta, timed steps after the first)
+ISSUE26 = (("24x22, 50 kN, eta -0.01, approach changing, 2000 steps", 24, 22, 50e3, -0.01, 1999),
+           ("24x22, 50 kN, eta -0.002 (partial slip), approach changing, 2000 steps", 24, 22, 50e3, -0.002, 1999),
+           ("100x100, 40 kN, eta -0.01, steps 2-5", 100, 100, 40e3, -0.01, 4),
+           ("100x100, 40 kN, eta -0.002, steps 2-5", 100, 100, 40e3, -0.002, 4))
+
+
+def child(nx, ny, load, gy, n, tol):
+    """One process of ``--issue26``: import, set-up, the first step at the load, n steps with the approach
+    changing (1 %) and a random lateral shift; prints JSON: marginal and whole CPU ms per step, forces."""
+    h = hertz(A, B, load, G, NU)
+    kw = {} if tol is None else {"tang_tol": tol}
+    s = TransientContact(A, B, G, NU, MU, 12e-3 / nx, 11e-3 / ny, WINDOW, **kw)
+    s.step(gy=gy, load=load)
+    rng = np.random.default_rng(0)
+    inputs = [dict(gy=gy, shift2=rng.normal(0, 1e-7), approach=h.delta * (1 + 0.01 * np.sin(0.3 * k)))
+              for k in range(n)]
+    F = []
+    t0 = time.process_time()
+    for i in inputs:
+        r = s.step(**i)
+        F.append((r.F1, r.F2, r.F3))
+    loop = time.process_time() - t0
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({"marginal_ms": 1e3 * loop / n, "F": F, "self_cpu_s": ru.ru_utime + ru.ru_stime}))
+
+
+def _run_child(tree, row, tol):
+    _, nx, ny, load, gy, n = row
+    env = dict(os.environ, PYTHONPATH=tree, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               TI_SKIP_VERSION_CHECK="ON")
+    cmd = [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_contact.py"),
+           "--child", str(nx), str(ny), repr(load), repr(gy), str(n), repr(tol)]
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    out = subprocess.run(cmd, cwd=tree, env=env, check=True, capture_output=True, text=True).stdout
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    d = json.loads(out.strip().splitlines()[-1])
+    d["whole_ms"] = 1e3 * ((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)) / (n + 1)
+    d["F"] = np.array(d["F"])
+    return d
+
+
+def issue26(against, repeats):
+    """Issue 26's rows: this tree (and ``against``) as alternated pairs of processes; prints the table."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    trees = [("new", here, None)] + ([("old", os.path.abspath(against), None)] if against else [])
+    trees.append(("new, tang_tol 1e-6", here, 1e-6))
+    t_start = time.time()
+    print(f"{'row':<72} {'tree':<20} {'marginal':>9} {'whole':>9} {'old/new':>7} {'dF/muF3':>8}")
+    for row in ISSUE26:
+        best = {}
+        for _ in range(repeats):
+            for name, tree, tol in trees:
+                d = _run_child(tree, row, tol)
+                b = best.setdefault(name, d)
+                b["marginal_ms"] = min(b["marginal_ms"], d["marginal_ms"])
+                b["whole_ms"] = min(b["whole_ms"], d["whole_ms"])
+        ref = best["new"]["F"]
+        for name, _, _ in trees:
+            b = best[name]
+            dF = np.abs(b["F"][:, :2] - ref[:, :2]).max() / (MU * ref[:, 2].min())
+            ratio = (f"{best['old']['marginal_ms'] / b['marginal_ms']:7.2f}" if "old" in best and name != "old"
+                     else f"{'':7}")
+            print(f"{row[0]:<72} {name:<20} {b['marginal_ms']:9.2f} {b['whole_ms']:9.2f} {ratio} {dF:8.1e}",
+                  flush=True)
+    load = os.getloadavg()
+    print(f"ms of CPU per step, minimum of {repeats} alternated processes; marginal: steps 2..n+1, whole: the "
+          f"whole process (import, set-up, all steps) over its steps; dF: largest |F1|, |F2| difference from "
+          f"'new' over all steps, of mu F3")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, load average "
+          f"{load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; 1 thread; wall {time.time() - t_start:.0f} s; "
+          f"{time.strftime('%Y-%m-%d')}")
+
+
 def main():
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        nx, ny, load, gy, n, tol = sys.argv[2:8]
+        child(int(nx), int(ny), float(load), float(gy), int(n), None if tol == "None" else float(tol))
+        return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 100 x 100 previous solver")
     ap.add_argument("--vollebregt", help="path to an executable of Vollebregt's CONTACT")
+    ap.add_argument("--issue26", action="store_true", help="issue 26's rows, one process each (see above)")
+    ap.add_argument("--against", help="with --issue26: another source tree of this project, timed alternately")
+    ap.add_argument("--repeats", type=int, default=3, help="with --issue26: alternated pairs per row")
     args = ap.parse_args()
+    if args.issue26:
+        issue26(args.against, args.repeats)
+        return
     rep = 1 if args.quick else 3
     rows, tang_rows = [], []
     t_start = time.time()

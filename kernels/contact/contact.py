@@ -42,6 +42,25 @@ Solvers (``solver=``): ``"krylov"`` (default) solves NORM by the per-contact-set
 ``"newton"`` is the previous solver (dense Cholesky NORM on every solve, dense float32 Newton TANG,
 :func:`kernels.contact.tang.solve_tang`), kept as the cross-check. Steady rolling (a non-symmetric
 problem, solved once per case) uses ``solve_tang`` in both. BLAS runs on one thread inside the solver.
+
+Tolerance policy (issue 26), in force terms. TANG stops when the largest slip residual (stick:
+:math:`|S_i|`; slip: the slip component across the traction) is below ``tang_tol`` times the slip
+scale of the step (the largest rigid slip or start slip). Measured on the default contact, 24 x 22,
+approach changing every step, 200 steps against ``tang_tol = 1e-13``: the tangential force error is
+at most about half of ``tang_tol`` in units of :math:`\mu F_3`,
+
+=========== ========================= ============================
+tang_tol    full slip (eta = -0.01)   partial slip (eta = -0.002)
+=========== ========================= ============================
+1e-10       3.0e-12 mu F3             5.8e-11 mu F3
+1e-8        4.9e-9                    4.4e-9
+1e-6        1.1e-7                    8.1e-8
+=========== ========================= ============================
+
+so the default (:data:`TANG_TOL` = 1e-10) holds the forces to about 1e-10 of :math:`\mu F_3`, four
+orders below what Vollebregt's CONTACT reaches at its EPS = 1e-6 (about 1e-6 of :math:`\mu F_3`, the
+accuracy of ``tests/test_contact_vollebregt.py``); ``tang_tol = 1e-6`` is the like-for-like setting
+for timing against it (``benchmarks/bench_contact.py``), still ten times more accurate.
 """
 
 from __future__ import annotations
@@ -69,6 +88,8 @@ SOLVERS = ("krylov", "newton")
 SPIN_OFFSET = 1.0 / 6.0
 #: contact sets whose restricted FFT operators are kept (the set changes back and forth in stick-slip)
 _SETS_KEPT = 8
+#: TANG's stopping tolerance: largest slip residual over the slip scale of the step (module docstring)
+TANG_TOL = 1e-10
 
 _blas = None
 
@@ -259,13 +280,18 @@ class TransientContact:
         dense up to ``DENSE_MAX`` elements.
     solver : str
         ``"krylov"`` (matrix-free, default) or ``"newton"`` (the previous dense solver); module docstring.
+    tang_tol : float
+        TANG's stopping tolerance, relative slip residual in (0, 1e-3]; the force error it allows is
+        at most about half of it times :math:`\mu F_3` (module docstring, tolerance policy).
     """
 
-    def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None, solver="krylov"):
+    def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None, solver="krylov",
+                 tang_tol=TANG_TOL):
         self.A, self.B = v.positive("A", A), v.positive("B", B)
         self.G, self.nu = v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True)
         self.mu = v.real("mu", mu, lo=0.0)
         self.solver = v.choice("solver", solver, SOLVERS)
+        self.tang_tol = v.real("tang_tol", tang_tol, lo=0.0, hi=1e-3, lo_open=True)
         self.grid = Grid.from_window(window, dx, dy)
         g = self.grid
         self.hs = HalfSpace(self.G, self.nu, g.dx, g.dy, g.nx, g.ny)
@@ -337,17 +363,18 @@ class TransientContact:
                 op = self.tang.restricted(idx)
                 try:
                     sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
-                                            precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0)
+                                            precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
+                                            tol=self.tang_tol)
                 except TangentialSolveError:
                     sol = None  # the dense Newton below is the fallback
             if sol is None:
                 M = self.tang.matrix(idx, steady)
                 try:
-                    sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0)
+                    sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0, tol=self.tang_tol)
                 except TangentialSolveError:
                     # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
                     # double precision is slower but converges where the warm start did not
-                    sol = solve_tang(M, b, bound, max_newton=1000, single=False)
+                    sol = solve_tang(M, b, bound, max_newton=1000, single=False, tol=self.tang_tol)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)

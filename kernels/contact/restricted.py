@@ -11,11 +11,11 @@ On the m contact elements ``idx`` of an ``nx x ny`` grid TANG needs three produc
   the set (Vollebregt, J. Comput. Phys. 257 (2014) 333-351; his CONTACT's TangCG uses the same idea,
   github.com/eve70a/CONTACT, Apache-2.0, ``m_solvpt.f90``).
 
-Small sets (up to :data:`DENSE_MAX` elements) gather the three as dense matrices from the Toeplitz
+Small sets (up to :data:`DENSE_MAX` elements, the squeal loop's default contact) gather the three as dense matrices from the Toeplitz
 kernels (one gather per contact set, kept by the caller): :math:`C_{ab} = K(x_a - x_b, y_a - y_b)` and
 :math:`P^{-1}_{ab} = k_P((x_a - x_b) \bmod n_x, (y_a - y_b) \bmod n_y)` with :math:`k_P` the spatial
-kernel of the inverse symbol; a matrix-vector product (BLAS) is then 3-4 times cheaper than two FFTs
-of the padded grid. Large sets use FFTs: the exact product on the ``2nx x 2ny`` circulant embedding,
+kernel of the inverse symbol; a matrix-vector product (BLAS) is then 2-3 times cheaper than the FFTs
+of the padded grid (the matrices stay in the cache). Large sets use FFTs: the exact product on the ``2nx x 2ny`` circulant embedding,
 pruned (the input vanishes outside the first ``nx`` rows, the output is read there only, so the
 y-transforms of the other rows are skipped), the fast product the same in float32.
 """
@@ -25,8 +25,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft as sfft
 
-#: contact sets up to this many elements use dense restricted matrices (BLAS) instead of FFTs
-DENSE_MAX = 700
+#: contact sets up to this many elements use dense restricted matrices (BLAS) instead of FFTs; measured
+#: (1 thread, us per product, float32 / preconditioner / float64): 296 elements dense 24/24/42 against
+#: FFT 72/52/85, 492: 67/62/130 against 170/146/160, 708: 215/325/1047 against 289/162/216
+DENSE_MAX = 520
 
 
 class RestrictedTangential:
