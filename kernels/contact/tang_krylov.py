@@ -162,20 +162,33 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
 
 
 def _newton_matrix(apply, m, H, L, c, s, DL, f):
-    """f K z = f (Q^T C Q z + diag(0, DL) z) as a LinearOperator (one product with C per call)."""
-    nh, n = H.size, 2 * H.size + L.size
-    dt = np.zeros((2, m))
+    """f K z = f (Q^T C Q z + diag(0, DL) z) as a LinearOperator (one product with C per call).
+
+    Q and Q^T by one scatter and one gather over flat indices (few numpy calls: for the small sets of
+    the squeal loop their overhead is of the order of the product itself)."""
+    nh, nl = H.size, L.size
+    n = 2 * nh + nl
+    hi, li, tl = _flat_indices(m, H, L, c, s)
+    dt = np.zeros(2 * m)
 
     def mv(z):
-        dt[0, H] = z[:nh]
-        dt[1, H] = z[nh:2 * nh]
+        dt[hi] = z[:2 * nh]
         zl = z[2 * nh:]
-        dt[0, L] = -s * zl
-        dt[1, L] = c * zl
-        w = apply(dt)
-        return f * np.concatenate([w[0, H], w[1, H], c * w[1, L] - s * w[0, L] + DL * zl])
+        dt[li] = tl * np.concatenate([zl, zl])
+        w = apply(dt.reshape(2, m)).reshape(-1)
+        out = np.empty(n)
+        out[:2 * nh] = w[hi]
+        wl = w[li] * tl
+        out[2 * nh:] = wl[:nl] + wl[nl:] + DL * zl
+        out *= f
+        return out
 
     return spla.LinearOperator((n, n), matvec=mv, dtype=float)
+
+
+def _flat_indices(m, H, L, c, s):
+    """Flat indices of (2, m) fields: stick components [H, m + H], slip [L, m + L], and t = (-s, c) on L."""
+    return np.concatenate([H, m + H]), np.concatenate([L, m + L]), np.concatenate([-s, c])
 
 
 def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, f):
@@ -192,15 +205,21 @@ def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, f):
         inv = np.concatenate([np.full(nh, 1.0 / cxx), np.full(nh, 1.0 / cyy), 1.0 / (t0 + np.abs(DL))]) * f
         return spla.LinearOperator((n, n), matvec=lambda r: r * inv, dtype=float)
     dh = np.sqrt(t0 / (t0 + np.abs(DL)))
-    r2 = np.zeros((2, m))
+    nl = L.size
+    hi, li, tl = _flat_indices(m, H, L, c, s)
+    tdh = tl * np.concatenate([dh, dh])
+    r2 = np.zeros(2 * m)
 
     def mv(r):
-        r2[0, H] = r[:nh]
-        r2[1, H] = r[nh:2 * nh]
-        rl = r[2 * nh:] * dh
-        r2[0, L] = -s * rl
-        r2[1, L] = c * rl
-        z = precondition(r2)
-        return f * np.concatenate([z[0, H], z[1, H], (c * z[1, L] - s * z[0, L]) * dh])
+        r2[hi] = r[:2 * nh]
+        rl = r[2 * nh:]
+        r2[li] = tdh * np.concatenate([rl, rl])
+        z = precondition(r2.reshape(2, m)).reshape(-1)
+        out = np.empty(n)
+        out[:2 * nh] = z[hi]
+        zl = z[li] * tdh
+        out[2 * nh:] = zl[:nl] + zl[nl:]
+        out *= f
+        return out
 
     return spla.LinearOperator((n, n), matvec=mv, dtype=float)
