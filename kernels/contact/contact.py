@@ -66,6 +66,7 @@ for timing against it (``benchmarks/bench_contact.py``), still ten times more ac
 from __future__ import annotations
 
 import copy
+import itertools
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -92,6 +93,9 @@ _SETS_KEPT = 8
 TANG_TOL = 1e-10
 
 _blas = None
+#: identities of solver states (unique over all solvers of a process): a trial repeated from a restored
+#: state is recognised by it
+_state_ids = itertools.count()
 
 
 def _one_blas_thread():
@@ -314,16 +318,30 @@ class TransientContact:
         self.stick = np.zeros((g.nx, g.ny), bool)
         self.approach = 0.0
         self._normal_key = None
+        self._new_state()
+
+    def _new_state(self):
+        self._state = next(_state_ids)
+        self._trial = None
 
     def snapshot(self) -> dict:
         """Copy of the state (tractions, pressure, stick mask, approach) for :meth:`restore`."""
         return {"p": self.p.copy(), "tau": self.tau.copy(), "stick": self.stick.copy(),
-                "approach": self.approach, "normal_key": self._normal_key}
+                "approach": self.approach, "normal_key": self._normal_key, "state": self._state}
 
     def restore(self, state: dict):
-        """Return to a state taken by :meth:`snapshot`."""
+        """Return to a state taken by :meth:`snapshot`.
+
+        A step repeated from the same state (the trials of the implicit coupling, which restore the
+        previous step's state for each) starts TANG from the tractions of the last trial from it, closer
+        to the new solution than the state's own; the solution is the same to the tolerance."""
         self.p, self.tau, self.stick = state["p"].copy(), state["tau"].copy(), state["stick"].copy()
         self.approach, self._normal_key = state["approach"], state["normal_key"]
+        sid = state.get("state")
+        if sid is None or sid != self._state:
+            trial = self._trial if sid is not None and self._trial is not None and self._trial[0] == sid else None
+            self._state = next(_state_ids) if sid is None else sid
+            self._trial = trial
 
     def copy(self) -> "TransientContact":
         """Independent solver with the same state (shares the immutable kernels)."""
@@ -347,15 +365,17 @@ class TransientContact:
         W2 = (gy + a2 * gw) * d + shift2
         return np.stack([W1, W2])
 
-    def _tangential(self, W, prev, steady):
-        """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory."""
+    def _tangential(self, W, prev, steady, start=None):
+        """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory;
+        ``start`` = (tractions, stick mask) to start from, default the state's."""
         g = self.grid
         idx = np.flatnonzero(self.p.ravel() > 0)
         b = W.reshape(2, -1)[:, idx]
         if prev is not None:
             b = b - self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
-        tau0 = self.tau.reshape(2, -1)[:, idx]
-        stick0 = self.stick.ravel()[idx]
+        tau_s, stick_s = (self.tau, self.stick) if start is None else start
+        tau0 = tau_s.reshape(2, -1)[:, idx]
+        stick0 = stick_s.ravel()[idx]
         bound = self.mu * self.p.ravel()[idx]
         with _one_blas_thread():
             sol = None
@@ -407,8 +427,12 @@ class TransientContact:
         W = self._rigid(gx, gy, gw, shift1, shift2, rolling)
         memory = shift_back(prev_tau) if rolling else prev_tau
         # tractions of elements that lost their pressure are released
-        tau, S, stick, it = self._tangential(W, memory, steady=False)
+        start = self._trial[1:] if self._trial is not None and self._trial[0] == self._state else None
+        tau, S, stick, it = self._tangential(W, memory, steady=False, start=start)
+        trial = (self._state, tau, stick)
         self.tau, self.stick = tau, stick
+        self._new_state()
+        self._trial = trial
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
     def steady(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0) -> ContactResult:
@@ -419,6 +443,7 @@ class TransientContact:
         W = self._rigid(gx, gy, gw, 0.0, 0.0)
         tau, S, stick, it = self._tangential(W, None, steady=True)
         self.tau, self.stick = tau, stick
+        self._new_state()
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
 
