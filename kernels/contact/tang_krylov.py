@@ -28,6 +28,14 @@ wrong set from converging); at most ``EARLY_UPDATES`` such updates per solve, th
 The role of Vollebregt's TangCG (CONTACT user guide, solver G = 0) is the same: matrix-free, FFT
 products, nothing assembled or factorised; here the outer iteration is Newton's so that the tolerance
 of the dense solver is reached in a few outer steps.
+
+Issue 26: the products come from :class:`kernels.contact.restricted.RestrictedTangential` (dense
+BLAS matrices for the small contact sets of the squeal loop, pruned FFTs for large ones), and the
+Krylov iterations of a Newton step use its float32 product ``apply_fast`` (relative error ~1e-7, far
+below the forcing term); the residual that decides convergence stays float64, so the converged
+solution does not depend on it (forces within 5e-11 of mu F3 of the previous float64 solver over
+2000 steps of 24 x 22, measured with ``benchmarks/bench_contact.py --issue26``).
+The tolerance policy in force terms is stated in :mod:`kernels.contact.contact`.
 """
 
 from __future__ import annotations
