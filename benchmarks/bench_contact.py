@@ -173,14 +173,18 @@ def _run_child(tree, row, tol):
     return d
 
 
-def issue26(against, repeats):
-    """Issue 26's rows: this tree (and ``against``) as alternated pairs of processes; prints the table."""
+def issue26(against, repeats, steps=None):
+    """Issue 26's rows: this tree (and ``against``) as alternated pairs of processes; prints the table.
+
+    ``steps``: timed steps of the 24 x 22 rows instead of the issue's 1999 (a loaded machine)."""
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     trees = [("new", here, None)] + ([("old", os.path.abspath(against), None)] if against else [])
     trees.append(("new, tang_tol 1e-6", here, 1e-6))
     t_start = time.time()
     print(f"{'row':<72} {'tree':<20} {'marginal':>9} {'whole':>9} {'old/new':>7} {'dF/muF3':>8}")
     for row in ISSUE26:
+        if steps is not None and row[1] == 24:
+            row = (row[0].replace("2000 steps", f"{steps + 1} steps"),) + row[1:5] + (steps,)
         best = {}
         for _ in range(repeats):
             for name, tree, tol in trees:
@@ -216,9 +220,10 @@ def main():
     ap.add_argument("--issue26", action="store_true", help="issue 26's rows, one process each (see above)")
     ap.add_argument("--against", help="with --issue26: another source tree of this project, timed alternately")
     ap.add_argument("--repeats", type=int, default=3, help="with --issue26: alternated pairs per row")
+    ap.add_argument("--steps", type=int, help="with --issue26: timed steps of the 24 x 22 rows (default 1999)")
     args = ap.parse_args()
     if args.issue26:
-        issue26(args.against, args.repeats)
+        issue26(args.against, args.repeats, args.steps)
         return
     rep = 1 if args.quick else 3
     rows, tang_rows = [], []
