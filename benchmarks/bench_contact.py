@@ -19,10 +19,12 @@ process, each from a fresh solver, and the minimum over the repeats is printed.
 per step): 24 x 22 at 50 kN with the approach changing every step for 2000 steps, full slip
 (eta = -0.01) and partial slip (eta = -0.002), and 100 x 100 at 40 kN, steps 2 to 5. ``--against``
 names another source tree of this project (e.g. the previous commit, ``git worktree add /tmp/old
-HEAD~3``): both trees then run as alternated pairs of processes, ``--repeats`` times, and the minimum
-CPU time of each is printed with the ratio, and the largest force difference between the two trees
-(of mu F3). Each process reports: the marginal CPU time per step (steps 2..n+1, after import, set-up
-and the first step), and its whole CPU time (import, set-up, every step) per step. Rows at
+HEAD~3``). Each tree runs in its own worker process, all alive at once, and the steps are run in
+``--bursts`` alternated bursts, so that each tree sees the same machine state (on a shared machine
+separate runs differed by 2-3x); printed: the median and minimum CPU time per step of the bursts
+(the marginal cost, after import, set-up and the first step), the whole process's CPU time (import,
+set-up, every step) per step, the ratio of the medians, and the largest force difference between the
+trees (of mu F3). Rows at
 ``tang_tol = 1e-6`` (the accuracy of Vollebregt's EPS = 1e-6, kernels.contact.contact's tolerance
 policy) are added for this tree.
 
@@ -138,9 +140,10 @@ ISSUE26 = (("24x22, 50 kN, eta -0.01, approach changing, 2000 steps", 24, 22, 50
            ("100x100, 40 kN, eta -0.002, steps 2-5", 100, 100, 40e3, -0.002, 4))
 
 
-def child(nx, ny, load, gy, n, tol):
-    """One process of ``--issue26``: import, set-up, the first step at the load, n steps with the approach
-    changing (1 %) and a random lateral shift; prints JSON: marginal and whole CPU ms per step, forces."""
+def worker(nx, ny, load, gy, n, tol):
+    """One process of ``--issue26``: import, set-up and the first step at the load, then on each stdin line
+    ``run k`` the next k of n steps with the approach changing (1 %) and a random lateral shift (one JSON
+    line back: CPU s, forces), on ``quit`` its whole CPU time (import and set-up included)."""
     h = hertz(A, B, load, G, NU)
     kw = {} if tol is None else {"tang_tol": tol}
     s = TransientContact(A, B, G, NU, MU, 12e-3 / nx, 11e-3 / ny, WINDOW, **kw)
@@ -148,82 +151,108 @@ def child(nx, ny, load, gy, n, tol):
     rng = np.random.default_rng(0)
     inputs = [dict(gy=gy, shift2=rng.normal(0, 1e-7), approach=h.delta * (1 + 0.01 * np.sin(0.3 * k)))
               for k in range(n)]
-    F = []
-    t0 = time.process_time()
-    for i in inputs:
-        r = s.step(**i)
-        F.append((r.F1, r.F2, r.F3))
-    loop = time.process_time() - t0
-    ru = resource.getrusage(resource.RUSAGE_SELF)
-    print(json.dumps({"marginal_ms": 1e3 * loop / n, "F": F, "self_cpu_s": ru.ru_utime + ru.ru_stime}))
+    done = 0
+    print("ready", flush=True)
+    for line in sys.stdin:
+        cmd = line.split()
+        if cmd[0] == "run":
+            F = []
+            t0 = time.process_time()
+            for i in inputs[done:done + int(cmd[1])]:
+                r = s.step(**i)
+                F.append((r.F1, r.F2, r.F3))
+            cpu = time.process_time() - t0
+            done += len(F)
+            print(json.dumps({"cpu": cpu, "F": F}), flush=True)
+        else:
+            ru = resource.getrusage(resource.RUSAGE_SELF)
+            print(json.dumps({"self_cpu_s": ru.ru_utime + ru.ru_stime}), flush=True)
+            return
 
 
-def _run_child(tree, row, tol):
-    _, nx, ny, load, gy, n = row
-    env = dict(os.environ, PYTHONPATH=tree, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
-               TI_SKIP_VERSION_CHECK="ON")
-    cmd = [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_contact.py"),
-           "--child", str(nx), str(ny), repr(load), repr(gy), str(n), repr(tol)]
-    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    out = subprocess.run(cmd, cwd=tree, env=env, check=True, capture_output=True, text=True).stdout
-    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    d = json.loads(out.strip().splitlines()[-1])
-    d["whole_ms"] = 1e3 * ((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)) / (n + 1)
-    d["F"] = np.array(d["F"])
-    return d
+class _Worker:
+    """A :func:`worker` process of a source tree."""
+
+    def __init__(self, tree, row, tol):
+        _, nx, ny, load, gy, n = row
+        env = dict(os.environ, PYTHONPATH=tree, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+                   MKL_NUM_THREADS="1", TI_SKIP_VERSION_CHECK="ON")
+        cmd = [sys.executable, os.path.abspath(__file__), "--worker", str(nx), str(ny), repr(load), repr(gy), str(n),
+               repr(tol)]
+        self.n = n
+        self.p = subprocess.Popen(cmd, cwd=tree, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        if self.p.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"benchmark worker of {tree} did not start")
+
+    def ask(self, line):
+        self.p.stdin.write(line + "\n")
+        self.p.stdin.flush()
+        return json.loads(self.p.stdout.readline())
+
+    def close(self):
+        out = self.ask("quit")
+        self.p.wait()
+        return out["self_cpu_s"]
 
 
-def issue26(against, repeats, steps=None):
-    """Issue 26's rows: this tree (and ``against``) as alternated pairs of processes; prints the table.
+def issue26(against, bursts, steps=None):
+    """Issue 26's rows: one worker process per tree, all alive at once, running their steps in alternated
+    bursts (the same machine state for each); prints the table.
 
     ``steps``: timed steps of the 24 x 22 rows instead of the issue's 1999 (a loaded machine)."""
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     trees = [("new", here, None)] + ([("old", os.path.abspath(against), None)] if against else [])
     trees.append(("new, tang_tol 1e-6", here, 1e-6))
     t_start = time.time()
-    print(f"{'row':<72} {'tree':<20} {'marginal':>9} {'whole':>9} {'old/new':>7} {'dF/muF3':>8}")
+    print(f"{'row':<72} {'tree':<20} {'median':>7} {'min':>7} {'whole':>8} {'old/new':>7} {'dF/muF3':>8}")
     for row in ISSUE26:
         if steps is not None and row[1] == 24:
             row = (row[0].replace("2000 steps", f"{steps + 1} steps"),) + row[1:5] + (steps,)
-        best = {}
-        for _ in range(repeats):
-            for name, tree, tol in trees:
-                d = _run_child(tree, row, tol)
-                b = best.setdefault(name, d)
-                b["marginal_ms"] = min(b["marginal_ms"], d["marginal_ms"])
-                b["whole_ms"] = min(b["whole_ms"], d["whole_ms"])
-        ref = best["new"]["F"]
-        for name, _, _ in trees:
-            b = best[name]
-            dF = np.abs(b["F"][:, :2] - ref[:, :2]).max() / (MU * ref[:, 2].min())
-            ratio = (f"{best['old']['marginal_ms'] / b['marginal_ms']:7.2f}" if "old" in best and name != "old"
-                     else f"{'':7}")
-            print(f"{row[0]:<72} {name:<20} {b['marginal_ms']:9.2f} {b['whole_ms']:9.2f} {ratio} {dF:8.1e}",
+        n = row[5]
+        workers = {name: _Worker(tree, row, tol) for name, tree, tol in trees}
+        chunk = max(1, n // bursts)
+        ms = {name: [] for name in workers}
+        F = {name: [] for name in workers}
+        for i0 in range(0, n, chunk):
+            k = min(chunk, n - i0)
+            for name, w in workers.items():
+                d = w.ask(f"run {k}")
+                ms[name].append(1e3 * d["cpu"] / k)
+                F[name] += d["F"]
+        whole = {name: 1e3 * w.close() / (n + 1) for name, w in workers.items()}
+        ref = np.array(F["new"])
+        med = {name: float(np.median(v)) for name, v in ms.items()}
+        for name in workers:
+            f = np.array(F[name])
+            dF = np.abs(f[:, :2] - ref[:, :2]).max() / (MU * ref[:, 2].min())
+            ratio = f"{med['old'] / med[name]:7.2f}" if "old" in med and name != "old" else f"{'':7}"
+            print(f"{row[0]:<72} {name:<20} {med[name]:7.2f} {min(ms[name]):7.2f} {whole[name]:8.2f} {ratio} {dF:8.1e}",
                   flush=True)
     load = os.getloadavg()
-    print(f"ms of CPU per step, minimum of {repeats} alternated processes; marginal: steps 2..n+1, whole: the "
-          f"whole process (import, set-up, all steps) over its steps; dF: largest |F1|, |F2| difference from "
-          f"'new' over all steps, of mu F3")
+    print(f"ms of CPU per step; median and min over {bursts} alternated bursts of steps 2..n+1 (the workers of "
+          f"all trees alive at once); whole: the whole process (import, set-up, first step, all steps) over its "
+          f"steps; old/new: ratio of the medians; dF: largest |F1|, |F2| difference from 'new' over all steps, "
+          f"of mu F3")
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, load average "
           f"{load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; 1 thread; wall {time.time() - t_start:.0f} s; "
           f"{time.strftime('%Y-%m-%d')}")
 
 
 def main():
-    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+    if len(sys.argv) > 1 and sys.argv[1] == "--worker":
         nx, ny, load, gy, n, tol = sys.argv[2:8]
-        child(int(nx), int(ny), float(load), float(gy), int(n), None if tol == "None" else float(tol))
+        worker(int(nx), int(ny), float(load), float(gy), int(n), None if tol == "None" else float(tol))
         return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 100 x 100 previous solver")
     ap.add_argument("--vollebregt", help="path to an executable of Vollebregt's CONTACT")
     ap.add_argument("--issue26", action="store_true", help="issue 26's rows, one process each (see above)")
     ap.add_argument("--against", help="with --issue26: another source tree of this project, timed alternately")
-    ap.add_argument("--repeats", type=int, default=3, help="with --issue26: alternated pairs per row")
+    ap.add_argument("--bursts", type=int, default=20, help="with --issue26: alternated bursts per row")
     ap.add_argument("--steps", type=int, help="with --issue26: timed steps of the 24 x 22 rows (default 1999)")
     args = ap.parse_args()
     if args.issue26:
-        issue26(args.against, args.repeats, args.steps)
+        issue26(args.against, args.bursts, args.steps)
         return
     rep = 1 if args.quick else 3
     rows, tang_rows = [], []
