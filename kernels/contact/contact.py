@@ -42,11 +42,31 @@ Solvers (``solver=``): ``"krylov"`` (default) solves NORM by the per-contact-set
 ``"newton"`` is the previous solver (dense Cholesky NORM on every solve, dense float32 Newton TANG,
 :func:`kernels.contact.tang.solve_tang`), kept as the cross-check. Steady rolling (a non-symmetric
 problem, solved once per case) uses ``solve_tang`` in both. BLAS runs on one thread inside the solver.
+
+Tolerance policy (issue 26), in force terms. TANG stops when the largest slip residual (stick:
+:math:`|S_i|`; slip: the slip component across the traction) is below ``tang_tol`` times the slip
+scale of the step (the largest rigid slip or start slip). Measured on the default contact, 24 x 22,
+approach changing every step, 200 steps against ``tang_tol = 1e-13``: the tangential force error is
+at most about half of ``tang_tol`` in units of :math:`\mu F_3`,
+
+=========== ========================= ============================
+tang_tol    full slip (eta = -0.01)   partial slip (eta = -0.002)
+=========== ========================= ============================
+1e-10       3.0e-12 mu F3             5.8e-11 mu F3
+1e-8        4.9e-9                    4.4e-9
+1e-6        1.1e-7                    8.1e-8
+=========== ========================= ============================
+
+so the default (:data:`TANG_TOL` = 1e-10) holds the forces to about 1e-10 of :math:`\mu F_3`, four
+orders below what Vollebregt's CONTACT reaches at its EPS = 1e-6 (about 1e-6 of :math:`\mu F_3`, the
+accuracy of ``tests/test_contact_vollebregt.py``); ``tang_tol = 1e-6`` is the like-for-like setting
+for timing against it (``benchmarks/bench_contact.py``), still ten times more accurate.
 """
 
 from __future__ import annotations
 
 import copy
+import itertools
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -58,6 +78,7 @@ from .norm import DENSE_MAX, Grid, NormalSolver
 from .tang import solve_tang
 from .tang_krylov import solve_tang_krylov
 from .halfspace import HalfSpace
+from .restricted import RestrictedTangential
 from .hertz import hertz
 
 #: default window around the Hertz ellipse: semi-axes times this factor
@@ -68,8 +89,13 @@ SOLVERS = ("krylov", "newton")
 SPIN_OFFSET = 1.0 / 6.0
 #: contact sets whose restricted FFT operators are kept (the set changes back and forth in stick-slip)
 _SETS_KEPT = 8
+#: TANG's stopping tolerance: largest slip residual over the slip scale of the step (module docstring)
+TANG_TOL = 1e-10
 
 _blas = None
+#: identities of solver states (unique over all solvers of a process): a trial repeated from a restored
+#: state is recognised by it
+_state_ids = itertools.count()
 
 
 def _one_blas_thread():
@@ -182,16 +208,12 @@ class _Tangential:
         return M
 
     def restricted(self, idx: np.ndarray):
-        """(apply, precondition, diag) of the transient C on contact elements ``idx`` (flat), by FFT.
-
-        ``apply(t)``: C t for tractions t (2, m); ``precondition(r)``: the tangential Strang inverse of
-        r (2, m) restricted to the elements; ``diag``: (C_xx, C_yy) of an element on itself, m/Pa.
-        """
+        """The transient C and its FFT preconditioner on contact elements ``idx`` (flat), kept per set:
+        a :class:`kernels.contact.restricted.RestrictedTangential`."""
         key = idx.tobytes()
         hit = self._restricted.get(key)
         if hit is None:
-            hs = self.hs
-            hit = hs.tangential_on(idx) + ((hs.xx.K[hs.nx - 1, hs.ny - 1], hs.yy.K[hs.nx - 1, hs.ny - 1]),)
+            hit = RestrictedTangential(self.hs, idx)
             self._restricted[key] = hit
             if len(self._restricted) > _SETS_KEPT:
                 self._restricted.popitem(last=False)
@@ -262,13 +284,18 @@ class TransientContact:
         dense up to ``DENSE_MAX`` elements.
     solver : str
         ``"krylov"`` (matrix-free, default) or ``"newton"`` (the previous dense solver); module docstring.
+    tang_tol : float
+        TANG's stopping tolerance, relative slip residual in (0, 1e-3]; the force error it allows is
+        at most about half of it times :math:`\mu F_3` (module docstring, tolerance policy).
     """
 
-    def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None, solver="krylov"):
+    def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None, solver="krylov",
+                 tang_tol=TANG_TOL):
         self.A, self.B = v.positive("A", A), v.positive("B", B)
         self.G, self.nu = v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True)
         self.mu = v.real("mu", mu, lo=0.0)
         self.solver = v.choice("solver", solver, SOLVERS)
+        self.tang_tol = v.real("tang_tol", tang_tol, lo=0.0, hi=1e-3, lo_open=True)
         self.grid = Grid.from_window(window, dx, dy)
         g = self.grid
         self.hs = HalfSpace(self.G, self.nu, g.dx, g.dy, g.nx, g.ny)
@@ -291,16 +318,30 @@ class TransientContact:
         self.stick = np.zeros((g.nx, g.ny), bool)
         self.approach = 0.0
         self._normal_key = None
+        self._new_state()
+
+    def _new_state(self):
+        self._state = next(_state_ids)
+        self._trial = None
 
     def snapshot(self) -> dict:
         """Copy of the state (tractions, pressure, stick mask, approach) for :meth:`restore`."""
         return {"p": self.p.copy(), "tau": self.tau.copy(), "stick": self.stick.copy(),
-                "approach": self.approach, "normal_key": self._normal_key}
+                "approach": self.approach, "normal_key": self._normal_key, "state": self._state}
 
     def restore(self, state: dict):
-        """Return to a state taken by :meth:`snapshot`."""
+        """Return to a state taken by :meth:`snapshot`.
+
+        A step repeated from the same state (the trials of the implicit coupling, which restore the
+        previous step's state for each) starts TANG from the tractions of the last trial from it, closer
+        to the new solution than the state's own; the solution is the same to the tolerance."""
         self.p, self.tau, self.stick = state["p"].copy(), state["tau"].copy(), state["stick"].copy()
         self.approach, self._normal_key = state["approach"], state["normal_key"]
+        sid = state.get("state")
+        if sid is None or sid != self._state:
+            trial = self._trial if sid is not None and self._trial is not None and self._trial[0] == sid else None
+            self._state = next(_state_ids) if sid is None else sid
+            self._trial = trial
 
     def copy(self) -> "TransientContact":
         """Independent solver with the same state (shares the immutable kernels)."""
@@ -324,33 +365,36 @@ class TransientContact:
         W2 = (gy + a2 * gw) * d + shift2
         return np.stack([W1, W2])
 
-    def _tangential(self, W, prev, steady):
-        """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory."""
+    def _tangential(self, W, prev, steady, start=None):
+        """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory;
+        ``start`` = (tractions, stick mask) to start from, default the state's."""
         g = self.grid
         idx = np.flatnonzero(self.p.ravel() > 0)
         b = W.reshape(2, -1)[:, idx]
         if prev is not None:
             b = b - self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
-        tau0 = self.tau.reshape(2, -1)[:, idx]
-        stick0 = self.stick.ravel()[idx]
+        tau_s, stick_s = (self.tau, self.stick) if start is None else start
+        tau0 = tau_s.reshape(2, -1)[:, idx]
+        stick0 = stick_s.ravel()[idx]
         bound = self.mu * self.p.ravel()[idx]
         with _one_blas_thread():
             sol = None
             if self.solver == "krylov" and not steady:
-                apply, precondition, diag = self.tang.restricted(idx)
+                op = self.tang.restricted(idx)
                 try:
-                    sol = solve_tang_krylov(apply, b, bound, precondition=precondition, diag=diag,
-                                            tau0=tau0, stick0=stick0)
+                    sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
+                                            precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
+                                            tol=self.tang_tol)
                 except TangentialSolveError:
                     sol = None  # the dense Newton below is the fallback
             if sol is None:
                 M = self.tang.matrix(idx, steady)
                 try:
-                    sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0)
+                    sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0, tol=self.tang_tol)
                 except TangentialSolveError:
                     # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
                     # double precision is slower but converges where the warm start did not
-                    sol = solve_tang(M, b, bound, max_newton=1000, single=False)
+                    sol = solve_tang(M, b, bound, max_newton=1000, single=False, tol=self.tang_tol)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
@@ -383,8 +427,12 @@ class TransientContact:
         W = self._rigid(gx, gy, gw, shift1, shift2, rolling)
         memory = shift_back(prev_tau) if rolling else prev_tau
         # tractions of elements that lost their pressure are released
-        tau, S, stick, it = self._tangential(W, memory, steady=False)
+        start = self._trial[1:] if self._trial is not None and self._trial[0] == self._state else None
+        tau, S, stick, it = self._tangential(W, memory, steady=False, start=start)
+        trial = (self._state, tau, stick)
         self.tau, self.stick = tau, stick
+        self._new_state()
+        self._trial = trial
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
     def steady(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0) -> ContactResult:
@@ -395,6 +443,7 @@ class TransientContact:
         W = self._rigid(gx, gy, gw, 0.0, 0.0)
         tau, S, stick, it = self._tangential(W, None, steady=True)
         self.tau, self.stick = tau, stick
+        self._new_state()
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
 

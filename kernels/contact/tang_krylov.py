@@ -28,6 +28,14 @@ wrong set from converging); at most ``EARLY_UPDATES`` such updates per solve, th
 The role of Vollebregt's TangCG (CONTACT user guide, solver G = 0) is the same: matrix-free, FFT
 products, nothing assembled or factorised; here the outer iteration is Newton's so that the tolerance
 of the dense solver is reached in a few outer steps.
+
+Issue 26: the products come from :class:`kernels.contact.restricted.RestrictedTangential` (dense
+BLAS matrices for the small contact sets of the squeal loop, pruned FFTs for large ones), and the
+Krylov iterations of a Newton step use its float32 product ``apply_fast`` (relative error ~1e-7, far
+below the forcing term); the residual that decides convergence stays float64, so the converged
+solution does not depend on it (forces within 5e-11 of mu F3 of the previous float64 solver over
+2000 steps of 24 x 22, measured with ``benchmarks/bench_contact.py --issue26``).
+The tolerance policy in force terms is stated in :mod:`kernels.contact.contact`.
 """
 
 from __future__ import annotations
@@ -50,7 +58,8 @@ STALL = 0.5
 EARLY_UPDATES = 10
 
 
-def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondition: Callable | None = None,
+def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fast: Callable | None = None,
+                      precondition: Callable | None = None,
                       diag: tuple[float, float] = (1.0, 1.0), tau0: np.ndarray | None = None,
                       stick0: np.ndarray | None = None, tol: float = 1e-10, max_newton: int = 200) -> TangSolution:
     r"""Solve :math:`S = C\tau + b`, :math:`|\tau_i| \le g_i` (module docstring) without a matrix.
@@ -59,7 +68,10 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     ----------
     apply : callable
         ``apply(t)``: the slip :math:`C t` (2, m) of tractions t (2, m) on the contact elements, m/Pa * Pa.
-        C must be symmetric positive definite (a transient step).
+        C must be symmetric positive definite (a transient step). It decides convergence.
+    apply_fast : callable, optional
+        An approximation of ``apply`` (e.g. float32, relative error about 1e-7) for the Krylov
+        iterations of the Newton steps; default ``apply``.
     b : ndarray (2, m)
         Slip at zero traction, m.
     g : ndarray (m,)
@@ -90,6 +102,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
     b = np.asarray(b, float).reshape(2, m)
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
+    apply_fast = apply if apply_fast is None else apply_fast
     tau, stick, theta = warm_start(g, tau0, stick0)
     scale = None
     cxx, cyy = diag
@@ -132,7 +145,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
         it += 1
         DL = -(c * S[0, L] + s * S[1, L]) / g[L]
         # scaled to O(1) (C ~ 1e-13 m/Pa): MINRES' stopping test is not scale-free
-        K = _newton_matrix(apply, m, H, L, c, s, DL, 1.0 / cxx)
+        K = _newton_matrix(apply_fast, m, H, L, c, s, DL, 1.0 / cxx)
         P = _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, cxx)
         # forcing term: Newton's error is quadratic, so no more accuracy than the residual (relative to
         # the slip scale) promises, and none beyond what the tolerance needs (in the spirit of
@@ -157,20 +170,33 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, precondi
 
 
 def _newton_matrix(apply, m, H, L, c, s, DL, f):
-    """f K z = f (Q^T C Q z + diag(0, DL) z) as a LinearOperator (one product with C per call)."""
-    nh, n = H.size, 2 * H.size + L.size
-    dt = np.zeros((2, m))
+    """f K z = f (Q^T C Q z + diag(0, DL) z) as a LinearOperator (one product with C per call).
+
+    Q and Q^T by one scatter and one gather over flat indices (few numpy calls: for the small sets of
+    the squeal loop their overhead is of the order of the product itself)."""
+    nh, nl = H.size, L.size
+    n = 2 * nh + nl
+    hi, li, tl = _flat_indices(m, H, L, c, s)
+    dt = np.zeros(2 * m)
 
     def mv(z):
-        dt[0, H] = z[:nh]
-        dt[1, H] = z[nh:2 * nh]
+        dt[hi] = z[:2 * nh]
         zl = z[2 * nh:]
-        dt[0, L] = -s * zl
-        dt[1, L] = c * zl
-        w = apply(dt)
-        return f * np.concatenate([w[0, H], w[1, H], c * w[1, L] - s * w[0, L] + DL * zl])
+        dt[li] = tl * np.concatenate([zl, zl])
+        w = apply(dt.reshape(2, m)).reshape(-1)
+        out = np.empty(n)
+        out[:2 * nh] = w[hi]
+        wl = w[li] * tl
+        out[2 * nh:] = wl[:nl] + wl[nl:] + DL * zl
+        out *= f
+        return out
 
     return spla.LinearOperator((n, n), matvec=mv, dtype=float)
+
+
+def _flat_indices(m, H, L, c, s):
+    """Flat indices of (2, m) fields: stick components [H, m + H], slip [L, m + L], and t = (-s, c) on L."""
+    return np.concatenate([H, m + H]), np.concatenate([L, m + L]), np.concatenate([-s, c])
 
 
 def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, f):
@@ -187,15 +213,21 @@ def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, f):
         inv = np.concatenate([np.full(nh, 1.0 / cxx), np.full(nh, 1.0 / cyy), 1.0 / (t0 + np.abs(DL))]) * f
         return spla.LinearOperator((n, n), matvec=lambda r: r * inv, dtype=float)
     dh = np.sqrt(t0 / (t0 + np.abs(DL)))
-    r2 = np.zeros((2, m))
+    nl = L.size
+    hi, li, tl = _flat_indices(m, H, L, c, s)
+    tdh = tl * np.concatenate([dh, dh])
+    r2 = np.zeros(2 * m)
 
     def mv(r):
-        r2[0, H] = r[:nh]
-        r2[1, H] = r[nh:2 * nh]
-        rl = r[2 * nh:] * dh
-        r2[0, L] = -s * rl
-        r2[1, L] = c * rl
-        z = precondition(r2)
-        return f * np.concatenate([z[0, H], z[1, H], (c * z[1, L] - s * z[0, L]) * dh])
+        r2[hi] = r[:2 * nh]
+        rl = r[2 * nh:]
+        r2[li] = tdh * np.concatenate([rl, rl])
+        z = precondition(r2.reshape(2, m)).reshape(-1)
+        out = np.empty(n)
+        out[:2 * nh] = z[hi]
+        zl = z[li] * tdh
+        out[2 * nh:] = zl[:nl] + zl[nl:]
+        out *= f
+        return out
 
     return spla.LinearOperator((n, n), matvec=mv, dtype=float)
