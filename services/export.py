@@ -9,6 +9,7 @@ only read.
 
 from __future__ import annotations
 
+import os
 import sys
 
 import fsspec
@@ -19,6 +20,30 @@ from . import store as st
 
 def _fs_path(url, storage_options):
     return fsspec.core.url_to_fs(str(url), **(storage_options or {}))
+
+
+def _overlap(sfs, spath, dfs, dpath) -> str:
+    """Why source and destination overlap ("" if they do not): the same store, or one inside the other.
+
+    Local paths are compared as real paths (symbolic links resolved: ``via/src.zarr`` with ``via`` a link
+    to the source's folder *is* the source), object-store paths as their full URLs.
+    """
+    from fsspec.implementations.local import LocalFileSystem  # noqa: PLC0415
+    if isinstance(sfs, LocalFileSystem) and isinstance(dfs, LocalFileSystem):
+        a, b = os.path.realpath(spath), os.path.realpath(dpath)
+        sep = os.sep
+    elif type(sfs) is type(dfs):
+        a, b = sfs.unstrip_protocol(spath).rstrip("/"), dfs.unstrip_protocol(dpath).rstrip("/")
+        sep = "/"
+    else:
+        return ""
+    if a == b:
+        return f"it is the source itself ({a})"
+    if b.startswith(a + sep):
+        return f"it lies inside the source {a}"
+    if a.startswith(b + sep):
+        return f"the source {a} lies inside it"
+    return ""
 
 
 def _occupied(url, storage_options: dict | None = None) -> bool:
@@ -75,9 +100,10 @@ def export(src_url, dst_url, *, overwrite: bool = False, allow_partial: bool = F
     """
     sfs, spath = _fs_path(src_url, src_storage_options)
     dfs, dpath = _fs_path(dst_url, dst_storage_options)
-    if type(sfs) is type(dfs) and sfs.unstrip_protocol(spath).rstrip("/") == dfs.unstrip_protocol(
-            dpath).rstrip("/"):
-        raise ValueError(f"dst_url {str(dst_url)!r} is the source itself: give another destination")
+    overlap = _overlap(sfs, spath, dfs, dpath)
+    if overlap:
+        raise ValueError(f"dst_url {str(dst_url)!r} is not allowed: {overlap} (writing there would destroy "
+                         "what is being copied); give a destination outside the source")
     ds = st.open_dataset(src_url, src_storage_options)
     n_pending = int(np.count_nonzero(st.case_status(ds) == st.PENDING))
     if n_pending and not allow_partial:

@@ -121,3 +121,21 @@ def test_overwrite_replaces_only_a_sweep_store(tmp_path, capsys):
 def cli_main(argv):
     from services import cli
     return cli.main(argv)
+
+
+def test_export_through_a_link_to_the_source_is_refused(tmp_path):
+    """Issue 31 item 2: `squeal export src.zarr via/src.zarr --overwrite` with ``via`` a symbolic link to
+    the source's folder deleted the source before copying it (tails NaN, exit 0 "exported"): the
+    same-path check compared the text of the paths. Now real paths are compared, and nesting is refused."""
+    src = write_store(synthetic_results(), tmp_path / "src.zarr")
+    before = _open(src)
+    (tmp_path / "via").symlink_to(tmp_path, target_is_directory=True)
+    for dst, why in ((tmp_path / "via" / "src.zarr", "is the source itself"),
+                     (tmp_path / "via" / "src.zarr" / "inner.zarr", "lies inside the source"),
+                     (tmp_path, "the source .* lies inside it")):
+        with pytest.raises(ValueError, match=why):
+            ex.export(src, dst, overwrite=True)
+    args = argparse.Namespace(store=str(src), url=str(tmp_path / "via" / "src.zarr"), overwrite=True)
+    assert ex.main(args) == 2
+    xr.testing.assert_identical(_open(src), before)  # tails and all: untouched
+    assert np.isfinite(before.F2_tail.values).any()
