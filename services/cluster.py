@@ -45,6 +45,58 @@ def security(ca_file: str | None = None, cert: str | None = None, key: str | Non
     return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key, require_encryption=True)
 
 
+class InsecureSchedulerWarning(UserWarning):
+    """A dask scheduler reached over plain ``tcp://`` beyond this machine (pickles travel unencrypted)."""
+
+
+#: how to start a scheduler that only this machine reaches, or one with TLS (the hints of this module)
+SAFE_SCHEDULER_HINT = ("start one that only this machine reaches with `dask scheduler --host 127.0.0.1` (a bare "
+                       "`dask scheduler` listens on every interface), or one with TLS (`dask scheduler "
+                       "--tls-ca-file ca.pem --tls-cert server.pem --tls-key server.key`, then --scheduler "
+                       "tls://HOST:8786 with --tls-ca-file/--tls-cert/--tls-key)")
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (an IP address or a name) is this machine's loopback interface."""
+    import ipaddress  # noqa: PLC0415
+    import socket  # noqa: PLC0415
+    host = host.strip("[]")
+    if host in ("localhost", "localhost.localdomain", "ip6-localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass
+    try:  # a name: loopback only if every address it resolves to is
+        addrs = {ai[4][0] for ai in socket.getaddrinfo(host, None)}
+    except OSError:
+        return False
+    return bool(addrs) and all(ipaddress.ip_address(a.split("%")[0]).is_loopback for a in addrs)
+
+
+def check_scheduler(address: str, security=None) -> None:
+    """Warn (:class:`InsecureSchedulerWarning`) about a scheduler reached without TLS beyond loopback.
+
+    dask pickles task arguments and results: whoever can talk to a plain ``tcp://`` scheduler can run
+    code on its workers and send this process objects to unpickle. On 127.0.0.1 (or through an SSH
+    tunnel to it) that is this machine's users only; anywhere else, use ``tls://`` with certificates.
+    """
+    import warnings  # noqa: PLC0415
+    scheme, sep, rest = str(address).partition("://")
+    if not sep:
+        scheme, rest = "tcp", str(address)
+    if scheme not in ("tcp", "ws") or (security is not None and getattr(security, "require_encryption", False)):
+        return
+    host = rest.rsplit(":", 1)[0] if rest.count(":") == 1 or rest.startswith("[") else rest
+    if is_loopback(host):
+        return
+    warnings.warn(f"--scheduler {address!r} is reached over plain {scheme}:// beyond this machine: dask sends "
+                  "pickled task arguments and results unencrypted and unauthenticated, so anyone who can reach "
+                  "that port can run code on the workers and in this process; use tls:// with "
+                  "--tls-ca-file/--tls-cert/--tls-key, or reach the scheduler through an SSH tunnel to "
+                  f"127.0.0.1; {SAFE_SCHEDULER_HINT}", InsecureSchedulerWarning, stacklevel=3)
+
+
 @contextlib.contextmanager
 def dask_client(scheduler: str | None = None, workers: int | None = None, security=None):
     """Yield a ``distributed.Client``; close it (and any cluster started here) on exit.
@@ -63,6 +115,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, securi
     from distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
+        check_scheduler(scheduler, security)
         before = dask.config.get("scheduler", None)
         try:
             client = Client(scheduler, timeout="20s", security=security)
@@ -73,8 +126,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, securi
                                  f"without TLS credentials ({e}); give --tls-ca-file/--tls-cert/--tls-key") \
                     from None
             raise ValueError(f"--scheduler {scheduler!r}: cannot connect to a dask scheduler there "
-                             f"({type(e).__name__}: {e}); start one with `dask scheduler` (with TLS: give "
-                             "--tls-ca-file/--tls-cert/--tls-key) or leave --scheduler out") from None
+                             f"({type(e).__name__}: {e}); {SAFE_SCHEDULER_HINT}; or leave --scheduler out "
+                             "(a local cluster on 127.0.0.1)") from None
         with client:
             _forward_kernel_logs(client)
             yield client
