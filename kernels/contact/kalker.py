@@ -48,7 +48,8 @@ _G0 = 0.1  # smallest tabulated g
 @lru_cache(maxsize=1)
 def kalker_table() -> tuple[np.ndarray, dict]:
     """Kalker's table as ``(g_nodes, {(case, nu, coeff): values})``; case is ``"a<=b"`` or ``"a>=b"``."""
-    rows = [r for r in _CSV.read_text().splitlines() if r and not r.startswith("#")]
+    from ..shipped import checked  # a damaged shipped file fails here, named
+    rows = [r for r in checked(_CSV).read_text().splitlines() if r and not r.startswith("#")]
     reader = csv.reader(rows)
     header = next(reader)
     g = np.array([float(h[1:]) for h in header[3:]])

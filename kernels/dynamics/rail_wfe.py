@@ -879,6 +879,8 @@ def write_shipped_greens(which=None) -> list[Path]:
         green = _moving_exponential(rail, V, dt, tol, False)
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez(path, key=np.asarray(_shipped_key(rail, V, dt, tol)), **_green_arrays(green))
+        from ..shipped import record  # the manifest follows a regenerated shipped file
+        record(path, "kernels.dynamics.rail_wfe.write_shipped_greens()")
         paths.append(path)
     return paths
 
@@ -888,7 +890,8 @@ def _shipped_green(rail: WFERail, V: float, dt: float, tol: float) -> Exponentia
     key = _shipped_key(rail, V, dt, tol)
     for *inputs, path in shipped_green_inputs():
         if _shipped_key(*inputs) == key and path.is_file():
-            with np.load(path) as f:
+            from ..shipped import checked  # a damaged shipped file fails here, named
+            with np.load(checked(path)) as f:
                 if str(f["key"]) == key:
                     return _from_arrays(f)
     return None

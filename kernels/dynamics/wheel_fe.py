@@ -398,6 +398,8 @@ def write_default_modes(path=None) -> Path:
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     wheel.save(path, **attrs)
+    from ..shipped import record  # noqa: PLC0415  (the manifest follows a regenerated shipped file)
+    record(path, "`squeal wheel-modes`")
     return path
 
 
@@ -406,7 +408,8 @@ def default_wheel(contact_offset: float = 0.0) -> ModalWheel:
     """The default wheel (profile, steel, damping of this module): loaded from :data:`DEFAULT_MODES_PATH`
     for ``contact_offset = 0`` (computed if the file is missing), else computed by :func:`wheel_modes`."""
     if float(contact_offset) == 0.0 and DEFAULT_MODES_PATH.exists():
-        return ModalWheel.from_file(DEFAULT_MODES_PATH)
+        from ..shipped import checked  # a damaged shipped file fails here, named
+        return ModalWheel.from_file(checked(DEFAULT_MODES_PATH))
     return wheel_modes(contact_offset=contact_offset)
 
 

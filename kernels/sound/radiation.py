@@ -188,6 +188,8 @@ def write_default_radiation(path=None) -> Path:
              circumferential_mean="mean of cos^2(n theta) = 1 for n = 0, 1/2 for n >= 1 (in ms_*)",
              units="frequency_hz Hz, area_* m^2, ms_* 1/kg (per unit squared modal velocity), radius m",
              element_size_m=str(DEFAULT_ELEMENT_SIZE))
+    from ..shipped import record  # the manifest follows a regenerated shipped file
+    record(path, "kernels.sound.radiation.write_default_radiation()")
     return path
 
 
@@ -195,5 +197,6 @@ def write_default_radiation(path=None) -> Path:
 def default_radiation() -> WheelRadiation:
     """The shipped radiation data of the default wheel (computed if the file is missing)."""
     if DEFAULT_RADIATION_PATH.exists():
-        return WheelRadiation.from_file(DEFAULT_RADIATION_PATH)
+        from ..shipped import checked  # a damaged shipped file fails here, named
+        return WheelRadiation.from_file(checked(DEFAULT_RADIATION_PATH))
     return wheel_radiation()

@@ -154,7 +154,8 @@ def _wfe_decay_table(rail):
     from ..dynamics.rail_wfe import WFERail
 
     if rail == WFERail() and DEFAULT_DECAY_PATH.exists():
-        with np.load(DEFAULT_DECAY_PATH) as d:
+        from ..shipped import checked  # a damaged shipped file fails here, named
+        with np.load(checked(DEFAULT_DECAY_PATH)) as d:
             return d["frequency_hz"], d["log_decay_rate"]
     return _computed_decay_table(rail)
 
@@ -181,6 +182,8 @@ def write_default_decay_table(path=None) -> Path:
              description="effective decay rates of the default waveguide rail (contact on the crown) on the nodes "
                          "of its wave solutions, directions (2, 3), natural log of Np/m (curve-squeal)",
              generator="kernels.sound.rail.write_default_decay_table")
+    from ..shipped import record  # the manifest follows a regenerated shipped file
+    record(path, "kernels.sound.rail.write_default_decay_table()")
     return path
 
 
