@@ -560,6 +560,7 @@ def _validate_cases(spec, err, written):
             except ValueError as e:
                 m = re.search(r"Case\.(\w+)", str(e))
                 field = m.group(1) if m else None
+                _refuse_unwritten(spec, written, field, point, ref, ref_i, e)
                 sec = _where_of(spec, field, ref, ref_i)
                 at = ", ".join(_shown(written, k, v) for k, v in point.items())
                 shown = _shown(written, field, _value_of(spec, field, point, ref)).replace("=", " = ", 1)
@@ -578,6 +579,7 @@ def _validate_cases(spec, err, written):
                          "raise [run] max_steps to run cases that long on purpose")
             if spec.tail > case.n_steps:
                 err.fail("run", "tail", spec.tail, f"longer than the {case.n_steps} time steps of a case")
+            _check_derived_sizes(spec, written, case, point, ref, ref_i)
             for name in seen:
                 seen[name].add(getattr(case, name))
         if ref is not None and n_sel == 0:
@@ -596,6 +598,42 @@ def _validate_cases(spec, err, written):
             hint = "; a speed in km/h is written speed_kmh" if key == "speed" else ""
             warnings.warn(f"{spec.source}: {key} = {odd[:5]} is outside {lo_w:g}..{hi_w:g}{unit}, which is "
                           f"implausible: {why}{hint}", ImplausibleValueWarning, stacklevel=3)
+
+
+#: Case fields whose allowed range depends on other fields: when the spec leaves such a field at its
+#: default, a refusal names the fields the spec did write (preload = 1e-3 N refuses the default seed
+#: force of 100 N: the message names preload, not "seed_force = None")
+DEPENDS_ON = {"seed_force": ("preload",), "duration": ("dx", "speed")}
+
+
+def _refuse_unwritten(spec, written, field, point, ref, ref_i, e) -> None:
+    """Refuse a case whose ``field`` the spec does not set (its default applies) by the keys it did set."""
+    if field is None or _value_of(spec, field, point, ref) is not None:
+        return
+    default = _case_default(field)
+    blamed = [k for k in DEPENDS_ON.get(field, ()) if _value_of(spec, k, point, ref) is not None]
+    at = ", ".join(_shown(written, k, v) for k, v in point.items())
+    if blamed:
+        k = blamed[0]
+        shown = _shown(written, k, _value_of(spec, k, point, ref)).replace("=", " = ", 1)
+        raise ValueError(f"{spec.source}: [{_where_of(spec, k, ref, ref_i)}] {shown} is not allowed (case "
+                         f"{at}): with it the default {field} = {default!r} (not set in the spec) is refused: "
+                         f"{e}; change {_written(written, k)[0]}, or set [fixed] {field}") from None
+    raise ValueError(f"{spec.source}: the default {field} = {default!r} (not set in the spec) is not allowed "
+                     f"(case {at}): {e}; set [fixed] {field}") from None
+
+
+def _check_derived_sizes(spec, written, case, point, ref, ref_i) -> None:
+    """Refuse a case whose derived sizes (its CONTACT grid and that grid's memory,
+    :func:`kernels.sizes.check_case`) are too large, naming the spec key of ``dx``."""
+    from kernels.sizes import check_case  # noqa: PLC0415
+    try:
+        check_case(case)
+    except ValueError as e:
+        at = ", ".join(_shown(written, k, v) for k, v in point.items())
+        shown = _shown(written, "dx", case.dx).replace("=", " = ", 1)
+        raise ValueError(f"{spec.source}: [{_where_of(spec, 'dx', ref, ref_i)}] {shown} is not allowed (case "
+                         f"{at}): {e}") from None
 
 
 def _written(written, field):
