@@ -207,6 +207,8 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
     url = st.resolve_url(store or f"{spec.name}.zarr")
     so = storage_options
     st.check_target(url, so)
+    from kernels.shipped import check_all  # noqa: PLC0415
+    check_all()  # a damaged shipped data file: refused here, before the store is created
     t = time.perf_counter()
     cases = plan(spec.cases())
     tm["plan"] = time.perf_counter() - t
@@ -242,7 +244,7 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                         f"different spec (spec_hash {str(info.spec_hash)[:12]}..., this spec "
                         f"{spec.hash[:12]}...); rerun with --extend to add this spec's new cases to it, or "
                         "choose another --store")
-                _repair(url, so)
+                _repair(url, so, client, tm)
                 added = st.upgrade(url, so)
                 if added:
                     _note(f"{url}: made by an older curve-squeal; result variables {', '.join(added)} added "
@@ -358,14 +360,38 @@ def _note(text: str) -> None:
     print(f"note: {text}", file=sys.stderr)
 
 
-def _repair(url, so) -> None:
-    """Verify the store; set the cases of damaged result chunks pending (they are recomputed)."""
-    ver = st.verify(url, so)
-    for line in ver.notes:
-        _note(line)
-    if ver.damage:
-        n = st.repair(url, ver.damage, so)
-        _note(f"{url}: {n} cases of damaged chunks are recomputed: " + "; ".join(str(d) for d in ver.damage))
+def _repair(url, so, client=None, tm=None) -> None:
+    """Verify the store; set the cases of damaged result chunks pending (they are recomputed) and derive
+    lost friction curves again. Repeated while it finds more: an array folder removed whole shows its
+    lost chunks only once its ``zarr.json`` is restored."""
+    seen = None
+    for attempt in range(3):
+        ver = st.verify(url, so)
+        if attempt == 0:
+            for line in ver.notes:
+                _note(line)
+        text = [str(d) for d in ver.damage]
+        if not ver.damage or text == seen:
+            return
+        seen = text
+        n = st.repair(url, ver.damage, so)  # refuses damage a resume cannot repair, changing nothing
+        rows = sorted({k for d in ver.damage for k in d.curves})
+        if rows:
+            _rederive_friction(url, so, rows, client, tm if tm is not None else defaultdict(float))
+        _note(f"{url}: {n} cases of damaged chunks are recomputed"
+              + (f", friction curves {rows} derived again" if rows else "") + ": " + "; ".join(text))
+
+
+def _rederive_friction(url, so, rows, client, tm) -> None:
+    """Derive the friction curves of rows ``rows`` again (from a case using each) and write them back."""
+    ds = st.open_dataset(url, so, check=False)
+    index = np.asarray(ds["friction_curve"].values)
+    reps = [(k, st.case_of(ds, int(np.flatnonzero(index == k)[0]))) for k in rows if np.any(index == k)]
+    if not reps:
+        return
+    curves, got = _friction_curves([c for _, c in reps], client, tm)
+    done = [(k, curves[j]) for (k, _), j in zip(reps, got) if j >= 0]
+    st.rewrite_friction(url, [k for k, _ in done], [c for _, c in done], so)
 
 
 def _sees_lock(url, so, token) -> bool:
@@ -592,13 +618,20 @@ class _Writer:
         self.tm, self.depth, self.lock = timings, depth, lock
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="store-writer")
         self.queue = []
+        self.failed = None  # the first write that raised: later ones are skipped
 
     def submit(self, name, fn, *args, then=None, **kw):
         if self.lock is not None:
             self.lock.check()  # a lost lease: stop writing
         def timed():
+            if self.failed is not None:  # e.g. the store's creation failed: a chunk write would only
+                return None              # add a second, misleading error ("not a variable of store")
             t = time.perf_counter()
-            out = fn(*args, **kw)
+            try:
+                out = fn(*args, **kw)
+            except BaseException as e:
+                self.failed = e
+                raise
             self.tm[name] += time.perf_counter() - t
             if then is not None:
                 then()

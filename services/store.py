@@ -92,6 +92,23 @@ class StoreDamaged(ValueError):
     """A store file that cannot be read (the message names the file or the variable and cases)."""
 
 
+class StoreWriteError(OSError):
+    """A write to the store failed (disk full, no permission, an I/O error): the message names the store,
+    what was being written and what is kept. ``squeal`` exits 4."""
+
+
+@contextlib.contextmanager
+def _writing(url, what: str, kept: str):
+    """Turn an OSError of the writes inside into a :class:`StoreWriteError` naming the store and ``what``."""
+    try:
+        yield
+    except StoreWriteError:
+        raise
+    except OSError as e:
+        why = f"{e.strerror} (errno {e.errno})" if e.strerror else f"{type(e).__name__}: {e}"
+        raise StoreWriteError(e.errno, f"store {url!r}: {what} failed: {why}; {kept}") from e
+
+
 def resolve_url(url) -> str:
     """``url`` with a local path made absolute (``~`` expanded): what workers in another folder need."""
     url = str(url)
@@ -133,6 +150,7 @@ def _put_atomic(fs, path, data: bytes) -> None:
     """Replace one object at once: a local file through a temporary file and a rename, an object-store
     object by one PUT (atomic there)."""
     if is_local(fs):
+        os.makedirs(os.path.dirname(path), exist_ok=True)  # an array folder removed whole (`rm -r`)
         tmp = f"{path}.{uuid.uuid4().hex}.partial"
         with open(tmp, "wb") as f:
             f.write(data)
@@ -237,10 +255,26 @@ def _commit(url, storage_options=None, attrs: dict | None = None) -> None:
         m = read_json(fs, f"{root}/{name}/zarr.json", url)
         if m is not None and m.get("node_type") == "array":
             meta[name] = m
+    conflicts = dimension_conflicts(meta)
+    if conflicts:  # xarray could not open what this would publish: keep the last commit instead
+        raise StoreDamaged(f"store {url!r}: not committed, its arrays disagree on dimension sizes: "
+                           + "; ".join(conflicts))
     out = {"attributes": doc.get("attributes", {}) if attrs is None else attrs, "zarr_format": 3,
            "consolidated_metadata": {"kind": "inline", "must_understand": False, "metadata": meta},
            "node_type": "group"}
     _put_atomic(fs, f"{root}/zarr.json", json.dumps(out, indent=2).encode())
+
+
+def dimension_conflicts(meta: dict) -> list[str]:
+    """Dimensions that the arrays of ``meta`` (name -> array ``zarr.json``) give different sizes, as text
+    ("curve: 2 in friction_s, friction_mu; 1 in curve"); empty when they agree."""
+    sizes: dict = {}
+    for name, m in sorted(meta.items()):
+        for dim, n in zip(m.get("dimension_names") or (), m.get("shape") or ()):
+            sizes.setdefault(dim, {}).setdefault(int(n), []).append(name)
+    return [f"{dim}: " + "; ".join(f"{n} in {', '.join(names[:4])}{' ...' if len(names) > 4 else ''}"
+                                   for n, names in sorted(by.items()))
+            for dim, by in sorted(sizes.items()) if len(by) > 1]
 
 
 def _discard_incomplete(url, storage_options=None) -> None:
@@ -308,14 +342,15 @@ def create(url: str, cases, spec, *, friction=None, calibrations=(),
     ds.attrs["calibrations"] = _calibrations_attr(calibrations)
     enc = _encoding(ds, spec.chunk)
     import zarr  # noqa: PLC0415
-    with quiet():
+    with quiet(), _writing(url, "creating it", "nothing was committed, so readers see no half-made store; "
+                           "free space and rerun the sweep, which creates it again"):
         # the group with its attributes first: an interrupted creation is recognisably a sweep's
         zarr.open_group(_zarr_store(url, storage_options), mode="a", zarr_format=3,
                         attributes=dict(ds.attrs))
         # mode "a": the folder exists already, holding the writer's lock
         ds.to_zarr(url, mode="a", zarr_format=3, consolidated=False, encoding=enc, compute=False,
                    storage_options=storage_options)
-    _commit(url, storage_options)
+        _commit(url, storage_options)
 
 
 def extend(url: str, cases, spec, *, friction=None, calibrations=None,
@@ -340,13 +375,21 @@ def extend(url: str, cases, spec, *, friction=None, calibrations=None,
     int
         The number of cases appended.
     """
-    import zarr  # noqa: PLC0415
     from kernels.params import case_key  # noqa: PLC0415
     ds = open_dataset(url, storage_options)
     check_extend(ds, spec, url)
     have = set(values(ds, "case_key").tolist())
     new = [c for c in cases if case_key(c) not in have]
     n_old = ds.sizes["case"]
+    with _writing(url, "extending it", "the committed dataset is unchanged (readers see it); free space "
+                  "and rerun the --extend, which finishes it"):
+        _extend_arrays(url, storage_options, ds, spec, new, n_old, friction, calibrations)
+    return len(new)
+
+
+def _extend_arrays(url, storage_options, ds, spec, new, n_old, friction, calibrations) -> None:
+    """:func:`extend`'s writes: every case array resized and the new entries written, then the commit."""
+    import zarr  # noqa: PLC0415
     n = n_old + len(new)
     with quiet():  # listing meets the lock object: zarr notes that it is no zarr node
         group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
@@ -364,7 +407,8 @@ def extend(url: str, cases, spec, *, friction=None, calibrations=None,
         arr[n_old:n] = np.array([str(x) for x in v.ravel()], dtype=object).reshape(v.shape) \
             if v.dtype.kind in "OTU" else v
     if friction is not None:
-        _append_friction(group, *friction, n_old)
+        _append_friction(group, *friction, n_old, int(ds.sizes.get("curve", 0)),
+                         int(ds.sizes.get("curve_point", 0)))
     prov = _provenance(spec)
     history = json.loads(ds.attrs.get("spec_history", "[]")) + [ds.attrs["spec_hash"]]
     prov.pop("created")
@@ -374,7 +418,6 @@ def extend(url: str, cases, spec, *, friction=None, calibrations=None,
     if calibrations is not None:
         attrs["calibrations"] = _calibrations_attr(calibrations)
     _commit(url, storage_options, attrs)
-    return len(new)
 
 
 def check_extend(ds, spec, url) -> None:
@@ -391,50 +434,68 @@ def _root_attrs(url, storage_options) -> dict:
     return dict((read_json(fs, f"{root}/zarr.json", url) or {}).get("attributes", {}))
 
 
-def _append_friction(group, curves, case_curve, n_old) -> None:
+def _append_friction(group, curves, case_curve, n_old, c_old: int, m_old: int) -> None:
     """Append friction curves past the stored ones (which keep their rows) and write every case's index.
 
-    ``curves`` holds the stored curves first; ``case_curve`` covers the extended store.
+    ``curves`` holds the stored curves first; ``case_curve`` covers the extended store. ``c_old`` and
+    ``m_old`` are the committed sizes of ``curve`` and ``curve_point`` -- not the arrays' own shapes, which
+    an interrupted extension may have grown already (reading those made a rerun skip the ``curve``
+    coordinate and commit conflicting sizes). Every friction array is resized to its target shape, so a
+    rerun after a kill at any write gives the uninterrupted result.
     """
     case_curve = np.asarray(case_curve, np.int32)
     if np.any(case_curve[:n_old] != np.asarray(group["friction_curve"][:n_old])):
         raise ValueError("extend: the curve indices of stored cases must not change")
-    new = _friction_dataset(curves)
-    n_c, m = new.sizes["curve"], new.sizes["curve_point"]
     if "friction_s" not in group:
-        if n_c:
+        if len(curves):
             raise ValueError("extend: this store has no friction curve variables to append to")
         group["friction_curve"][n_old:] = case_curve[n_old:]
         return
-    c_old = group["friction_s"].shape[0]
-    if n_c == c_old:  # no new curve
-        group["friction_curve"][n_old:] = case_curve[n_old:]
-        return
-    if c_old == 0 or group["friction_s"].shape[1] == 0:  # nothing stored: zero-size chunks cannot grow
-        for name in ("curve", "curve_point") + FRICTION_VARS:
-            _recreate(group, name, np.asarray(new[name].values))
-        group["friction_curve"][n_old:] = case_curve[n_old:]
-        return
-    m = max(m, group["friction_s"].shape[1])
-    new = _friction_dataset(curves, width=m)
+    new = _friction_dataset(curves, width=m_old)
+    n_c, m = new.sizes["curve"], new.sizes["curve_point"]
+    if n_c < c_old:
+        raise ValueError(f"extend: {n_c} friction curves given, the store holds {c_old}: the stored ones "
+                         "must be kept")
     for name in ("curve", "curve_point") + FRICTION_VARS:
-        arr = group[name]
-        shape = (n_c,) if arr.ndim == 1 and name != "curve_point" else (m,) if name == "curve_point" \
-            else (n_c, m)
-        old_shape = arr.shape
-        arr.resize(shape)
         v = np.asarray(new[name].values)
         if v.dtype.kind in "OTU":
             v = np.array([str(x) for x in v.ravel()], dtype=object).reshape(v.shape)
+        if c_old == 0 or m_old == 0:  # nothing committed: zero-size chunks cannot grow, so start afresh
+            _recreate(group, name, v)
+            continue
+        arr = group[name]
+        if arr.shape != v.shape:
+            arr.resize(v.shape)
         if name == "curve_point":
-            arr[old_shape[0]:] = v[old_shape[0]:]
+            if m > m_old:
+                arr[m_old:] = v[m_old:]
         elif arr.ndim == 1:
-            arr[c_old:] = v[c_old:]
-        else:  # new rows, and the new columns of the stored rows (NaN padding)
-            arr[c_old:, :] = v[c_old:, :]
-            if m > old_shape[1]:
-                arr[:c_old, old_shape[1]:] = v[:c_old, old_shape[1]:]
+            if n_c > c_old:
+                arr[c_old:] = v[c_old:]
+        else:  # new rows, and the new columns of the stored rows (NaN padding): never a committed chunk
+            if n_c > c_old:
+                arr[c_old:, :] = v[c_old:, :]
+            if m > m_old:
+                arr[:c_old, m_old:] = v[:c_old, m_old:]
     group["friction_curve"][n_old:] = case_curve[n_old:]
+
+
+def rewrite_friction(url, rows, curves, storage_options: dict | None = None) -> None:
+    """Write the friction curves ``curves`` (derived again) into their rows ``rows`` of the store (the
+    writer, under the lock, on resume): a lost chunk of ``friction_s``/``friction_mu`` restored. The
+    curves are deterministic in their key, so the cases computed with them stay valid."""
+    import zarr  # noqa: PLC0415
+    with quiet(), _writing(url, "rewriting friction curves", "rerun the sweep"):
+        group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+        m = group["friction_s"].shape[1]
+        S, M = (np.asarray(_read_spans(group[n])[0], float) for n in ("friction_s", "friction_mu"))
+        for k, c in zip(rows, curves):
+            if len(c.s) > m:
+                raise ValueError(f"friction curve {k}: {len(c.s)} nodes, the store holds {m} per curve")
+            S[k], M[k] = np.nan, np.nan
+            S[k, :len(c.s)], M[k, :len(c.mu)] = c.s, c.mu
+        group["friction_s"][...] = S
+        group["friction_mu"][...] = M
 
 
 def _recreate(group, name, v) -> None:
@@ -452,11 +513,14 @@ def _recreate(group, name, v) -> None:
 # --------------------------------------------------------------------------------------------------
 # reading
 
-def open_dataset(url, storage_options: dict | None = None, *, load: bool = True):
+def open_dataset(url, storage_options: dict | None = None, *, load: bool = True, check: bool = True):
     """Open a committed sweep store with xarray (its consolidated metadata), read-only.
 
     Every variable but the force tails is loaded (``load=True``), so a damaged chunk fails here, with
-    the variable, the cases and the file named, not later in a figure.
+    the variable, the cases and the file named, not later in a figure. With ``check`` (and ``load``) a
+    value that a lost chunk left empty -- a result of a case marked done, a case parameter, a failed
+    case's reason, a friction curve in use (:func:`lost_values`) -- fails here too, named by variable,
+    cases and file, instead of showing as a blank in a report (``squeal status`` lists them instead).
 
     Raises
     ------
@@ -497,7 +561,111 @@ def open_dataset(url, storage_options: dict | None = None, *, load: bool = True)
                     if damaged is None:
                         raise
                     raise damaged from e
+        lost = lost_values(ds) if check else []
+        if lost:
+            fixable = all(d.repairable for d in lost)
+            raise StoreDamaged(f"store {url!r} has lost values: " + "; ".join(str(d) for d in lost[:6])
+                               + (f"; and {len(lost) - 6} more" if len(lost) > 6 else "") + "; `squeal verify "
+                               f"{url}` lists all damage, "
+                               + ("and `squeal sweep` on this store recomputes it" if fixable else
+                                  "case parameters cannot be recomputed: restore the store from a copy"))
     return ds
+
+
+def _case_chunk(ds, name) -> int:
+    """The ``case`` chunk length of variable ``name`` of an opened store (its encoding, else the sweep's)."""
+    enc = ds[name].encoding
+    chunks = enc.get("chunks") or enc.get("preferred_chunks", {}).get("case")
+    if isinstance(chunks, (tuple, list)) and chunks:
+        return max(1, int(chunks[0]))
+    if isinstance(chunks, int):
+        return max(1, chunks)
+    return max(1, int(ds.attrs.get("chunk_size") or ds.sizes["case"] or 1))
+
+
+def _lost(ds, name, mask, problem, repairable) -> list:
+    """One Damage per chunk of ``name`` (along ``case``) where ``mask`` holds."""
+    if not np.any(mask):
+        return []
+    c, n, ndim = _case_chunk(ds, name), mask.size, ds[name].ndim
+    return [Damage(name, a, min(a + c, n), problem, repairable, (_chunk_key(name, a // c, ndim),))
+            for a in range(0, n, c) if mask[a:a + c].any()]
+
+
+def lost_values(ds) -> list:
+    """The values of a loaded store that a lost chunk left empty, as chunk-aligned :class:`Damage`.
+
+    Per variable: a result (metric, ``runtime``) NaN for a case marked done (not one computed before
+    :func:`upgrade` added the variable); a case parameter NaN or ``""`` (not repairable: it defines the
+    case); a failed case's ``reason`` empty; a friction curve with no nodes that cases use. Readers name
+    these instead of drawing a blank (:func:`open_dataset` refuses them; ``squeal status`` lists them).
+    """
+    from kernels.params import parameter_attrs  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    if "status" not in ds:
+        return []
+    status = case_status(ds)
+    out = []
+    for name in list(METRICS) + ["runtime"]:
+        if name in ds and ds[name].dims == ("case",):
+            out += _lost(ds, name, (status == DONE) & missing_result(ds, name),
+                         "cases marked done have no value (NaN): a lost chunk", True)
+    for name in list(parameter_attrs()) + ["case_key"]:
+        if name not in ds.variables or ds[name].dims != ("case",):
+            continue
+        v = values(ds, name)
+        empty = (v == "") if v.dtype.kind == "U" else np.isnan(v.astype(float))  # inf is a value (a flat tread)
+        out += _lost(ds, name, empty, "case parameter has no value: a lost chunk", False)
+    if "reason" in ds:
+        out += _lost(ds, "reason", (status == FAILED) & (values(ds, "reason") == ""),
+                     "failed cases have no reason: a lost chunk", True)
+    out += _lost_curves(ds)
+    return out
+
+
+def _lost_curves(ds) -> list:
+    """Damage of the friction curves that cases use: no nodes (a lost chunk of friction_s or
+    friction_mu), or nodes in one array and not the other; ``curves`` names the rows."""
+    if "friction_s" not in ds or "friction_curve" not in ds:
+        return []
+    S, M = (np.asarray(ds[n].values, float) for n in ("friction_s", "friction_mu"))
+    return _curve_damage(S, M, np.asarray(ds["friction_curve"].values), _case_chunk(ds, "friction_curve"))
+
+
+def _curve_damage(S, M, idx, chunk) -> list:
+    """:func:`_lost_curves` on the arrays (friction_s, friction_mu, friction_curve; ``chunk`` of the last)."""
+    if S.shape != M.shape:
+        return []  # verify reports the conflicting shapes
+    used = sorted({int(k) for k in idx if 0 <= k < S.shape[0]})
+    out = []
+    for name, a, b in (("friction_s", S, M), ("friction_mu", M, S)):
+        # this array lost the nodes: fewer than two left, or fewer than the other array has
+        bad = [k for k in used if np.count_nonzero(np.isfinite(a[k])) < 2
+               or np.count_nonzero(np.isfinite(a[k]) & ~np.isfinite(b[k]))
+               < np.count_nonzero(np.isfinite(b[k]) & ~np.isfinite(a[k]))]
+        if bad:
+            cases = np.flatnonzero(np.isin(idx, bad))
+            out.append(Damage(name, None, None, f"friction curves {bad} (used by cases {_ranges(cases)}) have "
+                              "lost their nodes (NaN): a lost chunk; `squeal sweep` derives them again",
+                              True, (f"{name}/c/0/0",), tuple(bad)))
+    bad = (idx >= S.shape[0]) | (idx < -1)
+    out += [Damage("friction_curve", a, min(a + chunk, idx.size), f"index into {S.shape[0]} friction curves "
+                   "out of range: a damaged chunk", False, (f"friction_curve/c/{a // chunk}",))
+            for a in range(0, idx.size, chunk) if bad[a:a + chunk].any()]
+    return out
+
+
+def _ranges(idx) -> str:
+    """Case indices as ranges: ``0..3, 8, 10..11``."""
+    idx = sorted(int(i) for i in idx)
+    parts, start = [], None
+    for j, i in enumerate(idx):
+        if start is None:
+            start = i
+        if j + 1 == len(idx) or idx[j + 1] != i + 1:
+            parts.append(f"{start}" if start == i else f"{start}..{i}")
+            start = None
+    return ", ".join(parts)
 
 
 def _chunk_key(name, k, ndim) -> str:
@@ -627,7 +795,13 @@ def friction_curves(ds) -> list:
     out = []
     for k in range(S.shape[0]):
         ok = np.isfinite(S[k]) & np.isfinite(M[k])
-        out.append(FrictionCurve.from_table(S[k][ok], M[k][ok], coulomb_mu=float(cmu[k]), source=str(src[k])))
+        try:
+            out.append(FrictionCurve.from_table(S[k][ok], M[k][ok], coulomb_mu=float(cmu[k]),
+                                                source=str(src[k])))
+        except ValueError as e:  # lost nodes: name the curve and its files, not "FrictionCurve.s"
+            raise StoreDamaged(f"friction curve {k} of the store (friction_s/friction_mu, files "
+                               f"friction_s/c/0/0, friction_mu/c/0/0) cannot be rebuilt: {e}; `squeal verify` "
+                               "lists the damage, and `squeal sweep` on this store derives it again") from None
     return out
 
 
@@ -774,6 +948,8 @@ class Damage:
         A result that a resume recomputes (:func:`repair`); otherwise only a person can fix it.
     files : tuple of str
         The chunk files concerned, where known.
+    curves : tuple of int
+        For a friction curve variable: the rows (along ``curve``) that a resume derives again.
     """
 
     variable: str
@@ -782,6 +958,7 @@ class Damage:
     problem: str
     repairable: bool
     files: tuple = ()
+    curves: tuple = ()
 
     def __str__(self) -> str:
         where = "" if self.start is None else f" cases {self.start}..{self.stop - 1}"
@@ -921,6 +1098,12 @@ def verify(url, storage_options: dict | None = None) -> Verification:
         notes.append(f"an interrupted --extend: {len(grown)} arrays hold more entries than committed "
                      f"({name}: {own[0]} stored, {meta[0]} committed); the committed cases are intact, and "
                      "rerunning the --extend finishes it")
+    for text in dimension_conflicts(cons):  # xarray refuses such a store ("conflicting sizes")
+        dim = text.split(":")[0]
+        names = sorted(n for n, m in cons.items() if dim in (m.get("dimension_names") or ()))
+        damage.append(Damage(dim, None, None, f"the committed arrays disagree on the size of dimension "
+                             f"{text} (xarray cannot open the store)", False,
+                             tuple(f"{n}/zarr.json" for n in names)))
     group = _committed_group(url, storage_options)
     n = int(cons["status"]["shape"][0])
     results = set(_result_vars())
@@ -935,9 +1118,10 @@ def verify(url, storage_options: dict | None = None) -> Verification:
         for a, b, k, why in bad:
             if case_dim:
                 undecodable[name][a:b] = True
+            rows = tuple(range(a, b)) if name in ("friction_s", "friction_mu") else ()  # derived again
             damage.append(Damage(name, a if case_dim else None, b if case_dim else None,
-                                 f"chunk cannot be decoded ({why})", name in results,
-                                 (_chunk_key(name, k, arr.ndim),)))
+                                 f"chunk cannot be decoded ({why})", name in results or bool(rows),
+                                 (_chunk_key(name, k, arr.ndim),), rows))
     status = arrays.get("status")
     if status is not None:
         status = np.where(np.isfinite(status.astype(float)), status.astype(float), -1).astype(int)
@@ -962,6 +1146,9 @@ def verify(url, storage_options: dict | None = None) -> Verification:
             empty = np.array([str(x) in ("", "nan", "None") for x in arrays["reason"].ravel()])
             damage += _per_chunk((status == FAILED) & empty & ~undecodable.get("reason", False), "reason", group,
                                  "failed cases have no reason: a lost or overwritten chunk", True)
+    if "friction_s" in arrays and "friction_mu" in arrays and "friction_curve" in arrays:
+        damage += _curve_damage(arrays["friction_s"].astype(float), arrays["friction_mu"].astype(float),
+                                arrays["friction_curve"], max(1, group["friction_curve"].chunks[0]))
     params = [p for p in parameter_attrs() if p in arrays]
     if params and "case_key" in arrays:
         bad_case, bad_var = np.zeros(n, bool), {}
@@ -1043,6 +1230,7 @@ def repair(url, damage, storage_options: dict | None = None) -> int:
         Damage that recomputing results cannot repair (metadata, case parameters); nothing is changed.
     """
     import zarr  # noqa: PLC0415
+    damage = [d for d in damage if not d.curves]  # friction curves: derived again by the runner
     hard = [d for d in damage if not d.repairable]
     if hard:
         raise StoreDamaged(f"store {url!r} is damaged where results cannot be recomputed: "
@@ -1143,11 +1331,14 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
             cur = cur.astype(object) if n == "reason" else cur
             cur[pos] = v
             data[n] = cur
-    for n, v in data.items():
-        if n != "status":
-            group[n][region.start:region.stop] = v
-    if "status" in data:  # last: the commit mark of this chunk
-        group["status"][region.start:region.stop] = data["status"]
+    with _writing(url, f"writing the results of cases {region.start}..{region.stop - 1}",
+                  "their status is written last, so they stay pending and the chunks written before are "
+                  "kept; free space and rerun the sweep to resume"):
+        for n, v in data.items():
+            if n != "status":
+                group[n][region.start:region.stop] = v
+        if "status" in data:  # last: the commit mark of this chunk
+            group["status"][region.start:region.stop] = data["status"]
     return time.perf_counter() - t0
 
 
