@@ -6,12 +6,15 @@ Subcommands: ``sweep``, ``status``, ``verify``, ``show``, ``demo`` (the README's
 
 Exit codes (:data:`EXIT_CODES`): 0 done; 1 ``nightly`` found regressions or ``verify`` found damage;
 2 refused before any work (bad spec, argument or path, a store of another sweep, damage a resume
-cannot repair); 3 the store is being written by another sweep (its lock); 130 interrupted.
+cannot repair); 3 the store is being written by another sweep (its lock); 4 a write failed (disk full,
+permission, I/O error); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM: handled as Ctrl-C, queued
+chunk writes flushed and the lock released first).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 
@@ -19,7 +22,9 @@ import sys
 EXIT_CODES = {0: "done", 1: "nightly: regressions; verify: damage found",
               2: "refused before any work: bad spec, argument or path; a store of another sweep; damage "
                  "a resume cannot repair",
-              3: "the store is being written by another sweep (its lock)", 130: "interrupted"}
+              3: "the store is being written by another sweep (its lock)",
+              4: "a store write failed (disk full, no permission, I/O error): finished chunks are kept",
+              130: "interrupted (Ctrl-C)", 143: "terminated (SIGTERM)"}
 
 
 def _add_run_options(p):
@@ -174,16 +179,56 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = _warning_line(args.command)
         try:
-            return int(args.handler(args) or 0)
+            with _sigterm_as_interrupt():
+                return int(args.handler(args) or 0)
         except ValueError as e:
             print(f"squeal {args.command}: error: {e}", file=sys.stderr)
             return 3 if type(e).__name__ == "StoreLocked" else 2
-        except KeyboardInterrupt:
-            print(f"squeal {args.command}: interrupted; finished chunks are kept, rerun to resume",
-                  file=sys.stderr)
-            return 130
+        except KeyboardInterrupt as e:
+            return _interrupted(args.command, e)
+        except OSError as e:  # a store write (services.store.StoreWriteError names it), a cache, a log file
+            print(f"squeal {args.command}: error: {e}", file=sys.stderr)
+            return EXIT_WRITE_FAILED
         finally:
             _teardown_logging(handlers)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as Ctrl-C's KeyboardInterrupt is: a sweep unwinds the same way
+    (queued chunk writes flushed, the store's lock released) and ``squeal`` exits 143."""
+
+
+#: exit code of a command whose writes failed (disk full, permission, I/O error; not damage, not a refusal)
+EXIT_WRITE_FAILED = 4
+#: exit code of a command stopped by SIGTERM (128 + 15, what the shell reports for a terminated process)
+EXIT_TERMINATED = 143
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While a command runs: SIGTERM raises :class:`Terminated`; a second SIGTERM ends it at once."""
+    import signal  # noqa: PLC0415
+    import threading  # noqa: PLC0415
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield
+        return
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # while unwinding, a second SIGTERM is not ignored
+        raise Terminated()
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _interrupted(command, e) -> int:
+    """The message and exit code of an interrupted command (Ctrl-C 130, SIGTERM 143)."""
+    what = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
+    print(f"squeal {command}: {what}; the chunks written are kept (queued writes flushed, the store's lock "
+          "released): rerun to resume", file=sys.stderr)
+    return EXIT_TERMINATED if isinstance(e, Terminated) else 130
 
 
 def _warning_line(command):
@@ -235,7 +280,7 @@ def _demo(args):
 def _status(args):
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
-    ds = st.open_dataset(args.store)
+    ds = st.open_dataset(args.store, check=False)  # lost values are listed below, not refused
     status = st.case_status(ds)
     models = st.values(ds, "model")
     print(f"store      {args.store}")
@@ -254,16 +299,51 @@ def _status(args):
     runtime = st.values(ds, "runtime").astype(float)
     if np.isfinite(runtime).any():
         print(f"kernel     {np.nansum(runtime):.1f} s in total")
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
-    lacking = (status == st.DONE) & np.column_stack([st.missing_result(ds, m) for m in METRICS if m in ds]).any(axis=1)
-    if lacking.any():
-        print(f"damaged    {np.count_nonzero(lacking)} done cases have lost results (cases "
-              f"{np.flatnonzero(lacking)[:10].tolist()}): `squeal verify {args.store}` lists the chunks, and "
-              "`squeal sweep` on this store recomputes them")
+    _status_damage(ds, status, args.store)
     reasons = st.values(ds, "reason")[status == st.FAILED]
     for r in sorted(set(reasons))[:5]:
         print(f"failed     {np.count_nonzero(reasons == r)} x {r}")
     return 0
+
+
+def _status_damage(ds, status, store) -> None:
+    """``squeal status``'s damage lines: the done cases that lost results, and every lost value by
+    variable, cases and file (:func:`services.store.lost_values`)."""
+    import numpy as np  # noqa: PLC0415
+    from . import store as st  # noqa: PLC0415
+    lost = st.lost_values(ds)
+    if not lost:
+        return
+    cases = np.zeros(status.size, bool)
+    for d in lost:
+        if d.start is not None:
+            cases[d.start:d.stop] = True
+    hit = np.flatnonzero(cases & (status == st.DONE))
+    results = np.zeros(status.size, bool)
+    for d in lost:
+        if d.start is not None and d.repairable:
+            results[d.start:d.stop] = True
+    lacking = np.flatnonzero(results & (status == st.DONE) & _any_lost(ds, lost))
+    if lacking.size:
+        print(f"damaged    {lacking.size} done cases have lost results (cases {lacking[:10].tolist()}): "
+              f"`squeal verify {store}` lists the chunks, and `squeal sweep` on this store recomputes them")
+    for d in lost:
+        print(f"damaged    {d}")
+    if hit.size and not all(d.repairable for d in lost):
+        print("damaged    case parameters are lost: those cases cannot be recomputed; restore the store "
+              "from a copy")
+
+
+def _any_lost(ds, lost):
+    """Per case: a metric or runtime is NaN where a Damage of ``lost`` says it is lost."""
+    import numpy as np  # noqa: PLC0415
+    from . import store as st  # noqa: PLC0415
+    out = np.zeros(ds.sizes["case"], bool)
+    for d in lost:
+        if d.start is not None and d.repairable and d.variable in ds and ds[d.variable].dims == ("case",) \
+                and ds[d.variable].dtype.kind == "f":
+            out[d.start:d.stop] |= st.missing_result(ds, d.variable)[d.start:d.stop]
+    return out
 
 
 def _verify(args):
