@@ -36,8 +36,15 @@ a chunk):
   (temporary file + rename), an object store's PUT is atomic;
 * integrity: every chunk carries a CRC-32C checksum (zarr's ``crc32c`` codec, checked on every read);
   :func:`verify` also checks what is marked done (its results present) and that every case's parameters
-  still hash to its ``case_key``; :func:`repair` sets the cases of damaged result chunks pending again,
-  so a resume recomputes them.
+  still hash to its ``case_key``, and the friction curves in use; :func:`repair` sets the cases of
+  damaged result chunks pending again, so a resume recomputes them (and the runner derives lost
+  friction curves again);
+* readers never show a lost value as a blank: :func:`open_dataset` refuses a store with
+  :func:`lost_values` (naming variable, cases and file), ``squeal status`` lists them;
+* an extension is sized from the commit (never from arrays an interrupted extension grew), and
+  :func:`_commit` refuses arrays that disagree on a dimension's size;
+* a failed write (disk full ...) is a :class:`StoreWriteError` naming the store, what was being
+  written and what is kept.
 """
 
 from __future__ import annotations
