@@ -307,43 +307,24 @@ def _status(args):
 
 
 def _status_damage(ds, status, store) -> None:
-    """``squeal status``'s damage lines: the done cases that lost results, and every lost value by
+    """``squeal status``'s damage lines: the done cases that lost results, then every lost value by
     variable, cases and file (:func:`services.store.lost_values`)."""
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     lost = st.lost_values(ds)
-    if not lost:
-        return
-    cases = np.zeros(status.size, bool)
+    lacking = np.zeros(status.size, bool)  # done cases with a lost result (not a lost parameter)
     for d in lost:
-        if d.start is not None:
-            cases[d.start:d.stop] = True
-    hit = np.flatnonzero(cases & (status == st.DONE))
-    results = np.zeros(status.size, bool)
-    for d in lost:
-        if d.start is not None and d.repairable:
-            results[d.start:d.stop] = True
-    lacking = np.flatnonzero(results & (status == st.DONE) & _any_lost(ds, lost))
+        if d.start is not None and d.repairable and ds[d.variable].dtype.kind == "f":
+            lacking[d.start:d.stop] |= st.missing_result(ds, d.variable)[d.start:d.stop]
+    lacking = np.flatnonzero(lacking & (status == st.DONE))
     if lacking.size:
         print(f"damaged    {lacking.size} done cases have lost results (cases {lacking[:10].tolist()}): "
               f"`squeal verify {store}` lists the chunks, and `squeal sweep` on this store recomputes them")
     for d in lost:
         print(f"damaged    {d}")
-    if hit.size and not all(d.repairable for d in lost):
+    if not all(d.repairable for d in lost):
         print("damaged    case parameters are lost: those cases cannot be recomputed; restore the store "
               "from a copy")
-
-
-def _any_lost(ds, lost):
-    """Per case: a metric or runtime is NaN where a Damage of ``lost`` says it is lost."""
-    import numpy as np  # noqa: PLC0415
-    from . import store as st  # noqa: PLC0415
-    out = np.zeros(ds.sizes["case"], bool)
-    for d in lost:
-        if d.start is not None and d.repairable and d.variable in ds and ds[d.variable].dims == ("case",) \
-                and ds[d.variable].dtype.kind == "f":
-            out[d.start:d.stop] |= st.missing_result(ds, d.variable)[d.start:d.stop]
-    return out
 
 
 def _verify(args):
