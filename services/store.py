@@ -602,7 +602,7 @@ def _lost(ds, name, mask, problem, repairable) -> list:
 def lost_values(ds) -> list:
     """The values of a loaded store that a lost chunk left empty, as chunk-aligned :class:`Damage`.
 
-    Per variable: a result (metric, ``runtime``) NaN for a case marked done (not one computed before
+    Per variable: a metric NaN for a case marked done (not one computed before
     :func:`upgrade` added the variable); a case parameter NaN or ``""`` (not repairable: it defines the
     case); a failed case's ``reason`` empty; a friction curve with no nodes that cases use. Readers name
     these instead of drawing a blank (:func:`open_dataset` refuses them; ``squeal status`` lists them).
@@ -613,7 +613,7 @@ def lost_values(ds) -> list:
         return []
     status = case_status(ds)
     out = []
-    for name in list(METRICS) + ["runtime"]:
+    for name in METRICS:  # the results readers show (runtime is bookkeeping: verify checks it)
         if name in ds and ds[name].dims == ("case",):
             out += _lost(ds, name, (status == DONE) & missing_result(ds, name),
                          "cases marked done have no value (NaN): a lost chunk", True)

@@ -316,10 +316,17 @@ def _after_kill(url, before, kind) -> list:
         except Exception as e:  # noqa: BLE001
             return [f"after the kill, xr.open_zarr: {type(e).__name__}: {e}"]
         if before is not None and kind in ("extend", "sweep-extend"):
-            if dict(got.sizes) != dict(before.sizes) or set(got.variables) != set(before.variables):
+            n0 = before.sizes["case"]
+            if dict(got.sizes) == dict(before.sizes) and set(got.variables) == set(before.variables):
+                if not np.array_equal(got.status.values, before.status.values):
+                    out.append("after the kill: status changed")
+            elif kind == "sweep-extend" and dict(got.sizes) == dict(_STATE["want"].sizes):
+                # killed after the extension's commit, while its new cases ran: the old ones untouched
+                if not (np.array_equal(got.status.values[:n0], before.status.values)
+                        and np.array_equal(got.written_at.values[:n0], before.written_at.values)):
+                    out.append("after the kill: the cases finished before the extension changed")
+            else:
                 out.append(f"after the kill: sizes {dict(got.sizes)}, before {dict(before.sizes)}")
-            elif not np.array_equal(got.status.values, before.status.values):
-                out.append("after the kill: status changed")
         out += [f"verify after the kill: {d}" for d in st.verify(url).damage]
     elif before is not None:
         out.append(f"after the kill the store is {s}")
