@@ -602,8 +602,8 @@ def _validate_cases(spec, err, written):
 
 #: Case fields whose allowed range depends on other fields: when the spec leaves such a field at its
 #: default, a refusal names the fields the spec did write (preload = 1e-3 N refuses the default seed
-#: force of 100 N: the message names preload, not "seed_force = None")
-DEPENDS_ON = {"seed_force": ("preload",), "duration": ("dx", "speed")}
+#: impulse of 3.6e-3 N s, a 100 N force for one step: the message names preload, not "seed_impulse = None")
+DEPENDS_ON = {"seed_impulse": ("preload", "dx", "speed"), "duration": ("dx", "speed")}
 
 
 def _refuse_unwritten(spec, written, field, point, ref, ref_i, e) -> None:

@@ -298,11 +298,13 @@ def test_contact_grid_and_default_dependent_values_are_checked_at_spec_time():
     base = '[sweep]\nname = "t"\n[axes]\nmu = [0.4]\n[fixed]\n{fixed}\n[run]\nduration = {duration}\n'
     with pytest.raises(ValueError, match=r"t\.toml: \[fixed\] dx = 1e-06 is not allowed .*CONTACT grid .* "
                                          r"12\d\d\d x \d+ elements.* more than the 4096 a side"):
-        parse_spec(base.format(fixed="dx = 1e-6", duration=0.001), "t.toml").cases()
-    with pytest.raises(ValueError, match=r"\[fixed\] preload = 0\.001 is not allowed .*default seed_force = "
-                                         r"100\.0 \(not set in the spec\)"):
+        # (a seed impulse for that step: the default's 100 N at dx 0.5 mm would be a 50 kN force at 1 um)
+        parse_spec(base.format(fixed="dx = 1e-6\nseed_impulse = 1e-6", duration=0.001), "t.toml").cases()
+    with pytest.raises(ValueError, match=r"\[fixed\] preload = 0\.001 is not allowed .*default seed_impulse = "
+                                         r"0\.0036 \(not set in the spec\)"):
         parse_spec(base.format(fixed="preload = 1e-3", duration=0.1), "t.toml").cases()
-    parse_spec(base.format(fixed='dx = 1e-6\nmodel = "fastsim"', duration=0.001), "t.toml").cases()  # no grid
+    parse_spec(base.format(fixed='dx = 1e-6\nseed_impulse = 1e-6\nmodel = "fastsim"', duration=0.001),
+               "t.toml").cases()  # no grid
 
 
 # ------------------------------------------------------------------ item 9: shipped data hashed
