@@ -6,9 +6,13 @@ work starts, so a typo fails in a second, not after an hour of simulation. Every
 ``ValueError`` that names the file, the key and the value; a value that is allowed but implausible
 (a speed above 200 km/h ...) gives an :class:`ImplausibleValueWarning`.
 
-Units: SI everywhere, as in :class:`kernels.Case`; ``speed_kmh`` (km/h) may stand for ``speed`` (m/s)
-in ``[axes]``, ``[fixed]`` and ``[[reference]]`` selections. It is converted with
-``kernels.params.KMH``, so 50 km/h is bit for bit the default case's speed.
+Units: SI everywhere, as in :class:`kernels.Case`, but a speed is always written with its unit, so that
+``speed = 50`` (meant km/h, 180 km/h as m/s) cannot run: ``speed_kmh = 50`` (km/h), ``speed = "50 km/h"``
+or ``speed = "13.9 m/s"`` (a string with its unit), or ``speed_ms = 13.9`` (m/s, explicit), in
+``[axes]``, ``[fixed]`` and ``[[reference]]`` selections; a bare number for ``speed`` is refused with
+these choices (:func:`speed_from_text`). km/h are converted with ``kernels.params.KMH``, so 50 km/h
+is bit for bit the default case's speed. A speed outside 5..120 km/h is warned about (curve squeal is a
+problem of tight curves, run slowly).
 
 Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
 
@@ -20,7 +24,8 @@ Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
     mu = [0.3, 0.4, 0.5]                   # a list ...
     gy = {start = 0.0, stop = -0.03, num = 4}     # ... or an inclusive linspace ...
     speed_kmh = {start = 30.0, stop = 70.0, step = 20.0}  # ... or an inclusive arange
-                                           # (speed_kmh: km/h, stored as speed in m/s)
+                                           # (speed_kmh: km/h, stored as speed in m/s; also
+                                           # speed = ["30 km/h", "50 km/h"] or speed_ms = [8.3])
 
     [fixed]                                # Case fields held constant (defaults: kernels.default_case)
     model = "spoint"
@@ -101,14 +106,19 @@ METRIC_KEYS = ("window", "squeal_level_db", "squeal_tonality_db")
 REFERENCE_KEYS = ("model", "duration", "cases")
 DEFAULT_CHUNK = 64
 #: spec keys in other units: key -> (Case field, factor to SI)
-UNIT_KEYS = {"speed_kmh": ("speed", KMH)}
+UNIT_KEYS = {"speed_kmh": ("speed", KMH), "speed_ms": ("speed", 1.0)}
+#: Case fields that a spec must give with their unit: field -> {unit text: factor to SI}; the field's
+#: own key then takes strings such as ``"50 km/h"`` (:func:`speed_from_text`), never a bare number
+TEXT_UNITS = {"speed": {"km/h": KMH, "m/s": 1.0}}
+#: the unit a field is shown in when the spec wrote it as text: field -> (unit, factor to SI)
+TEXT_SHOWN = {"speed": ("km/h", KMH)}
 #: default caps on the sweep size ([run] max_cases, max_steps): 100 000 SPOINT cases of 0.5 s are
 #: about 7 min of kernels on 2 cores, one CONTACT case of 10^6 steps about 3 h
 MAX_CASES = 100_000
 MAX_STEPS = 1_000_000
 #: (field, lo, hi, why): values outside are allowed but warned about (ImplausibleValueWarning)
 PLAUSIBLE = (
-    ("speed", 0.0, 200.0 * KMH, "curve squeal is a problem of tight curves, run below 200 km/h"),
+    ("speed", 5.0 * KMH, 120.0 * KMH, "curve squeal is a problem of tight curves, run at 5..120 km/h"),
     ("mu", 0.0, 1.0, "dry wheel/rail friction is 0.2..0.7"),
     ("gy", -0.1, 0.1, "lateral creepage in curves is a few percent"),
     ("gx", -0.1, 0.1, "longitudinal creepage in curves is a few percent"),
@@ -265,7 +275,8 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         name_, factor = UNIT_KEYS.get(k, (k, 1.0))
         if name_ in axes:
             err.fail("axes", k, v, f"{name_} is already an axis (as {written[name_]}); give it once")
-        axes[name_], written[name_] = _axis(err, k, v, max_cases, factor), k
+        given = _with_unit(err, "axes", k, v) if k in TEXT_UNITS else v
+        axes[name_], written[name_] = _axis(err, k, given, max_cases, factor), k
     size = math.prod(len(a) for a in axes.values())
     if size > max_cases:
         shape = " x ".join(f"{written[k]} {len(a)}" for k, a in axes.items())
@@ -282,7 +293,8 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
             err.fail("fixed", k, v, f"{name_} is also an axis; set it in [axes] or [fixed], not both")
         if name_ in fixed:
             err.fail("fixed", k, v, f"{name_} is already set (as {written[name_]}); give it once")
-        fixed[name_], written[name_] = _fixed_value(err, k, v, factor), k
+        given = _with_unit(err, "fixed", k, v) if k in TEXT_UNITS else v
+        fixed[name_], written[name_] = _fixed_value(err, k, given, factor), k
 
     metrics = _table(err, doc, "metrics")
     err.unknown("metrics", metrics, METRIC_KEYS)
@@ -419,7 +431,7 @@ def _axis(err, key, value, max_n: int, factor: float = 1.0) -> tuple:
         for x in value:
             if key in STRING_FIELDS and not isinstance(x, str):
                 err.fail("axes", key, value, f"every value must be a string (got {x!r})")
-            if key in NUMERIC_FIELDS and (not _is_number(x) or not math.isfinite(x)):
+            if (key in NUMERIC_FIELDS or key in UNIT_KEYS) and (not _is_number(x) or not math.isfinite(x)):
                 err.fail("axes", key, value, f"every value must be a finite number (got {x!r})")
         values = tuple(value) if key in STRING_FIELDS else tuple(float(x) * factor for x in value)
     else:
@@ -465,6 +477,11 @@ def _reference(err, i, doc, axes, max_n) -> Reference:
         field_, factor = UNIT_KEYS.get(key, (key, 1.0))
         ax = axes[field_]
         shown = [_clean(a / factor) for a in ax] if factor != 1.0 else list(ax)
+        written_x = x
+        if key in TEXT_UNITS:
+            unit, to_si = TEXT_SHOWN[key]
+            shown = [f"{_clean(a / to_si):g} {unit}" for a in ax]
+            x = _with_unit(err, sec, key, x)
         if field_ in STRING_FIELDS:
             if x not in ax:
                 err.fail(sec, key, x, f"not a value of the axis ({shown})")
@@ -473,12 +490,14 @@ def _reference(err, i, doc, axes, max_n) -> Reference:
             err.fail(sec, key, x, "must be a number")
         hit = [a for a in ax if math.isclose(a, x * factor, rel_tol=1e-9, abs_tol=1e-12)]
         if not hit:
-            err.fail(sec, key, x, f"not a value of the axis ({shown})")
+            err.fail(sec, key, written_x, f"not a value of the axis ({shown})")
         return hit[0]
 
     select = {}
     for k, v in doc.items():
         if k in axes or k in aliases:
+            if k in TEXT_UNITS and isinstance(v, dict):
+                _with_unit(err, sec, k, v)  # refused with the choices
             vals = _axis(err, k, v, max_n) if isinstance(v, dict) else (v if isinstance(v, list) else [v])
             if not vals:
                 err.fail(sec, k, v, "select at least one value")
@@ -592,24 +611,90 @@ def _validate_cases(spec, err, written):
         odd = sorted(_clean(x / factor) for x in seen[name] if not lo <= x <= hi)
         if odd:
             lo_w, hi_w = _clean(lo / factor), _clean(hi / factor)
-            unit = {"speed": " m/s" if factor == 1.0 else " km/h", "preload": " N"}.get(name, "")
-            hint = "; a speed in km/h is written speed_kmh" if key == "speed" else ""
+            unit = f" {_unit_of(key)}" if _unit_of(key) else {"preload": " N"}.get(name, "")
+            hint = ("; a speed in m/s is written speed_ms or \"... m/s\", one in km/h speed_kmh or \"... km/h\""
+                    if name == "speed" else "")
             warnings.warn(f"{spec.source}: {key} = {odd[:5]} is outside {lo_w:g}..{hi_w:g}{unit}, which is "
                           f"implausible: {why}{hint}", ImplausibleValueWarning, stacklevel=3)
 
 
 def _written(written, field):
-    """(spec key, factor to SI) of Case field ``field`` as the spec wrote it."""
+    """(spec key, factor to SI) of Case field ``field`` as the spec wrote it (a unit key's factor, or
+    the unit a text value is shown in: ``speed = "50 km/h"`` is shown in km/h)."""
     key = written.get(field, field)
+    if key in TEXT_UNITS:
+        return key, TEXT_SHOWN[key][1]
     return key, UNIT_KEYS.get(key, (field, 1.0))[1]
 
 
+def _unit_of(key) -> str:
+    """The unit a spec key's numbers are in ('' for SI fields without one)."""
+    if key in TEXT_UNITS:
+        return TEXT_SHOWN[key][0]
+    return {"speed_kmh": "km/h", "speed_ms": "m/s"}.get(key, "")
+
+
 def _shown(written, field, value) -> str:
-    """``key=value`` of a Case field in the spec's own key and unit (speed_kmh=50.0, not speed=13.9)."""
+    """``key=value`` of a Case field in the spec's own key and unit (speed_kmh=50.0, not speed=13.9;
+    speed='50 km/h' where the spec wrote the unit in the value)."""
     key, factor = _written(written, field)
     if factor != 1.0 and _is_number(value):
         value = _clean(value / factor)
+    if key in TEXT_UNITS and _is_number(value):
+        return f"{key}={f'{value:g} {_unit_of(key)}'!r}"
     return f"{key}={value!r}"
+
+
+#: a number followed by its unit, e.g. ``50 km/h``, ``13.9 m/s``, ``1e1km/h``
+_WITH_UNIT = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S+)\s*")
+
+
+def speed_from_text(text: str) -> float:
+    """A speed written with its unit, in m/s: ``"50 km/h"`` -> 13.888..., ``"13.9 m/s"`` -> 13.9.
+
+    km/h are converted with ``kernels.params.KMH`` (``float("50") * KMH``, bit for bit what
+    ``speed_kmh = 50`` gives).
+
+    Raises
+    ------
+    ValueError
+        Not a number followed by ``km/h`` or ``m/s``.
+    """
+    return _text_to_si("speed", text)
+
+
+def _text_to_si(field_: str, text) -> float:
+    units = TEXT_UNITS[field_]
+    m = _WITH_UNIT.fullmatch(text) if isinstance(text, str) else None
+    if m is None or m.group(2) not in units:
+        raise ValueError(f"{text!r} is not a {field_} with its unit: write a number and one of "
+                         f"{', '.join(units)}, e.g. \"50 km/h\"")
+    value = float(m.group(1))
+    if not math.isfinite(value):
+        raise ValueError(f"{text!r} is not a finite {field_}")
+    return value * units[m.group(2)]
+
+
+def _with_unit(err, section, key, value):
+    """A spec value of a field that needs its unit (``speed``): text such as ``"50 km/h"`` (or a list of
+    such texts) to SI numbers; a bare number or a range table is refused with the ways to write it."""
+    items = value if isinstance(value, list) else [value]
+    if isinstance(value, dict) or any(_is_number(x) for x in items):
+        bare = value if not isinstance(value, dict) else value.get("start", 50)
+        ex = bare if _is_number(bare) else (next((x for x in items if _is_number(x)), 50)
+                                            if isinstance(bare, list) else 50)
+        ex = f"{ex:g}" if _is_number(ex) else "50"
+        why = (f"a {key} needs its unit: write {key}_kmh = {ex} (km/h), {key} = \"{ex} km/h\", or "
+               f"{key}_ms = {ex} (m/s)")
+        if isinstance(value, dict):
+            why = (f"a range of {key}s needs its unit in the key: {key}_kmh = {{start = ..., stop = ..., "
+                   f"step = ...}} (km/h) or {key}_ms = {{...}} (m/s)")
+        err.fail(section, key, value, why)
+    try:
+        si = [_text_to_si(key, x) for x in items]
+    except ValueError as e:
+        err.fail(section, key, value, str(e))
+    return si if isinstance(value, list) else si[0]
 
 
 def _where_of(spec, field, ref, ref_i):

@@ -171,15 +171,18 @@ def test_speed_in_kmh_is_stored_in_si_bit_for_bit():
 
 
 @pytest.mark.parametrize("change, fragment", [
-    ("speed = [80.0]", r"speed = \[80.0\] is outside 0..55.5556 m/s, .* a speed in km/h is written speed_kmh"),
-    ("speed_kmh = [250]", r"speed_kmh = \[250.0\] is outside 0..200 km/h"),
+    ("speed_ms = [80.0]", r"speed_ms = \[80.0\] is outside 1.38889..33.3333 m/s, .* one in km/h speed_kmh"),
+    ("speed_kmh = [250]", r"speed_kmh = \[250.0\] is outside 5..120 km/h"),
+    ("speed_kmh = [3]", r"speed_kmh = \[3.0\] is outside 5..120 km/h"),
+    ('speed = ["150 km/h"]', r"speed = \[150.0\] is outside 5..120 km/h"),
+    ('speed = ["50 m/s"]', r"speed = \[180.0\] is outside 5..120 km/h"),
     ("preload = [500e3]", r"preload = \[500000.0\] is outside 1000..250000 N"),
     ("gy = [-0.3]", r"gy = \[-0.3\] is outside -0.1..0.1"),
 ])
 def test_implausible_values_are_warned_about(change, fragment):
     from sweeps.spec import ImplausibleValueWarning
     text = BASE.replace("gy = {start = 0.0, stop = -0.02, num = 3}", change if change.startswith("gy") else
-                        "gy = [-0.01]\n" + change)
+                        "gy = [-0.01]\n" + change).replace("duration = 0.1", "duration = 1.0")  # 1000+ steps at 3 km/h
     with pytest.warns(ImplausibleValueWarning, match=fragment):
         parse_spec(text, "w.toml")
 
@@ -190,3 +193,39 @@ def test_shipped_specs_are_plausible():
         warnings.simplefilter("error")
         for name in shipped_specs():
             load_spec(name)
+
+
+@pytest.mark.parametrize("where, text, shown", [
+    ("axes", "speed = [50]", "[axes] speed = [50]"),
+    ("axes", "speed = [50.0, 80.0]", "[axes] speed = [50.0, 80.0]"),
+    ("fixed", "speed = 50", "[fixed] speed = 50"),
+    ("axes", "speed = {start = 30, stop = 50, num = 2}", "[axes] speed = {"),
+])
+def test_a_bare_speed_is_refused_with_the_ways_to_write_it(where, text, shown):
+    """issue 30: `speed = 50` (meant km/h) ran at 180 km/h; a speed now needs its unit."""
+    spec = BASE.replace("gy = {", text + "\ngy = {") if where == "axes" else BASE + f"\n[fixed]\n{text}\n"
+    with pytest.raises(ValueError) as info:
+        parse_spec(spec, "s.toml")
+    msg = str(info.value)
+    assert msg.startswith(f"s.toml: {shown}"), msg
+    assert "speed_kmh" in msg and "speed_ms" in msg and ("km/h" in msg), msg
+
+
+def test_a_speed_with_its_unit_is_the_same_case_whichever_way_it_is_written():
+    from kernels.params import KMH
+    forms = ['speed_kmh = 50', 'speed = "50 km/h"', 'speed = " 50km/h "', f'speed_ms = {50 * KMH!r}',
+             f'speed = "{50 * KMH!r} m/s"']
+    keys = [{case_key(c) for c in parse_spec(BASE + f"\n[fixed]\n{f}\n").cases()} for f in forms]
+    assert all(k == keys[0] for k in keys)
+    assert {c.speed for c in parse_spec(BASE + '\n[fixed]\nspeed = "50 km/h"\n').cases()} == {default_case().speed}
+    spec = parse_spec(BASE.replace("gy = {", 'speed = ["30 km/h", "8 m/s"]\ngy = {')
+                      + '\n[[reference]]\nmodel = "contact"\nspeed = "30 km/h"\nmu = [0.3]\n'
+                      + '\n[[reference]]\nmodel = "contact"\ncases = [{speed = "8 m/s", mu = 0.4}]\n')
+    assert spec.axes["speed"] == (30 * KMH, 8.0)
+    assert {c.speed for c in spec.cases() if c.model == "contact"} == {30 * KMH, 8.0}
+    for bad, frag in [('speed = "50 kmh"', "'50 kmh' is not a speed with its unit"),
+                      ('speed = "fast"', "e.g. \"50 km/h\""), ('speed_kmh = "50 km/h"', "must be a finite number")]:
+        with pytest.raises(ValueError, match=frag):
+            parse_spec(BASE + f"\n[fixed]\n{bad}\n", "s.toml")
+    with pytest.raises(ValueError, match=r"\[reference\] speed = '40 km/h' .* not a value of the axis \(\['30 km/h'\]\)"):
+        parse_spec(BASE.replace("gy = {", 'speed = ["30 km/h"]\ngy = {') + '\n[[reference]]\nspeed = "40 km/h"\n')
