@@ -220,25 +220,29 @@ def _sweep(args):
 def _demo(args):
     import importlib.util  # noqa: PLC0415
 
+    from . import outdir  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     st.check_out_dir(args.out)
+    outdir.check(args.out)  # before the kernels: never into a store or a folder of other files
     _run(args, "demo", args.store)
     if importlib.util.find_spec("services.report") is None:
         print("services.report is not available: report skipped", file=sys.stderr)
         return 0
     from . import report  # noqa: PLC0415
-    path = report.write_report(args.store, args.out)
+    from pathlib import Path  # noqa: PLC0415
+    inside = Path(args.store).parent.resolve() == Path(args.out).resolve()  # --store OUT/demo.zarr
+    path = report.write_report(args.store, args.out, own=[Path(args.store).name] if inside else [])
     print(f"report: {path}")
     return 0
 
 
 def _status(args):
+    print(f"store      {args.store}", flush=True)  # at once: opening a store takes seconds
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store)
     status = st.case_status(ds)
     models = st.values(ds, "model")
-    print(f"store      {args.store}")
     info = st.sweep_info(ds)
     print(f"sweep      {info.spec_name} (spec {info.spec_hash[:12]}), created {info.created}, "
           f"code {info.code_version}")
@@ -254,8 +258,7 @@ def _status(args):
     runtime = st.values(ds, "runtime").astype(float)
     if np.isfinite(runtime).any():
         print(f"kernel     {np.nansum(runtime):.1f} s in total")
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
-    lacking = (status == st.DONE) & np.column_stack([st.missing_result(ds, m) for m in METRICS if m in ds]).any(axis=1)
+    lacking = (status == st.DONE) & np.column_stack([st.missing_result(ds, m) for m in _results(ds)]).any(axis=1)
     if lacking.any():
         print(f"damaged    {np.count_nonzero(lacking)} done cases have lost results (cases "
               f"{np.flatnonzero(lacking)[:10].tolist()}): `squeal verify {args.store}` lists the chunks, and "
@@ -290,6 +293,7 @@ _SHOW_MAX_ROWS = 50
 
 
 def _show(args):
+    print(f"reading {args.store} ...", file=sys.stderr, flush=True)  # at once: opening takes seconds
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store)
@@ -314,8 +318,6 @@ def _unit(units: str) -> str:
 def _show_case(ds, k: int, store) -> None:
     """One case: every parameter with its units (none for strings), status, metrics."""
     import numpy as np  # noqa: PLC0415
-    from kernels.params import KMH  # noqa: PLC0415
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     row = ds.isel(case=k).compute()
     print(f"case {k} of {st.sweep_info(ds).spec_name} ({store})")
@@ -326,19 +328,34 @@ def _show_case(ds, k: int, store) -> None:
         if isinstance(v, str):
             print(f"  {name:30s} {v:>22s}")
             continue
-        extra = f" ({v / KMH:.4g} km/h)" if name == "speed" else ""
+        extra = f" ({v / _KMH:.4g} km/h)" if name == "speed" else ""
         print(f"  {name:30s} {v!s:>22s} {_unit(row[name].attrs.get('units', ''))}{extra}".rstrip())
     flag = int(row.status.values)
     print(f"  {'status':30s} {st.STATUS_NAMES[flag]:>22s}")
     if flag == st.FAILED:
         print(f"  {'reason':30s} {row.reason.values.item()}")
-    for name in list(METRICS) + ["runtime"]:
+    for name in _results(ds) + ["runtime"]:
         v = float(row[name].values)
+        meanings = str(row[name].attrs.get("flag_meanings", "")).split()
+        flags = list(row[name].attrs.get("flag_values", range(len(meanings))))
         if name == "squeal":
             shown = "—" if np.isnan(v) else ("yes" if v > 0.5 else "no")
             print(f"  {name:30s} {shown:>22s}")
+        elif meanings and v in flags:  # a coded state (e.g. 2 growing): its meaning
+            print(f"  {name:30s} {meanings[flags.index(v)]:>22s}")
         else:
             print(f"  {name:30s} {v:22.6g} {_unit(row[name].attrs.get('units', ''))}".rstrip())
+
+
+#: per-case variables of a store that are not results of the kernels (bookkeeping)
+_NOT_RESULTS = ("status", "reason", "runtime", "written_at", "friction_curve")
+
+
+def _results(ds) -> list[str]:
+    """The store's per-case result variables (the metrics it was written with), in store order: read
+    from the store rather than from kernels.squeal.metrics (whose import takes seconds)."""
+    return [n for n, v in ds.data_vars.items() if v.dims == ("case",) and n not in _NOT_RESULTS
+            and v.dtype.kind in "fiub"]
 
 
 def _show_table(ds, hits, where) -> None:
@@ -384,17 +401,20 @@ def _select(ds, where):
     masks, hints = {}, {}
     for item in where:
         name, sep, value = item.partition("=")
+        name, value, factor = _where_units(item, name, value)
         if not sep or name not in params:
             raise ValueError(f"--where {item!r} is not allowed: use FIELD=VALUE with FIELD a case "
-                             f"parameter ({', '.join(params)})")
+                             f"parameter ({', '.join(params)}; speed_kmh=50 or speed=50km/h for a speed "
+                             "in km/h)")
         vals = st.values(ds, name)
         if vals.dtype.kind in "fiu":
             try:
                 x = float(value)
             except ValueError:
                 raise ValueError(f"--where {item!r} is not allowed: {name} is a number") from None
-            masks[item] = np.isclose(vals.astype(float), x, rtol=1e-9, atol=1e-12)
-            hints[item] = _nearest(name, np.unique(vals.astype(float)), x)
+            shown = vals.astype(float) / factor  # in the unit the value was given in
+            masks[item] = _same_number(shown, x, value)
+            hints[item] = _nearest(name, np.unique(vals.astype(float)), x, factor)
         else:
             masks[item] = vals == value
             hints[item] = _close_strings(name, np.unique(vals), value)
@@ -422,15 +442,47 @@ def _listing(name, vals, limit=12) -> str:
     return ", ".join(text) + (f", ... ({len(vals)} values)" if len(vals) > limit else "")
 
 
-def _nearest(name, vals, x) -> str:
-    """Hint for a number that no case has: the stored values next to it."""
+#: m/s per km/h (kernels.params.KMH; not imported from there: `import kernels` takes seconds)
+_KMH = 1.0 / 3.6
+#: --where keys and value suffixes in display units: -> (case parameter, factor to its stored unit)
+_WHERE_KEYS = {"speed_kmh": ("speed", _KMH), "speed_ms": ("speed", 1.0)}
+_WHERE_SUFFIXES = {"km/h": _KMH, "kmh": _KMH, "m/s": 1.0}
+
+
+def _where_units(item, name, value):
+    """(parameter, number text, factor to the stored unit) of one ``--where`` item: ``speed_kmh=60``,
+    ``speed=60km/h`` and ``speed="60 km/h"`` select the speed in km/h, ``speed=16.6667`` in m/s (as
+    stored and printed)."""
+    if name in _WHERE_KEYS:
+        return (*_WHERE_KEYS[name][:1], value, _WHERE_KEYS[name][1])
+    text = value.strip().strip("'\"")
+    for suffix, factor in _WHERE_SUFFIXES.items():
+        if name == "speed" and text.lower().endswith(suffix):
+            return name, text[: -len(suffix)].strip(), factor
+    return name, value, 1.0
+
+
+def _same_number(vals, x: float, text: str):
+    """Stored numbers equal to ``x`` to 1e-9 relative, or as ``squeal show`` prints them (6 significant
+    digits: ``speed=16.6667`` is the 16.666666... m/s it printed)."""
     import numpy as np  # noqa: PLC0415
+    exact = np.isclose(vals, x, rtol=1e-9, atol=1e-12)
+    printed = np.array([float(f"{v:.6g}") == float(f"{x:.6g}") for v in vals], bool)
+    return exact | printed
+
+
+def _nearest(name, vals, x, factor=1.0) -> str:
+    """Hint for a number that no case has: the stored values next to it (in the unit it was given)."""
+    import numpy as np  # noqa: PLC0415
+    vals = vals / factor
     i = int(np.searchsorted(vals, x))
     near = sorted({float(vals[j]) for j in (i - 1, i) if 0 <= j < len(vals)}, key=lambda v: abs(v - x))
     units = ""
-    if name == "speed":
-        from kernels.params import KMH  # noqa: PLC0415
-        units = f" m/s (speeds are stored in m/s: {x:g} km/h is speed={x * KMH:.6g})"
+    if name == "speed" and factor == 1.0:
+        units = (f" m/s (speeds are stored in m/s: {x:g} km/h is speed_kmh={x:g}, speed={x:g}km/h or "
+                 f"speed={x * _KMH:.6g})")
+    elif name == "speed":
+        name, units = "speed_kmh", " km/h"
     return (f"{name} = {x:g} is not in the store; nearest: {' or '.join(f'{v:.6g}' for v in near)}{units} "
             f"(stored: {_listing(name, vals)})")
 
@@ -447,9 +499,12 @@ def _delegate(module):
     def handler(args):
         import importlib  # noqa: PLC0415
 
+        from . import outdir  # noqa: PLC0415
         from . import store as st  # noqa: PLC0415
         if getattr(args, "out", None):
             st.check_out_dir(args.out)
+            if module == "report":  # nightly checks its own (its store may live there)
+                outdir.check(args.out)
         try:
             mod = importlib.import_module(f"services.{module}")
         except ModuleNotFoundError as e:

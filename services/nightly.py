@@ -295,7 +295,10 @@ def _check_inputs(spec_name, baseline, store, out, update):
     ``update`` -- absent and creatable; ``store`` a creatable store path; ``out`` no file.
     """
     from sweeps.spec import load_spec  # noqa: PLC0415
+
+    from . import outdir  # noqa: PLC0415
     st.check_out_dir(out)
+    outdir.check(out)  # new, empty, or an earlier nightly's (issue 30: never over other files)
     name = load_spec(spec_name).name
     if st.exists(baseline):
         try:
@@ -364,8 +367,9 @@ def main(args) -> int:
         comparison.baseline_url = str(baseline)
         (out / "nightly.json").write_text(json.dumps(comparison.to_dict(), indent=1, default=str),
                                           encoding="utf-8")
-    index = rp.write_report(store, out, comparison=comparison,
-                            title=f"curve-squeal nightly: {spec}")
+    mine = [Path(store).name] if Path(store).parent.resolve() == out.resolve() else []
+    index = rp.write_report(store, out, comparison=comparison, title=f"curve-squeal nightly: {spec}",
+                            own=mine + (["nightly.json"] if comparison is not None else []))
     print(f"report written: {index}")
     if comparison is not None:
         print(("PASS: " if comparison.ok else "FAIL: ") + comparison.summary())

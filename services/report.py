@@ -22,6 +22,7 @@ import xarray as xr
 from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 
 from . import figures as fg
+from . import outdir
 from . import store as st
 
 #: the seed's "case 5" (paper Figs. 3-4): gy = -0.01, mu = 0.4; default choice for time histories
@@ -144,7 +145,7 @@ def _environment() -> jinja2.Environment:
 
 
 def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None = None,
-                 comparison=None, title: str | None = None) -> Path:
+                 comparison=None, title: str | None = None, own=()) -> Path:
     """Render the HTML report of a results store.
 
     Parameters
@@ -152,8 +153,9 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     store_url : str or Path
         Results store (local path or fsspec URL); opened read-only.
     out_dir : str or Path
-        Directory for ``index.html``, ``report.json`` and ``figures/`` (PNG + CSV per figure); created if
-        missing, files of an earlier report there are replaced.
+        Directory for ``index.html``, ``report.json`` and ``figures/`` (PNG + CSV per figure): new, empty,
+        or one an earlier report wrote (:mod:`services.outdir`: its marker lists what it wrote; only
+        those files are replaced), never a store or a folder of other files.
     cases : sequence of int, optional
         Cases whose force time histories and spectra to show; default :func:`default_cases`.
     storage_options : dict, optional
@@ -162,6 +164,9 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         A nightly regression check; rendered first when given.
     title : str, optional
         Page title; default from the spec name.
+    own : sequence of str
+        Top-level entries of ``out_dir`` the caller wrote in this run (nightly: its store and
+        ``nightly.json``), allowed there and recorded in the marker.
 
     Returns
     -------
@@ -175,10 +180,10 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     if bad:
         raise ValueError(f"cases = {bad} out of range: the store holds cases 0..{n - 1}")
     out = Path(out_dir)
+    extra = set()  # files beside the figures
+    earlier = outdir.claim(out, own)  # refused before anything is written: a store, a folder of other files
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
-    for old in list(figdir.glob("*.png")) + list(figdir.glob("*.csv")):
-        old.unlink()  # a figure this store no longer has must not survive from an earlier report
     # metrics in memory; the (large) tails stay lazy and are read for the shown cases only
     # status first: a writer commits a chunk's status after its data, so every case read as done
     # here has its data in place by the time the rest is read (a sweep may be running)
@@ -272,6 +277,9 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     index.write_text(html, encoding="utf-8")
     (out / "report.json").write_text(json.dumps(manifest, indent=1, default=_json_default),
                                      encoding="utf-8")
+    written = {"index.html", "report.json"} | {f[k] for f in figs.values() for k in ("png", "csv")} | extra
+    outdir.remove_stale(out, earlier, written)  # a figure this store no longer has must not survive
+    outdir.record(out, written, own)
     return index
 
 

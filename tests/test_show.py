@@ -87,7 +87,27 @@ def test_no_match_names_the_nearest_values(store, capsys):
     assert cli.main(["show", url, "--where", "model=SPOINT"]) == 2
     assert "did you mean 'spoint'?" in capsys.readouterr().err
     assert cli.main(["show", url, "--where", "speed=50"]) == 2
-    assert "50 km/h is speed=13.8889" in capsys.readouterr().err
+    assert "50 km/h is speed_kmh=50, speed=50km/h or speed=13.8889" in capsys.readouterr().err
+    assert cli.main(["show", url, "--where", "speed_kmh=60"]) == 2
+    assert "speed_kmh = 60 is not in the store; nearest: 50 km/h" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("given", ["speed_kmh=50", "speed=50km/h", "speed=50 km/h", "speed='50 km/h'",
+                                   "speed=13.8889", "speed=13.88888888888889", "speed_ms=13.8889"])
+def test_where_takes_display_units_and_the_values_it_printed(store, capsys, given):
+    """issue 30: `--where speed=16.6667` was refused with "nearest: 16.6667", `speed_kmh=60` not accepted."""
+    url, cases = store
+    assert cli.main(["show", url, "--where", "mu=0.4", "gy=-0.009", "model=spoint", given]) == 0, \
+        capsys.readouterr().err
+    out = capsys.readouterr().out
+    assert out.startswith(f"case {_find(cases, mu=0.4, gy=-0.009, model='spoint')} of show-test")
+
+
+def test_where_does_not_match_a_value_it_did_not_print(store, capsys):
+    """The printed-value rule is 6 significant digits, not a loose tolerance: 13.888 is no stored speed."""
+    url, _ = store
+    assert cli.main(["show", url, "--where", "mu=0.4", "gy=-0.009", "model=spoint", "speed=13.888"]) == 2
+    assert "speed = 13.888 is not in the store; nearest: 13.8889" in capsys.readouterr().err
 
 
 def test_no_match_together_names_what_goes_with_what(store, capsys):
