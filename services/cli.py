@@ -12,7 +12,9 @@ cannot repair); 3 the store is being written by another sweep (its lock); 130 in
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import os
 import sys
 
 #: exit code -> meaning (README, Reliability)
@@ -20,6 +22,22 @@ EXIT_CODES = {0: "done", 1: "nightly: regressions; verify: damage found",
               2: "refused before any work: bad spec, argument or path; a store of another sweep; damage "
                  "a resume cannot repair",
               3: "the store is being written by another sweep (its lock)", 130: "interrupted"}
+
+
+#: help of a STORE argument
+_STORE_HELP = "results store of `squeal sweep`: a folder or fsspec URL (s3://bucket/run.zarr)"
+
+
+def _version() -> str:
+    """``squeal (curve-squeal) X.Y.Z, Python A.B.C`` from the installed distribution (fast: no import of
+    the package's heavy modules)."""
+    import importlib.metadata as md  # noqa: PLC0415
+    import platform  # noqa: PLC0415
+    try:
+        v = md.version("curve-squeal")
+    except md.PackageNotFoundError:
+        v = "unknown (not installed; run from a source tree)"
+    return f"squeal (curve-squeal) {v}, Python {platform.python_version()}"
 
 
 def _add_run_options(p):
@@ -35,7 +53,8 @@ def _add_run_options(p):
     p.add_argument("--extend", action="store_true",
                    help="allow a store made from another spec: append the cases it lacks")
     p.add_argument("--retry-failed", action="store_true", help="run failed cases again")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress lines and no Taichi output; results, warnings and errors only")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  "FASTSIM Taichi batches, CONTACT on dask, results in one zarr store.",
                                  epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()))
     _add_logging_options(ap, argparse.SUPPRESS)
+    ap.add_argument("--version", action="version", version=_version(),
+                    help="the version of curve-squeal and Python, and exit")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("sweep", help="run, resume or extend a sweep into a store")
@@ -53,53 +74,69 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_sweep)
 
     p = sub.add_parser("status", help="cases done / failed / pending of a store")
-    p.add_argument("store", metavar="STORE")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
     p.set_defaults(handler=_status)
 
     p = sub.add_parser("verify", help="check a store's integrity: damaged chunks by variable and cases "
                                       "(exit 1 if any)")
-    p.add_argument("store", metavar="STORE")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
     p.set_defaults(handler=_verify)
 
     p = sub.add_parser("show", help="one case's parameters and metrics")
-    p.add_argument("store", metavar="STORE")
-    p.add_argument("--case", type=int, metavar="K", help="case index")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
+    p.add_argument("--case", type=int, metavar="K", help="case index (0-based, as `squeal show` and the "
+                   "report list them)")
     p.add_argument("--where", nargs="+", default=[], metavar="FIELD=VALUE",
-                   help="select by parameter values instead, e.g. mu=0.4 gy=-0.01 model=spoint")
+                   help="select by parameter values instead, e.g. mu=0.4 gy=-0.01 model=spoint; a speed "
+                        "in km/h as speed_kmh=50 or speed=50km/h (speed=13.8889 is m/s, as stored and "
+                        "printed)")
     p.set_defaults(handler=_show)
 
     p = sub.add_parser("demo", help="run the demo sweep and write its report (the main job)")
-    p.add_argument("--store", metavar="DIR", default="demo.zarr", help="default: ./demo.zarr")
-    p.add_argument("--out", metavar="DIR", default="demo-report", help="default: ./demo-report")
+    p.add_argument("--store", metavar="DIR", default="demo.zarr",
+                   help="store of the demo sweep (default: ./demo.zarr; rerun to resume)")
+    p.add_argument("--out", metavar="DIR", default="demo-report",
+                   help="folder of its report (default: ./demo-report); new, empty, or an earlier report's")
     _add_run_options(p)
     p.set_defaults(handler=_demo)
 
     p = sub.add_parser("report", help="static HTML report of a store")
-    p.add_argument("store", metavar="STORE")
-    p.add_argument("--out", metavar="DIR", default="report", help="default: ./report")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
+    p.add_argument("--out", metavar="DIR", default="report",
+                   help="folder for index.html, report.json and figures/ (default: ./report); new, empty, "
+                        "or one an earlier report wrote (never a store or a folder of other files)")
     p.add_argument("--cases", type=int, nargs="+", metavar="K",
                    help="cases whose time histories and spectra to show (default: the seed's case 5, "
                         "mu = 0.4, gy = -0.01, and its counterparts in the other models); see `squeal show`")
     p.set_defaults(handler=_delegate("report"))
 
     p = sub.add_parser("nightly", help="regression sweep compared with a baseline store")
-    p.add_argument("--baseline", metavar="URL", required=True)
-    p.add_argument("--spec", default="nightly", metavar="SPEC")
-    p.add_argument("--store", metavar="URL")
-    p.add_argument("--out", metavar="DIR")
-    p.add_argument("--update-baseline", action="store_true")
+    p.add_argument("--baseline", metavar="URL", required=True,
+                   help="store of an earlier run of the same sweep to compare with (path or fsspec URL)")
+    p.add_argument("--spec", default="nightly", metavar="SPEC",
+                   help="shipped spec name or TOML path of the regression sweep (default: nightly)")
+    p.add_argument("--store", metavar="URL",
+                   help="store of tonight's run (default: OUT/current-<UTC time>.zarr)")
+    p.add_argument("--out", metavar="DIR",
+                   help="folder of the comparison report (default: ./nightly-report); new, empty, or an "
+                        "earlier nightly's")
+    p.add_argument("--update-baseline", action="store_true",
+                   help="accept tonight's run: copy it over --baseline (or create the baseline)")
     p.set_defaults(handler=_delegate("nightly"))
 
     p = sub.add_parser("export", help="copy a finished store to any fsspec URL")
-    p.add_argument("store", metavar="STORE")
-    p.add_argument("url", metavar="URL")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
+    p.add_argument("url", metavar="URL", help="destination: a path or fsspec URL (s3://bucket/x.zarr) that "
+                   "holds nothing yet")
     p.add_argument("--overwrite", action="store_true",
                    help="replace URL if it holds a sweep store (anything else is never deleted)")
     p.add_argument("--allow-partial", action="store_true", help="copy a store with pending cases too")
     p.set_defaults(handler=_delegate("export"))
 
-    p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes")
-    p.add_argument("--out", metavar="PATH", help="default: the kernels' data folder")
+    p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes (a .npz)")
+    p.add_argument("--out", metavar="PATH", help="file to write (default: wheel_c20_modes.npz in the cache "
+                   "folder, $CURVE_SQUEAL_CACHE or ~/.cache/curve-squeal; the shipped file in the "
+                   "package is never overwritten)")
     p.set_defaults(handler=_wheel_modes)
     for p in sub.choices.values():  # also after the subcommand: `squeal sweep demo -v`
         _add_logging_options(p, argparse.SUPPRESS)
@@ -169,14 +206,16 @@ def _teardown_logging(installed) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``squeal``; returns the exit code (:data:`EXIT_CODES`)."""
     import warnings  # noqa: PLC0415
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     handlers = _setup_logging(args)
-    with warnings.catch_warnings():
+    flags = _boolean_flags(parser, args.command)
+    with warnings.catch_warnings(), _taichi_off_stdout(getattr(args, "quiet", False)), _flag_names(flags):
         warnings.showwarning = _warning_line(args.command)
         try:
             return int(args.handler(args) or 0)
         except ValueError as e:
-            print(f"squeal {args.command}: error: {e}", file=sys.stderr)
+            print(f"squeal {args.command}: error: {_with_flags(str(e), flags)}", file=sys.stderr)
             return 3 if type(e).__name__ == "StoreLocked" else 2
         except KeyboardInterrupt:
             print(f"squeal {args.command}: interrupted; finished chunks are kept, rerun to resume",
@@ -184,6 +223,100 @@ def main(argv: list[str] | None = None) -> int:
             return 130
         finally:
             _teardown_logging(handlers)
+
+
+# --------------------------------------------------------------------------------------------------
+# what other code prints: Taichi's lines off stdout, Python keyword names as the CLI's flags
+
+#: what Taichi prints on stdout (its banner at import, its arch at init)
+_TAICHI_PREFIX = "[Taichi]"
+
+
+class _Lines:
+    """A text stream that passes each line through ``transform`` (which returns the text to write, or
+    None to drop the line). A partial line is held only while it could still become a line to
+    transform (it starts like ``hold``); anything else is written at once, so prompts are not delayed.
+    ``hold=None``: every write is transformed as it comes (a progress line drawn in place has no end)."""
+
+    def __init__(self, stream, transform, hold: str | None = None):
+        self._stream, self._transform, self._hold, self._buf = stream, transform, hold, ""
+
+    def write(self, text: str) -> int:
+        if self._hold is None:
+            self._stream.write(self._transform(text) or "")
+            return len(text)
+        self._buf += text
+        while "\n" in self._buf:
+            line, self._buf = self._buf.split("\n", 1)
+            out = self._transform(line + "\n")
+            if out:
+                self._stream.write(out)
+        if self._buf and not (self._buf.startswith(self._hold) or self._hold.startswith(self._buf)):
+            self._stream.write(self._buf)
+            self._buf = ""
+        return len(text)
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def __getattr__(self, name):  # isatty, encoding, fileno ... of the wrapped stream
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _taichi_off_stdout(quiet: bool):
+    """Taichi's banner and arch lines never on stdout (results only) nor inside the progress line: they
+    go to the log (stderr, on a line of their own; with ``--quiet`` to ``--log-file`` only). Spawned
+    workers inherit ``ENABLE_TAICHI_HEADER_PRINT=0`` under ``--quiet``."""
+    log = logging.getLogger("services.cli")
+    level = logging.DEBUG if quiet else logging.INFO
+
+    def divert(line):
+        if line.startswith(_TAICHI_PREFIX):
+            log.log(level, line.rstrip("\n"))
+            return None
+        return line
+
+    saved_env = os.environ.get("ENABLE_TAICHI_HEADER_PRINT")
+    if quiet:
+        os.environ["ENABLE_TAICHI_HEADER_PRINT"] = "0"
+    saved, sys.stdout = sys.stdout, _Lines(sys.stdout, divert, _TAICHI_PREFIX)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stdout = saved
+        if quiet:
+            if saved_env is None:
+                os.environ.pop("ENABLE_TAICHI_HEADER_PRINT", None)
+            else:
+                os.environ["ENABLE_TAICHI_HEADER_PRINT"] = saved_env
+
+
+def _boolean_flags(parser, command) -> dict:
+    """``{dest: "--flag"}`` of the on/off options of ``command`` (e.g. allow_partial: --allow-partial)."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
+    return {a.dest: a.option_strings[-1] for a in sub._actions
+            if isinstance(a, argparse._StoreTrueAction) and a.option_strings}
+
+
+def _with_flags(text: str, flags: dict) -> str:
+    """A message of the Python API in the CLI's words: ``pass allow_partial=True`` -> ``pass
+    --allow-partial``."""
+    for dest, flag in flags.items():
+        text = text.replace(f"{dest}=True", flag)
+    return text
+
+
+@contextlib.contextmanager
+def _flag_names(flags: dict):
+    """stderr with :func:`_with_flags` applied (the delegated commands print their own errors)."""
+    saved, sys.stderr = sys.stderr, _Lines(sys.stderr, lambda line: _with_flags(line, flags))
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        sys.stderr = saved
 
 
 def _warning_line(command):
@@ -516,9 +649,20 @@ def _delegate(module):
 
 
 def _wheel_modes(args):
+    """Write the default wheel's modes to ``--out`` or the cache folder: never into the installed
+    package (whose shipped file every run reads)."""
+    from pathlib import Path  # noqa: PLC0415
+
+    from kernels.cache import cache_dir  # noqa: PLC0415
     from kernels.dynamics import wheel_fe  # noqa: PLC0415
-    path = wheel_fe.write_default_modes(args.out)
-    print(f"wheel modes: {path}")
+    path = Path(args.out) if args.out else cache_dir() / "wheel_modes" / Path(wheel_fe.DEFAULT_MODES_PATH).name
+    if path.is_dir():
+        raise ValueError(f"--out {str(path)!r} is not allowed: it is a folder; give the .npz file to write")
+    if path.resolve() == Path(wheel_fe.DEFAULT_MODES_PATH).resolve() and args.out:
+        print(f"squeal wheel-modes: note: --out is the shipped file {path}: it is replaced", file=sys.stderr)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    written = wheel_fe.write_default_modes(path)
+    print(f"wheel modes: {written}")
     return 0
 
 

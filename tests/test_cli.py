@@ -175,5 +175,74 @@ def test_wheel_modes_subcommand(monkeypatch, tmp_path, capsys):
     calls = []
     monkeypatch.setattr(wf, "write_default_modes", lambda path=None: calls.append(path) or Path(path))
     assert cli.main(["wheel-modes", "--out", str(tmp_path / "m.npz")]) == 0
-    assert calls == [str(tmp_path / "m.npz")]
+    assert calls == [tmp_path / "m.npz"]
     assert str(tmp_path / "m.npz") in capsys.readouterr().out
+    # issue 30: by default into the cache folder, never into the installed package
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path / "cache"))
+    assert cli.main(["wheel-modes"]) == 0
+    assert calls[-1] == tmp_path / "cache" / "wheel_modes" / "wheel_c20_modes.npz"
+    assert Path(wf.DEFAULT_MODES_PATH).resolve() != calls[-1].resolve()
+    assert cli.main(["wheel-modes", "--out", str(tmp_path)]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_version_and_help_for_every_option():
+    """issue 30: `--version`; every option and argument of every subcommand has a help text."""
+    import argparse
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-m", "services.cli", "--version"], env=env, cwd=ROOT,
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert out.startswith("squeal (curve-squeal) ") and "Python" in out
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    lacking = [f"{name} {a.dest}" for name, p in sub.choices.items() for a in p._actions
+               if a.help in (None, "") and a.dest != "help"]
+    assert lacking == []
+
+
+def test_taichi_lines_stay_off_stdout(capsys, caplog):
+    """What Taichi prints on stdout (its banner, its arch) goes to the log, not between the results; a
+    partial line that is not Taichi's is written at once; with --quiet Taichi's header is switched off
+    for the processes a sweep spawns."""
+    import logging
+    with caplog.at_level(logging.DEBUG, logger="services.cli"):
+        with cli._taichi_off_stdout(quiet=False):
+            print("[Taichi] version 1.7.4, llvm 15.0.4, commit b4b956fd, linux, python 3.11.7")
+            print("result 1")
+            sys.stdout.write("[Tai")
+            sys.stdout.write("chi] Starting on arch=x64\n")
+            sys.stdout.write("prompt> ")
+            assert capsys.readouterr().out == "result 1\nprompt> "
+        with cli._taichi_off_stdout(quiet=True):
+            assert os.environ["ENABLE_TAICHI_HEADER_PRINT"] == "0"
+            print("[Taichi] Starting on arch=x64")
+    assert "ENABLE_TAICHI_HEADER_PRINT" not in os.environ or os.environ["ENABLE_TAICHI_HEADER_PRINT"] != "0"
+    assert capsys.readouterr().out == ""
+    levels = [(r.levelno, r.getMessage()) for r in caplog.records]
+    assert levels == [(logging.INFO, "[Taichi] version 1.7.4, llvm 15.0.4, commit b4b956fd, linux, python 3.11.7"),
+                      (logging.INFO, "[Taichi] Starting on arch=x64"), (logging.DEBUG, "[Taichi] Starting on arch=x64")]
+
+
+def test_messages_name_the_cli_flags(tmp_path, capsys):
+    """issue 30: `export` said "pass allow_partial=True"; the CLI says --allow-partial."""
+    from tests.test_report import synthetic_results, write_store
+    url = write_store(synthetic_results(models=("spoint",), tails=False, pending=[3]), tmp_path / "p.zarr")
+    assert cli.main(["export", url, str(tmp_path / "copy.zarr")]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-partial" in err and "allow_partial=True" not in err, err
+
+
+def test_read_only_commands_speak_before_the_heavy_imports(tmp_path):
+    """issue 30: `status`/`show` took 4-12 s before printing anything. Their first line is printed
+    before xarray, zarr or the kernels are imported (checked in the import trace, not by a timer)."""
+    from tests.test_report import synthetic_results, write_store
+    url = write_store(synthetic_results(models=("spoint",), tails=False), tmp_path / "q.zarr")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    for argv, first in ((["status", url], f"store      {url}"), (["show", url, "--case", "0"], f"reading {url}")):
+        r = subprocess.run([sys.executable, "-X", "importtime", "-m", "services.cli", *argv], env=env, cwd=ROOT,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=120)
+        lines = r.stdout.splitlines()
+        at = next(i for i, ln in enumerate(lines) if ln.startswith(first))
+        heavy = [i for i, ln in enumerate(lines) if ln.startswith("import time:")
+                 and ln.rsplit("|", 1)[-1].strip() in ("xarray", "zarr", "kernels", "taichi", "dask")]
+        assert heavy and at < min(heavy), (argv, lines[at], heavy[:3])
