@@ -48,8 +48,6 @@ _IDENTITY = ("case", "case_key")
 #: numerical settings of a case, not matched when pairing models (CONTACT may run with its own); pairs
 #: that differ in duration or step (hence analysis window) are shown but not compared
 MODEL_SETTINGS = ("dx", "duration", "tangential_stiffness_factor", "seed_force")
-#: cells are annotated with their values up to this many cells per panel
-_ANNOTATE_MAX_CELLS = 64
 #: drawing order of models on one axes: the first is drawn first (below), SPOINT last (on top)
 _MODEL_ORDER = ("contact", "fastsim-steady", "fastsim", "spoint")
 
@@ -169,6 +167,8 @@ class MapPanel:
         What the panel shows that the others do not (set by :func:`stability_maps`).
     scale : (float, float)
         The colour scale drawn, common to the panels of a figure (set by :func:`stability_maps`).
+    bin : ndarray of int, same shape, optional
+        Category of each coloured cell in a binned map (index into the figure's :class:`Bins`), -1 else.
     """
 
     key: dict
@@ -185,6 +185,7 @@ class MapPanel:
     masked: np.ndarray | None = None
     title: str = ""
     scale: tuple = (np.nan, np.nan)
+    bin: np.ndarray | None = None
 
 
 def squeal_boundary(status: np.ndarray, squeal: np.ndarray) -> list:
@@ -266,14 +267,65 @@ def _ticks(name: str, vals) -> list[str]:
     return [f"{display(name, v):.3g}" for v in vals]
 
 
+#: floors of the level maps (:func:`stability_maps` ``floor``): a done case below is quiet, drawn light
+#: grey and out of the colour scale (a numerically quiet case reads -80 dB and would squeeze the scale);
+#: 0 dB re 1 N is a 1 N rms lateral force, L_pA 40 dB(A) at 7.5 m is below rolling noise and background,
+#: L_WA 65 dB(A) is about that L_pA (L_pA = L_WA - 25.3 dB for a point source on a rigid ground at 7.5 m)
+FLOORS = {"L_F2": 0.0, "L_WA": 65.0, "L_pA": 40.0}
+#: cells are annotated with their values on every panel of a figure when no panel has more cells
+_ANNOTATE_MAX_CELLS = 120
+
+
+def common_grid(panels: list[MapPanel]) -> list[MapPanel]:
+    """The panels on the union of their row and column values, so that cells have one size and line up
+    across panels (a 2 x 2 reference subset drawn in its place of the 8 x 10 map); the cells a panel has
+    no case for are absent (white)."""
+    if not panels:
+        return panels
+    ys = np.unique(np.concatenate([p.y for p in panels]))
+    xs = np.unique(np.concatenate([p.x for p in panels]))
+    out = []
+    for p in panels:
+        shape = (len(ys), len(xs))
+        q = MapPanel(key=p.key, y=ys, x=xs, rows=p.rows, cols=p.cols, value=np.full(shape, np.nan),
+                     status=np.full(shape, ABSENT, dtype=int), squeal=np.zeros(shape, bool),
+                     case=np.full(shape, -1, dtype=int), masked=np.zeros(shape, bool), duplicates=p.duplicates)
+        ii, jj = np.searchsorted(ys, p.y), np.searchsorted(xs, p.x)
+        for name in ("value", "status", "squeal", "case"):
+            getattr(q, name)[np.ix_(ii, jj)] = getattr(p, name)
+        q.boundary = squeal_boundary(q.status, q.squeal)
+        out.append(q)
+    return out
+
+
+def _text_colour(rgba) -> str:
+    """Black on a light cell, white on a dark one (relative luminance of the cell's colour, ITU-R BT.709)."""
+    r, g, b = rgba[:3]
+    return "black" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.5 else "white"
+
+
+@dataclass(frozen=True)
+class Bins:
+    """Categories of a map whose values are frequencies: each done cell's bin index (-1 none), the bins'
+    labels (long, for the legend) and short labels (for the cells)."""
+
+    code: dict
+    labels: tuple
+    short: tuple
+
+
 def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, rows: str = "mu", cols: str = "gy",
-                   cmap: str = "viridis", mask_quiet: bool = False, span: float | None = None) -> list[MapPanel]:
+                   cmap: str = "viridis", mask_quiet: bool = False, span: float | None = None,
+                   floor: float | None = None, bins=None) -> list[MapPanel]:
     """Draw ``var`` over ``rows`` x ``cols``, one panel per parameter combination, to the PNG ``path``.
 
     Done cells are coloured by ``var`` (a common colour scale over all panels); the squeal boundary is
     drawn as the cell edges between squealing and quiet done cells; failed cells carry a red cross,
-    pending cells are hatched grey, absent cells are left white. Panel titles name only what differs
-    between panels, in display units. The cells go to the CSV next to ``path``.
+    pending cells are hatched grey, absent cells are left white. Every panel has the figure's whole
+    grid (:func:`common_grid`: cells of one size that line up), titled with only what differs between
+    panels, in display units. Cell values are printed on every panel or on none (more than
+    :data:`_ANNOTATE_MAX_CELLS` cells), black on light and white on dark colours. The cells go to the
+    CSV next to ``path``.
 
     Parameters
     ----------
@@ -289,36 +341,62 @@ def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, rows: str = "mu",
         Leave quiet done cells uncoloured (light grey) and out of the colour scale: for metrics that
         mean nothing without squeal, such as the dominant frequency of a noise floor.
     span : float, optional
-        Largest range of the colour scale below its top (e.g. 60 dB for a sound level: what lies further
-        below is inaudible next to the loudest case and is drawn at the bottom colour).
+        Largest range of the colour scale below its top (what lies further below is drawn at the bottom
+        colour).
+    floor : float, optional
+        Done cells below it are quiet: light grey, unlabelled, out of the colour scale (default
+        :data:`FLOORS` of ``var``; ``float("-inf")`` for none).
+    bins : callable, optional
+        ``bins(ds, cases) -> Bins``: draw categories instead of a colour scale (frequency maps binned
+        by wheel mode, :func:`mode_bins`).
 
     Returns
     -------
     list of MapPanel
         The grids drawn, in panel order.
     """
-    panels = map_panels(ds, var, rows, cols)
+    panels = common_grid(map_panels(ds, var, rows, cols))
+    floor = FLOORS.get(var) if floor is None else floor
+    floor = None if floor is not None and np.isneginf(floor) else floor
     for p in panels:
-        p.masked = (p.status == DONE) & ~p.squeal if mask_quiet else np.zeros(p.status.shape, bool)
+        done = p.status == DONE
+        p.masked = done & ~p.squeal if mask_quiet else np.zeros(p.status.shape, bool)
+        if floor is not None:
+            with np.errstate(invalid="ignore"):
+                p.masked |= done & ~(p.value >= floor)  # -inf and NaN of a done case too
     vary = varying(p.key for p in panels)
     for p in panels:
         p.title = ", ".join(label(k, p.key[k]) for k in vary) or "all cases"
+    binned = None
+    if bins is not None:
+        cells = sorted({int(c) for p in panels for c in p.case[(p.status == DONE) & ~p.masked]})
+        binned = bins(ds, cells)
+        for p in panels:
+            code = np.vectorize(lambda c: binned.code.get(int(c), -1))(p.case) if p.case.size else p.case
+            p.bin = np.where((p.status == DONE) & ~p.masked, code, -1)
     shown = [np.where(p.masked, np.nan, p.value) for p in panels]
-    finite = np.concatenate([v[np.isfinite(v)] for v in shown]) if panels else np.array([])
-    vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    if span is not None:
-        vmin = max(vmin, vmax - span)
-    if vmin == vmax:
-        vmin, vmax = vmin - 0.5, vmax + 0.5
+    if binned is not None:
+        shown = [np.where(p.bin >= 0, p.bin.astype(float), np.nan) for p in panels]
+        vmin, vmax = -0.5, max(len(binned.labels), 1) - 0.5
+        colours = ListedColormap([plt.get_cmap("tab10")(k % 10) for k in range(max(len(binned.labels), 1))])
+    else:
+        finite = np.concatenate([v[np.isfinite(v)] for v in shown]) if panels else np.array([])
+        vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+        if span is not None:
+            vmin = max(vmin, vmax - span)
+        if vmin == vmax:
+            vmin, vmax = vmin - 0.5, vmax + 0.5
+        colours = plt.get_cmap(cmap)
     for p in panels:
         p.scale = (vmin, vmax)
     units = ds[var].attrs.get("units", "")
-    fig, axes = _grid_axes(len(panels))
+    fig, axes = _grid_axes(len(panels), size=_panel_size(panels))
+    annotate = bool(panels) and max(p.value.size for p in panels) <= _ANNOTATE_MAX_CELLS
     mesh = None
     for ax, p, val in zip(axes, panels, shown):
         # -inf (an exactly constant force) is drawn at the bottom of the scale, not as a hole
         val = np.where(np.isneginf(val) | (val < vmin), vmin, val)
-        mesh = ax.imshow(np.ma.masked_invalid(val), origin="lower", cmap=cmap, vmin=vmin, vmax=vmax,
+        mesh = ax.imshow(np.ma.masked_invalid(val), origin="lower", cmap=colours, vmin=vmin, vmax=vmax,
                          aspect="auto", interpolation="nearest")
         xe, ye = np.arange(len(p.x) + 1) - 0.5, np.arange(len(p.y) + 1) - 0.5
         if p.masked.any():
@@ -333,43 +411,169 @@ def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, rows: str = "mu",
             xs, ys = _edge_segment(a, b)
             ax.plot(xs, ys, color="white", lw=3.5, solid_capstyle="butt")
             ax.plot(xs, ys, color="crimson", lw=2, solid_capstyle="butt")
-        if p.value.size <= _ANNOTATE_MAX_CELLS:
+        if annotate:
             for i, j in zip(*np.nonzero(np.isfinite(val) & ~p.masked)):
-                ax.text(j, i, f"{p.value[i, j]:.0f}", ha="center", va="center", fontsize=7, color="w")
+                text = binned.short[int(p.bin[i, j])] if binned is not None else f"{p.value[i, j]:.0f}"
+                ax.text(j, i, text, ha="center", va="center", fontsize=6.5,
+                        color=_text_colour(colours(mesh.norm(val[i, j]))))
         ax.set_xticks(range(len(p.x)), _ticks(cols, p.x), rotation=45, fontsize=7)
         ax.set_yticks(range(len(p.y)), _ticks(rows, p.y), fontsize=7)
         ax.set_xlabel(_AXIS.get(cols, cols))
         ax.set_ylabel(_AXIS.get(rows, rows))
         ax.set_title(p.title, fontsize=9)
-    if mesh is not None:
-        fig.colorbar(mesh, ax=axes[: len(panels)], shrink=0.8,
-                     label=f"{var} ({units})" if units else var)
     handles = [Line2D([], [], color="crimson", lw=2, label="squeal boundary"),
                Line2D([], [], marker="x", color="red", ls="none", label="failed"),
                Patch(facecolor="0.85", hatch="//", edgecolor="0.6", label="pending")]
     if mask_quiet:
         handles.append(Patch(facecolor="0.92", edgecolor="0.6", label="no squeal (not coloured)"))
-    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncol=len(handles))
+    elif floor is not None:
+        handles.append(Patch(facecolor="0.92", edgecolor="0.6",
+                             label=f"below {floor:g} {units} (quiet, not coloured)"))
+    if binned is not None:
+        handles += [Patch(facecolor=colours(k), label=t) for k, t in enumerate(binned.labels)]
+    elif mesh is not None:
+        fig.colorbar(mesh, ax=axes[: len(panels)], shrink=0.8,
+                     label=f"{var} ({units})" if units else var)
+    fig.legend(handles=handles, loc="outside lower center", fontsize=7, ncol=min(len(handles), 4))
     fig.savefig(path, dpi=90)
     plt.close(fig)
-    _write_csv(path, _map_rows(ds, panels, var, units))
+    _write_csv(path, _map_rows(ds, panels, var, units, binned))
     return panels
 
 
-def _map_rows(ds, panels, var, units) -> list[dict]:
+def _panel_size(panels) -> tuple:
+    """Panel size (inches) for cells of about 0.42 x 0.3 in (numbers fit), at least the former 4.4 x 3.8."""
+    if not panels:
+        return (4.4, 3.8)
+    return (max(4.4, 0.42 * len(panels[0].x) + 1.2), max(3.8, 0.3 * len(panels[0].y) + 1.3))
+
+
+def fft_bin_width(ds: xr.Dataset, cases) -> float:
+    """Largest frequency resolution (Hz) of the analysis window among ``cases``: 1 / (window dt)."""
+    if not len(cases) or "dx" not in ds.variables or "speed" not in ds.variables:
+        return float("nan")
+    c = np.asarray(cases, int)
+    dt = _values(ds, "dx").astype(float)[c] / _values(ds, "speed").astype(float)[c]
+    return float(np.max(1.0 / (analysis_window(ds) * dt)))
+
+
+def wheel_modes(ds: xr.Dataset):
+    """(natural frequencies in Hz, nodal diameters) of the store's wheel modes, distinct frequencies
+    only (a mode pair of n >= 1 once); None when the store has none."""
+    if "wheel_mode_frequency" not in ds.variables:
+        return None
+    f = np.asarray(ds["wheel_mode_frequency"].values, float)
+    n = (np.asarray(ds["wheel_mode_nodal_diameters"].values, int) if "wheel_mode_nodal_diameters" in ds.variables
+         else np.full(f.size, -1))
+    _, first = np.unique(np.round(f, 6), return_index=True)
+    return f[first], n[first]
+
+
+#: largest relative distance of a frequency from the mode (or harmonic) it is binned to
+MODE_TOLERANCE = 0.03
+#: harmonics of a wheel mode a force oscillation is binned to (889 Hz is the (2, 0) mode's second)
+HARMONICS = (1, 2, 3, 4)
+
+
+def mode_bins(var: str = "dominant_frequency"):
+    """The ``bins`` of :func:`stability_maps` for a frequency metric: each squealing case's frequency
+    binned to a wheel mode or a harmonic of one, so FFT-bin quantisation (a 27.8 Hz bin at 50 km/h,
+    0.5 mm) is not shown as colour and the mode is named.
+
+    A frequency f goes to harmonic h of mode frequency f_m where |f - h f_m| <= tol h f_m, with
+    tol = max(:data:`MODE_TOLERANCE`, 1.5 bin / f): first to the case's own sound mode
+    (``sound_mode_frequency``, the mode that radiates) and its harmonics, else to the nearest mode
+    (h = 1), else to the nearest harmonic; what matches none is binned alone ("other"). Without wheel
+    modes in the store, frequencies within the tolerance of each other share a bin.
+    """
+    def bins(ds: xr.Dataset, cases) -> Bins:
+        f = _values(ds, var).astype(float)
+        own = _values(ds, "sound_mode_frequency").astype(float) if "sound_mode_frequency" in ds.variables else None
+        modes = wheel_modes(ds)
+        width = fft_bin_width(ds, cases)
+        keys = {}
+        for c in cases:
+            x = f[c]
+            if not np.isfinite(x) or x <= 0:
+                continue
+            tol = max(MODE_TOLERANCE, 1.5 * width / x) if np.isfinite(width) else MODE_TOLERANCE
+            keys[c] = _bin_of(x, tol, modes, own[c] if own is not None else np.nan)
+        if modes is None:  # no modes: group frequencies near each other
+            keys = _cluster({c: k[1] for c, k in keys.items()})
+        uniq = sorted(set(keys.values()), key=lambda k: (k[1] * k[0] if k[0] else k[1]))
+        code = {c: uniq.index(k) for c, k in keys.items()}
+        labels, short = [], []
+        for h, fm, n in uniq:
+            if h == 0:
+                labels.append(f"{fm:.0f} Hz (no wheel mode within {MODE_TOLERANCE:.0%})" if modes is not None
+                              else f"about {fm:.0f} Hz (within {MODE_TOLERANCE:.0%}; the store has no wheel modes)")
+                short.append(f"{fm:.0f}")
+                continue
+            mode = f"wheel mode n = {n}, {fm:.0f} Hz" if n >= 0 else f"{fm:.0f} Hz"
+            labels.append(mode if h == 1 else f"{h} × {fm:.0f} Hz = {h * fm:.0f} Hz ({_ordinal(h)} harmonic of "
+                          f"{mode})")
+            short.append(f"{fm:.0f}" if h == 1 else f"{h}×{fm:.0f}")
+        return Bins(code=code, labels=tuple(labels), short=tuple(short))
+    return bins
+
+
+def _ordinal(h: int) -> str:
+    return {2: "2nd", 3: "3rd"}.get(h, f"{h}th")
+
+
+def _bin_of(x, tol, modes, own) -> tuple:
+    """(harmonic, mode frequency, nodal diameters) of frequency ``x``; harmonic 0: no mode matched."""
+    if np.isfinite(own) and own > 0:
+        for h in HARMONICS:
+            if abs(x - h * own) <= tol * h * own:
+                n = -1
+                if modes is not None:
+                    k = int(np.argmin(np.abs(modes[0] - own)))
+                    own, n = float(modes[0][k]), int(modes[1][k])
+                return (h, float(own), n)
+    if modes is not None:
+        fm, nd = modes
+        for hs in ((1,), HARMONICS[1:]):
+            best = min(((abs(x - h * m) / (h * m), h, float(m), int(d)) for h in hs for m, d in zip(fm, nd)),
+                       default=None)
+            if best is not None and best[0] <= tol:
+                return best[1:]
+    return (0, float(x), -1)
+
+
+def _cluster(freqs: dict) -> dict:
+    """Frequencies within :data:`MODE_TOLERANCE` of their neighbour share a bin (labelled by its median)."""
+    order = sorted(freqs, key=freqs.get)
+    groups, out = [], {}
+    for c in order:
+        if groups and freqs[c] <= freqs[groups[-1][-1]] * (1 + MODE_TOLERANCE):
+            groups[-1].append(c)
+        else:
+            groups.append([c])
+    for g in groups:
+        centre = float(np.median([freqs[c] for c in g]))
+        for c in g:
+            out[c] = (0, centre, -1)
+    return out
+
+
+def _map_rows(ds, panels, var, units, binned=None) -> list[dict]:
     rows = []
     for p in panels:
         for i, j in np.ndindex(p.status.shape):
             if p.status[i, j] == ABSENT:
                 continue
             done = p.status[i, j] == DONE
-            rows.append({**{csv_column(k): display(k, v) for k, v in p.key.items()},
-                         csv_column(p.rows): display(p.rows, p.y[i]),
-                         csv_column(p.cols): display(p.cols, p.x[j]),
-                         "case": int(p.case[i, j]), "status": STATUS_NAMES[int(p.status[i, j])],
-                         f"{var} [{units}]" if units else var: p.value[i, j],
-                         "squeal": bool(p.squeal[i, j]) if done else None,
-                         "coloured": bool(done and not p.masked[i, j])})
+            row = {**{csv_column(k): display(k, v) for k, v in p.key.items()},
+                   csv_column(p.rows): display(p.rows, p.y[i]),
+                   csv_column(p.cols): display(p.cols, p.x[j]),
+                   "case": int(p.case[i, j]), "status": STATUS_NAMES[int(p.status[i, j])],
+                   f"{var} [{units}]" if units else var: p.value[i, j],
+                   "squeal": bool(p.squeal[i, j]) if done else None,
+                   "coloured": bool(done and not p.masked[i, j])}
+            if binned is not None:
+                row["bin"] = binned.labels[int(p.bin[i, j])] if p.bin[i, j] >= 0 else ""
+            rows.append(row)
     return rows
 
 
@@ -806,6 +1010,25 @@ def _spectra(groups, hist, path):
                        "PSD F2 [N^2/Hz]": p} for h in hist for f, p in zip(h.f, h.P)])
 
 
+#: frequency ticks of a logarithmic axis, Hz (plain numbers: "200", not "2×10²")
+HZ_TICKS = (100, 200, 500, 1000, 2000, 5000, 10000)
+
+
+def _hz_log_axis(ax, f) -> None:
+    """A logarithmic frequency axis labelled with plain numbers in Hz over the range of ``f``."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator  # noqa: PLC0415
+    ax.set_xscale("log")
+    f = np.asarray(f, float)
+    f = f[np.isfinite(f) & (f > 0)]
+    lo, hi = (f.min() / 1.3, f.max() * 1.3) if f.size else (100.0, 10000.0)
+    ax.set_xlim(lo, hi)
+    ticks = [t for t in HZ_TICKS if lo <= t <= hi] or [round(float(np.sqrt(lo * hi)))]
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def _finish_panel(ax, title: str, xlabel: str, ylabel: str) -> None:
     ax.set_title(title, fontsize=8)
     ax.set_xlabel(xlabel)
@@ -855,7 +1078,7 @@ def sound_spectra(ds: xr.Dataset, path, hist: list[History]) -> list[int]:
         finite = np.concatenate([LA[np.isfinite(LA)] for LA in LAs])
         if finite.size:
             ax.set_ylim(finite.max() - SOUND_SPAN_DB, finite.max() + 5)
-        ax.set_xscale("log")
+        _hz_log_axis(ax, f)
         _finish_panel(ax, f"{g[0].caption}: wheel sound power by mode (A-weighted at the mode's frequency)",
                       "wheel mode natural frequency (Hz)", "L_WA per mode (dB(A) re 1 pW)")
     fig.savefig(path, dpi=90)

@@ -34,7 +34,8 @@ _MAX_TABLE_ROWS = 200
 def default_cases(ds: xr.Dataset) -> list[int]:
     """Cases whose time histories the report shows when none are asked for.
 
-    The stored case nearest to the seed's case 5 (gy = -0.01, mu = 0.4), plus its counterparts of the
+    The stored case nearest to the seed's case 5 (gy = -0.01, mu = 0.4) -- or, when that one does not
+    squeal and another does, the squealing case of the largest L_F2 -- plus its counterparts of the
     other contact models (same parameters otherwise), among the done cases with stored tails.
     """
     have = fg.cases_with_tails(ds)
@@ -42,6 +43,11 @@ def default_cases(ds: xr.Dataset) -> list[int]:
         return []
     gy, mu = ds["gy"].values[have].astype(float), ds["mu"].values[have].astype(float)
     first = int(have[np.argmin(np.abs(gy - SEED_CASE["gy"]) / 0.01 + np.abs(mu - SEED_CASE["mu"]) / 0.1)])
+    sq = st.flags(ds)[have]
+    if not st.flags(ds)[first] and sq.any():
+        # issue 30: a quiet case's history shows nothing; then the loudest squealing case
+        L = st.values(ds, "L_F2").astype(float)[have]
+        first = int(have[sq][np.nanargmax(L[sq])])
     names = [n for n in fg.case_coords(ds) if n != "model" and n not in fg.MODEL_SETTINGS]
     key = fg._match_key(ds, first, names)
     return [first] + [int(c) for c in have if c != first and fg._match_key(ds, c, names) == key]
@@ -83,11 +89,15 @@ def _status_summary(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
         sel = models == m
         done = sel & (status == st.DONE)
         kernel = float(np.nansum(rt[done]))
+        # the median case's kernel time: the first batch of a run also carries the kernel compilation
+        # (tens of seconds from a cold cache), which the sum includes and a throughput should not
+        per = float(np.nanmedian(rt[done])) if np.isfinite(rt[done]).any() else float("nan")
         rows.append({"model": m, "cases": int(sel.sum()), "done": int(done.sum()),
                      "pending": int((sel & (status == st.PENDING)).sum()),
                      "failed": int((sel & (status == st.FAILED)).sum()),
                      "squeal": int((done & sq).sum()), "runtime": _fmt(kernel),
-                     "rate": _fmt(done.sum() / kernel) if kernel > 0 else "—"})
+                     "rate": _fmt(1.0 / per) if per > 0 else "—",
+                     "rate_all": _fmt(done.sum() / kernel) if kernel > 0 else "—"})
     return rows
 
 
@@ -108,8 +118,81 @@ def _reasons(ds: xr.Dataset, status: np.ndarray) -> list[tuple[str, int]]:
     return [(str(a), int(b)) for a, b in sorted(zip(u, n), key=lambda t: -t[1])]
 
 
+#: state codes of the lead's ``state`` metric, when a store has it without flag attributes
+_STATES = ("undecided", "decaying", "growing", "limit_cycle", "irregular")
+
+
+def _meanings(ds: xr.Dataset, name: str) -> dict:
+    """Code -> meaning of a coded variable (its ``flag_values``/``flag_meanings``)."""
+    a = ds[name].attrs
+    words = str(a.get("flag_meanings", "")).split() or list(_STATES if name == "state" else [])
+    codes = list(a.get("flag_values", range(len(words))))
+    return {int(c): w.replace("_", " ") for c, w in zip(codes, words)}
+
+
+#: columns of the table of squealing cases: variable -> (heading, format); those the store has
+_SQUEAL_COLUMNS = {"L_F2": ("L_F2 (dB re 1 N)", "{:.1f}"), "dominant_frequency": ("f_F2 (Hz)", "{:.0f}"),
+                   "sound_mode_frequency": ("sound mode (Hz)", "{:.0f}"), "L_WA": ("L_WA (dB(A))", "{:.1f}"),
+                   "L_pA": ("L_pA at 7.5 m (dB(A))", "{:.1f}"), "state": ("state", None),
+                   "growth_rate": ("growth rate (1/s)", "{:.3g}"), "growth_frequency": ("growth f (Hz)", "{:.0f}")}
+
+
+def _squealing(ds: xr.Dataset, status: np.ndarray, limit: int = _MAX_TABLE_ROWS) -> dict:
+    """The squealing cases, loudest first (L_pA, else L_WA, else L_F2): parameters in display units and
+    the columns of :data:`_SQUEAL_COLUMNS` the store has (state and growth rate once it stores them)."""
+    sq = np.flatnonzero(st.flags(ds) & (status == st.DONE))
+    by = next((v for v in ("L_pA", "L_WA", "L_F2") if v in ds), None)
+    if by is not None and sq.size:
+        sq = sq[np.argsort(-np.nan_to_num(st.values(ds, by).astype(float)[sq], nan=-np.inf), kind="stable")]
+    params = [n for n in ("model", "mu", "gy", "speed") if n in ds.variables]
+    params += [n for n in fg.panel_keys(ds) if n not in params and n in ds.variables]
+    head = ["case"] + [fg.csv_column(n) for n in params]
+    cols = [(v, h, f) for v, (h, f) in _SQUEAL_COLUMNS.items() if v in ds]
+    head += [h for _, h, _ in cols]
+    vals = {n: st.values(ds, n) for n in params + [v for v, _, _ in cols]}
+    rows = []
+    for c in sq[:limit]:
+        row = [str(int(c))] + [_fmt(fg.display(n, vals[n][c])) for n in params]
+        for v, _, f in cols:
+            x = vals[v][c]
+            if v == "state":
+                row.append(_meanings(ds, v).get(int(x), "—") if np.isfinite(float(x)) else "—")
+            else:
+                row.append(f.format(float(x)) if np.isfinite(float(x)) else "—")
+        rows.append(row)
+    return {"head": head, "rows": rows, "n": int(sq.size), "by": by}
+
+
+def all_cases_csv(ds: xr.Dataset, status: np.ndarray, path) -> Path:
+    """One CSV of every case: index, key, parameters (display units in the column names), status,
+    reason, every per-case result with its units, and a coded state by its meaning."""
+    import pandas as pd  # noqa: PLC0415
+    cols = {"case": np.arange(ds.sizes["case"])}
+    if "case_key" in ds.variables:
+        cols["case_key"] = st.values(ds, "case_key")
+    for n in fg.case_coords(ds):
+        v = st.values(ds, n)
+        cols[fg.csv_column(n, ds[n].attrs.get("units", ""))] = v if v.dtype.kind in "USO" else \
+            np.array([fg.display(n, x) for x in v], float)
+    cols["status"] = np.array([st.STATUS_NAMES.get(int(x), str(x)) for x in status])
+    if "reason" in ds.variables:
+        cols["reason"] = st.values(ds, "reason")
+    for n, v in ds.data_vars.items():
+        if v.dims != ("case",) or n in ("status", "reason"):
+            continue
+        u = v.attrs.get("units", "")
+        vals = st.values(ds, n)
+        cols[f"{n} [{u}]" if u and u != "1" else n] = vals
+        if "flag_meanings" in v.attrs or n == "state":
+            m = _meanings(ds, n)
+            cols[f"{n} meaning"] = [m.get(int(x), "") if np.isfinite(float(x)) else "" for x in vals]
+    out = Path(path)
+    pd.DataFrame(cols).to_csv(out, index=False)
+    return out
+
+
 def _provenance(ds: xr.Dataset, store_url) -> list[tuple[str, str]]:
-    rows = [("store", str(store_url))]
+    rows = [("store", st.resolve_url(store_url))]  # absolute: the page is read from elsewhere
     for k in ("spec_name", "spec_hash", "code_version", "created", "machine"):
         if k in ds.attrs:
             rows.append((k, str(ds.attrs[k])))
@@ -128,7 +211,9 @@ def _panel_manifest(panels: list[fg.MapPanel]) -> list[dict]:
                     "title": p.title, "rows": p.rows, "cols": p.cols,
                     "y": [float(v) for v in p.y], "x": [float(v) for v in p.x],
                     "y_shown": [_fmt(fg.display(p.rows, v)) for v in p.y],
-                    "masked": int(p.masked.sum()),
+                    "masked": int(p.masked.sum()), "scale": [float(v) for v in p.scale],
+                    "bins": ({int(c): int(b) for c, b in zip(p.case.ravel(), p.bin.ravel()) if b >= 0}
+                             if p.bin is not None else None),
                     "shape": list(p.status.shape), "n_cells": int(p.status.size),
                     **{name: int((p.status == code).sum()) for code, name in st.STATUS_NAMES.items()},
                     "absent": int((p.status == fg.ABSENT).sum()),
@@ -191,7 +276,7 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     small = ds.drop_vars([v for v in _TAIL_VARS + ("status",) if v in ds]).load()
     if "status" in ds:
         small["status"] = ("case", status, ds["status"].attrs)
-    manifest = {"store": str(store_url), "n_cases": n,
+    manifest = {"store": st.resolve_url(store_url), "n_cases": n,
                 **{name: int((status == code).sum()) for code, name in st.STATUS_NAMES.items()}}
     figs = {}
 
@@ -202,15 +287,16 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     panels = fg.stability_maps(small, figure("stability", "stability_L_F2"), "L_F2")
     manifest["stability_L_F2"] = _panel_manifest(panels)
     common = _common(panels)
-    if "L_WA" in small and np.isfinite(small["L_WA"].values.astype(float)).any():
-        # the decision metric next to the force level: same panels, same squeal boundary
-        spanels = fg.stability_maps(small, figure("sound", "stability_L_WA"), "L_WA", cmap="magma",
-                                    span=fg.SOUND_SPAN_DB)
-        manifest["stability_L_WA"] = _panel_manifest(spanels)
-    if "dominant_frequency" in small:
-        fpanels = fg.stability_maps(small, figure("frequency", "stability_dominant_frequency"),
-                                    "dominant_frequency", cmap="plasma", mask_quiet=True)
-        manifest["stability_dominant_frequency"] = _panel_manifest(fpanels)
+    for var, name in (("L_WA", "sound"), ("L_pA", "pressure")):
+        if var in small and np.isfinite(small[var].values.astype(float)).any():
+            # the decision metrics next to the force level: same panels, same squeal boundary
+            spanels = fg.stability_maps(small, figure(name, f"stability_{var}"), var, cmap="magma")
+            manifest[f"stability_{var}"] = _panel_manifest(spanels)
+    for var, name in (("dominant_frequency", "frequency"), ("sound_mode_frequency", "sound_mode")):
+        if var in small and np.isfinite(small[var].values.astype(float)).any():
+            fpanels = fg.stability_maps(small, figure(name, f"stability_{var}"), var, mask_quiet=True,
+                                        floor=-np.inf, bins=fg.mode_bins(var))
+            manifest[f"stability_{var}"] = _panel_manifest(fpanels)
     speed_panels = []
     if fg.speed_axis(small):
         speed_panels = fg.stability_maps(small, figure("speed", "speed_map_L_F2"), "L_F2",
@@ -248,6 +334,11 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     manifest["friction_curves"] = len(curves)
     if curves:
         figure("friction", "friction_curves")
+    all_cases_csv(small, status, out / "cases.csv")
+    extra.add("cases.csv")
+    squealing = _squealing(small, status)
+    manifest["squealing"] = {"n": squealing["n"], "head": squealing["head"],
+                             "cases": [int(r[0]) for r in squealing["rows"]]}
     manifest["figures"] = sorted(f["png"] for f in figs.values())
     manifest["csv"] = sorted(f["csv"] for f in figs.values())
 
@@ -272,6 +363,7 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
                    "speed": _fmt(fg.display("speed", d.params["speed"])) if "speed" in d.params else "—",
                    "n": len(d.curve.s)} for d in curves],
         provenance=_provenance(small, store_url), spec_text=str(small.attrs.get("spec_text", "")),
+        squealing=squealing, floors={k: _fmt(v) for k, v in fg.FLOORS.items()},
         comparison=comparison)
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")

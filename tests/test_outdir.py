@@ -48,7 +48,7 @@ def test_a_second_report_replaces_only_what_the_first_wrote(tmp_path, store):
     out = tmp_path / "r"
     report.write_report(store, out)
     mark = json.loads((out / outdir.MARKER).read_text())
-    assert set(mark["entries"]) == {"index.html", "report.json", "figures"}
+    assert set(mark["entries"]) == {"index.html", "report.json", "figures", "cases.csv"}
     assert "figures/stability_L_F2.png" in mark["files"]
     # a figure of an earlier report that this store no longer has goes; a file the user put there stays
     (out / "figures" / "old_map.png").write_bytes(b"x")

@@ -304,10 +304,21 @@ def test_report_renders(two_speeds):
     assert "&lt;b&gt;not html&lt;/b&gt;" in html  # spec text escaped, not injected
     assert "Newton iteration did not converge" in html
     assert man["spoint_vs_contact"]["n_pairs"] == 39  # 40 pairs, one with a failed case
-    # default histories: the seed's case 5 (gy -0.01, mu 0.4) and its CONTACT counterpart
+    # default histories: the seed's case 5 (gy -0.01, mu 0.4) is quiet here (26 dB), so the loudest
+    # squealing case and its CONTACT counterpart (issue 30: the default showed a quiet case)
     c0, c1 = man["time_histories"]
-    assert ds.gy.values[c0] == ds.gy.values[c1] == -0.01 and ds.mu.values[c0] == ds.mu.values[c1] == 0.4
+    sq = np.flatnonzero((ds.squeal.values == 1) & (ds.status.values == 1))
+    loudest = sq[np.argmax(ds.L_F2.values[sq])]
+    assert c0 == loudest and ds.gy.values[c1] == ds.gy.values[c0] and ds.mu.values[c1] == ds.mu.values[c0]
     assert {ds.model.values[c0], ds.model.values[c1]} == {"spoint", "contact"}
+
+
+def test_default_history_is_the_seed_case_when_it_squeals():
+    ds = synthetic_results()
+    seed = (ds.mu.values == 0.4) & (ds.gy.values == -0.01)
+    ds["squeal"] = ("case", np.where(seed, 1.0, ds.squeal.values))
+    c0, c1 = report.default_cases(ds)
+    assert seed[c0] and seed[c1] and {ds.model.values[c0], ds.model.values[c1]} == {"spoint", "contact"}
 
 
 def test_report_of_partial_store_without_contact_or_tails(tmp_path):
@@ -658,3 +669,142 @@ def test_sound_spectrum_by_mode_of_the_shown_cases(tmp_path):
     c = int(csv["case"].iloc[0])
     got = csv[csv["case"] == c].sort_values("wheel mode")["L_WA [dB(A) re 1 pW]"].to_numpy()
     np.testing.assert_allclose(got, 10 * np.log10(W[c] / 1e-12) + a_weighting(f), rtol=1e-12)
+
+
+# ---------------------------------------------------------------- issue 30: figures an engineer reads --
+
+def _demo_like(seed=0, modes=True):
+    """SPOINT on the 4 x 5 grid, FASTSIM on a 2 x 2 subset of it, wheel modes, frequencies scattered over
+    the FFT bins next to 890 Hz (861/889/917) and one case at the 445 Hz mode itself, quiet cases at -80 dB."""
+    ds = synthetic_results(models=("spoint", "fastsim"), tails=False, seed=seed)
+    keep = [k for k in range(ds.sizes["case"]) if ds.model.values[k] == "spoint"
+            or (ds.mu.values[k] in (0.4, 0.5) and ds.gy.values[k] in (-0.01, -0.02))]
+    ds = ds.isel(case=keep).assign_coords(case=np.arange(len(keep)))
+    sq = ds.squeal.values > 0.5
+    rng = np.random.default_rng(seed)
+    f = np.where(sq, rng.choice([861.0, 889.0, 917.0], sq.size), 150.0)
+    f[np.flatnonzero(sq)[0]] = 445.0
+    ds["dominant_frequency"] = ("case", f, {"units": "Hz"})
+    L = np.where(sq, ds.L_F2.values, np.where(np.arange(sq.size) % 3 == 0, -80.0, ds.L_F2.values))
+    ds["L_F2"] = ("case", L, {"units": "dB re 1 N"})
+    ds["L_WA"] = ("case", L + 57.0, {"units": "dB(A) re 1 pW"})
+    ds["L_pA"] = ("case", L + 57.0 - 25.3, {"units": "dB(A) re 20 uPa"})
+    ds["sound_mode_frequency"] = ("case", np.where(sq, 445.0, 1207.0), {"units": "Hz"})
+    if modes:
+        ds = ds.assign_coords(wheel_mode=("wheel_mode", np.arange(6)),
+                              wheel_mode_frequency=("wheel_mode", np.array([337., 445., 445., 1207., 1207., 2162.])),
+                              wheel_mode_nodal_diameters=("wheel_mode", np.array([0, 2, 2, 3, 3, 4])))
+    return ds
+
+
+def test_level_maps_leave_cells_below_their_floor_out_of_the_scale(tmp_path):
+    """issue 30: the L_F2 scale ran from -80 dB (numerically quiet cells) and squeezed 15-62 dB; negative
+    L_WA was printed. Every level map masks the done cells below its stated floor."""
+    import pandas as pd
+    ds = _demo_like()
+    for var in ("L_F2", "L_WA", "L_pA"):
+        panels = fg.stability_maps(ds, tmp_path / f"{var}.png", var)
+        floor = fg.FLOORS[var]
+        below = [(p.status == 1) & (p.value < floor) for p in panels]
+        assert sum(b.sum() for b in below) > 0
+        for p, b in zip(panels, below):
+            assert (p.masked == b).all() and p.scale[0] >= floor
+        csv = pd.read_csv(tmp_path / f"{var}.csv").set_index("case")
+        v = ds[var].values
+        assert (csv["coloured"] == (v[csv.index] >= floor)).all()
+
+
+def test_frequency_maps_are_binned_by_wheel_mode(tmp_path):
+    """issue 30: the colour scale spanned 875-900 Hz, FFT bins shown as colour. 861, 889 and 917 Hz (the
+    bins next to 2 x 445 Hz at 27.8 Hz resolution) share one bin named as the 445 Hz mode's 2nd harmonic;
+    445 Hz is the mode itself; the sound-mode map names the mode that radiates."""
+    ds = _demo_like()
+    panels = fg.stability_maps(ds, tmp_path / "f.png", "dominant_frequency", mask_quiet=True, floor=-np.inf,
+                               bins=fg.mode_bins("dominant_frequency"))
+    f = ds.dominant_frequency.values
+    code = {int(c): int(b) for p in panels for c, b in zip(p.case.ravel(), p.bin.ravel()) if b >= 0}
+    sq = np.flatnonzero((ds.squeal.values > 0.5) & (ds.status.values == 1))
+    assert set(code) == set(sq.tolist())
+    harmonic = {code[c] for c in sq if f[c] > 800}
+    assert len(harmonic) == 1 and {code[c] for c in sq if f[c] == 445.0} != harmonic
+    bins = fg.mode_bins("dominant_frequency")(ds, list(sq))
+    assert bins.labels[harmonic.pop()] == "2 × 445 Hz = 890 Hz (2nd harmonic of wheel mode n = 2, 445 Hz)"
+    assert "wheel mode n = 2, 445 Hz" in bins.labels
+    # without wheel modes in the store: near frequencies share a bin, 445 Hz is apart
+    plain = fg.mode_bins("dominant_frequency")(_demo_like(modes=False).drop_vars("sound_mode_frequency"), list(sq))
+    assert len(set(plain.code[c] for c in sq if f[c] > 800)) == 1 and len(plain.labels) == 2
+    smode = fg.mode_bins("sound_mode_frequency")(ds, list(sq))
+    assert smode.labels == ("wheel mode n = 2, 445 Hz",)
+
+
+def test_panels_share_one_grid_and_numbers_are_on_all_or_none(tmp_path):
+    """issue 30: a 2 x 2 reference panel was drawn as large as the map, so cells did not line up, and it
+    alone carried numbers. Every panel now has the union grid; cells sit at their own (mu, gy)."""
+    ds = _demo_like()
+    panels = fg.stability_maps(ds, tmp_path / "m.png", "L_F2")
+    assert len({p.status.shape for p in panels}) == 1 and panels[0].status.shape == (len(MUS), len(GYS))
+    fast = next(p for p in panels if p.key["model"] == "fastsim")
+    for i, j in zip(*np.nonzero(fast.case >= 0)):
+        c = fast.case[i, j]
+        assert ds.mu.values[c] == fast.y[i] and ds.gy.values[c] == fast.x[j] and ds.model.values[c] == "fastsim"
+    assert (fast.status == fg.ABSENT).sum() == fast.status.size - 4
+
+
+def test_cell_numbers_take_their_contrast_from_the_colour():
+    import matplotlib.pyplot as plt
+    cm = plt.get_cmap("viridis")
+    assert fg._text_colour(cm(0.0)) == "white" and fg._text_colour(cm(1.0)) == "black"
+    assert fg._text_colour(plt.get_cmap("magma")(0.05)) == "white"
+
+
+def test_squealing_cases_table_and_one_csv_of_all_cases(tmp_path, monkeypatch):
+    """issue 30: no list of squealing cases, no CSV of all cases, a relative store path in provenance.
+    The table is loudest first and shows the lead's state and growth rate when the store has them."""
+    import pandas as pd
+    ds = _demo_like()
+    n = ds.sizes["case"]
+    state = np.where(ds.squeal.values > 0.5, 3, 1).astype(np.int8)
+    ds["state"] = ("case", state, {"units": "1", "flag_values": [0, 1, 2, 3, 4],
+                                   "flag_meanings": "undecided decaying growing limit_cycle irregular"})
+    ds["growth_rate"] = ("case", np.linspace(-5, 5, n), {"units": "1/s"})
+    monkeypatch.chdir(tmp_path)
+    index = report.write_report(write_store(ds, "rel.zarr"), "out")
+    page = parse(index)
+    rows = page.table("squealing-table")
+    sq = np.flatnonzero((ds.squeal.values > 0.5) & (ds.status.values == 1))
+    order = sq[np.argsort(-ds.L_pA.values[sq], kind="stable")]
+    assert [int(r["case"]) for r in rows] == order.tolist()
+    assert {r["state"] for r in rows} == {"limit cycle"}
+    assert [float(r["growth rate (1/s)"]) for r in rows] == pytest.approx(ds.growth_rate.values[order], rel=5e-3)  # 3 digits shown
+    assert str(tmp_path / "rel.zarr") in " ".join(page.text)  # absolute store URL in provenance
+    assert "cases.csv" in page.links
+    csv = pd.read_csv(index.parent / "cases.csv")
+    assert len(csv) == n and (csv["case"] == np.arange(n)).all()
+    np.testing.assert_allclose(csv["L_F2 [dB re 1 N]"], ds.L_F2.values)
+    assert (csv["state meaning"].to_numpy() == np.where(state == 3, "limit cycle", "decaying")).all()
+    assert "speed [km/h]" in csv.columns
+    # without state/growth rate (stores before the lead's metrics) the columns are left out
+    plain = parse(report.write_report(write_store(_demo_like(), "p.zarr"), "out2")).tables["squealing-table"][0]
+    assert "state" not in plain and "growth rate (1/s)" not in plain and "L_pA at 7.5 m (dB(A))" in plain
+
+
+def test_throughput_leaves_the_first_batch_compile_out():
+    ds = synthetic_results(models=("spoint",), tails=False)
+    rt = np.full(ds.sizes["case"], 0.01)
+    rt[:5] = 4.0  # the first batch carries a 20 s compile
+    ds["runtime"] = ("case", rt, {"units": "s"})
+    row = report._status_summary(ds, ds.status.values)[0]
+    n = ds.sizes["case"]
+    assert float(row["rate"]) == pytest.approx(100.0) and float(row["rate_all"]) == pytest.approx(n / rt.sum(), rel=1e-3)
+
+
+def test_frequency_axis_reads_in_plain_hertz():
+    """issue 30: the mode-power axis read "2×10²"."""
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots()
+    ax.plot([150, 5500], [0, 1])
+    fg._hz_log_axis(ax, [202.0, 445.0, 5185.0])
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels()]
+    plt.close(fig)
+    assert labels == ["200", "500", "1000", "2000", "5000"]
