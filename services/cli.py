@@ -361,10 +361,13 @@ def _demo(args):
     if importlib.util.find_spec("services.report") is None:
         print("services.report is not available: report skipped", file=sys.stderr)
         return 0
-    from . import report  # noqa: PLC0415
     from pathlib import Path  # noqa: PLC0415
+
+    from . import report  # noqa: PLC0415
+    from .progress import PHASE_SECONDS, phase  # noqa: PLC0415
     inside = Path(args.store).parent.resolve() == Path(args.out).resolve()  # --store OUT/demo.zarr
-    path = report.write_report(args.store, args.out, own=[Path(args.store).name] if inside else [])
+    with phase("report", PHASE_SECONDS["report"], stream=None if args.quiet else sys.stderr):
+        path = report.write_report(args.store, args.out, own=[Path(args.store).name] if inside else [])
     print(f"report: {path}")
     return 0
 

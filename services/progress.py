@@ -12,7 +12,8 @@ cases left, for the case-by-case models). :math:`c_m` is measured as cases finis
 finished cases of their kernel seconds per step (a median, so that one batch carrying the kernel
 compilation does not set the rate of the rest); before the first case of a model has finished it is the stated prior
 :data:`PRIOR_STEP_SECONDS`, and the line says so. Between updates the estimate counts down with the
-clock. :math:`t_m` is a batch model's start-up (kernel compilation, :data:`PRIOR_START_SECONDS`) until
+clock. :math:`t_m` is a batch model's start-up (kernel compilation, :data:`PRIOR_START_SECONDS`, or the
+cold compile of :data:`PHASE_SECONDS` when Taichi's offline cache is empty) until
 its first batch has finished, 0 afterwards. The sum is an upper bound when batch and case-by-case
 models overlap on a machine with cores to spare, and about right on a loaded one, where they share
 the cores.
@@ -25,6 +26,7 @@ there is no stream, DEBUG otherwise, so a log file gets it without doubling the 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import statistics
@@ -62,12 +64,18 @@ def green_sets_text(keys) -> str:
     rails = sorted({k[0] for k in keys})
     expect = ", ".join(f"{r} {hms(GREEN_SECONDS[r][0])}-{hms(GREEN_SECONDS[r][1])}" for r in rails
                        if r in GREEN_SECONDS)
+    waves = ""
+    if "wfe" in rails:
+        lo, hi = PHASE_SECONDS["wave solutions"]
+        waves = (f"; before a waveguide rail's first set, its speed-independent wave solutions unless "
+                 f"cached: {hms(lo)}-{hms(hi)}")
     return (f"Green's functions: {len(keys)} set(s) for the cases to run ({'; '.join(sets)}); those "
-            f"neither shipped nor cached are computed first, expected per set: {expect or 'unknown'}")
+            f"neither shipped nor cached are computed first, expected per set: {expect or 'unknown'}{waves}")
 
 
-#: prior fixed cost of a batch model's first batch in a process, s: compiling its Taichi kernel
-#: (2-4 s measured on the demo, 2 shared cores); measured costs include it
+#: prior fixed cost of a batch model's first batch in a process, s: loading its Taichi kernel from a warm
+#: offline cache (2-4 s measured on the demo, 2 shared cores; from a cold one the middle of
+#: PHASE_SECONDS["kernel compile, cold"]); measured costs include it
 PRIOR_START_SECONDS = {"spoint": 2.0, "fastsim": 2.0}
 
 
@@ -111,7 +119,7 @@ class Progress:
         Processes running the other models' cases at the same time (default: the CPU count).
     heartbeat : float, optional
         Seconds without a line after which the line is printed anyway (default 1 s on a terminal,
-        30 s otherwise); ``0``: no heartbeat thread.
+        :data:`PHASE_HEARTBEAT` (10 s) otherwise); ``0``: no heartbeat thread.
     priors : dict, optional
         Seconds per case-step per model until measured; default :data:`PRIOR_STEP_SECONDS`.
     clock : callable
@@ -128,6 +136,11 @@ class Progress:
         self.batch = tuple(batch)
         self.workers = max(int(workers or os.cpu_count() or 1), 1)
         self.priors = dict(PRIOR_STEP_SECONDS if priors is None else priors)
+        self._start = dict(PRIOR_START_SECONDS)
+        if any(m in self.batch for m in (_model_steps(c)[0] for c in work)) and not taichi_cache_warm():
+            # a cold offline cache: the first batch compiles the kernel (issue 30: 30-100 s, not 2)
+            cold = sum(PHASE_SECONDS["kernel compile, cold"]) / 2
+            self._start = {m: cold for m in self._start}
         self._left_steps, self._left_cases = defaultdict(int), defaultdict(int)
         for c in work:
             m, s = _model_steps(c)
@@ -143,7 +156,7 @@ class Progress:
             log.info("%s: %d cases to run (%s); estimated %s from %s", name, sum(self._left_cases.values()),
                      ", ".join(f"{n} {m}" for m, n in sorted(self._left_cases.items())),
                      hms(self._estimate), "priors" if self._prior_models() else "measurements")
-        beat = (1.0 if self._tty else 30.0) if heartbeat is None else heartbeat
+        beat = (1.0 if self._tty else PHASE_HEARTBEAT) if heartbeat is None else heartbeat
         self._stop = threading.Event()
         self._thread = None
         if beat > 0 and self.done < self.total:
@@ -170,7 +183,7 @@ class Progress:
                 continue
             par = 1 if m in self.batch else min(self.workers, self._left_cases[m])
             c, measured = self.cost(m)
-            total += steps * c / par + (0.0 if measured else PRIOR_START_SECONDS.get(m, 0.0))
+            total += steps * c / par + (0.0 if measured else self._start.get(m, 0.0))
         return total
 
     def eta(self) -> float | None:
@@ -280,3 +293,136 @@ def _beat(ref, stop: threading.Event, period: float) -> None:
             if prog.clock() - prog._last >= period and prog.done < prog.total:
                 prog._emit()
         del prog
+
+
+# --------------------------------------------------------------------------------------------------
+# phases before and between the cases: friction curves, wave solutions, Green's functions, kernel
+# compilation, the report
+
+#: measured cost of the phases (low, high), s, 2 shared cores, cold cache (issue 30, README "First run"):
+#: a friction curve 2.9-10.5 s each (8 in 34 s); the waveguide rail's speed-independent wave solutions
+#: ~52 s of CPU, 242 s wall measured on a loaded machine; one (speed, dx) set 8-30 s; the Taichi
+#: kernel's compilation from a cold offline cache 30-103 s (SPOINT), 30-73 s (FASTSIM), 1-5 s with a
+#: warm one; the demo's report 20-40 s
+PHASE_SECONDS = {
+    "friction curve": (1.5, 10.0),
+    "wave solutions": (52.0, 250.0),
+    "Green's functions": (8.0, 30.0),
+    "kernel compile, cold": (30.0, 105.0),
+    "kernel compile, warm": (1.0, 5.0),
+    "report": (10.0, 40.0),
+}
+#: seconds between the heartbeat lines of a phase (issue 30: at least every 10 s)
+PHASE_HEARTBEAT = 10.0
+
+_phase_out = {"stream": None}
+
+
+def set_phase_stream(stream) -> None:
+    """Where the phase lines go (the sweep's progress stream; None: the log only)."""
+    _phase_out["stream"] = stream
+
+
+def _say(text: str, stream) -> None:
+    log.info(text) if stream is None else log.debug(text)
+    if stream is not None:
+        tty = bool(getattr(stream, "isatty", lambda: False)())
+        stream.write(("\r\033[K" if tty else "") + text + "\n")
+        stream.flush()
+
+
+#: the heartbeat process: a line every period until its stdin closes (its parent finished the phase or
+#: died). A separate process, because a Taichi compile holds the GIL: a thread would freeze with it.
+_BEAT = r"""
+import os, select, sys, time
+name, period, expect = sys.argv[1], float(sys.argv[2]), sys.argv[3]
+t0 = time.monotonic() - float(sys.argv[4])
+tty = os.isatty(2)
+while True:
+    r, _, _ = select.select([sys.stdin], [], [], period)
+    if r and not sys.stdin.buffer.read1(1):
+        break
+    s = int(time.monotonic() - t0)
+    os.write(2, (("\r\033[K" if tty else "") + f"{name}: {s // 3600}:{s // 60 % 60:02d}:{s % 60:02d} elapsed, "
+                 f"expected {expect} (still running)\n").encode())
+"""
+
+
+class _Heartbeat:
+    """A child process writing the phase's heartbeat to fd 2 (stderr) while the phase runs."""
+
+    def __init__(self, name: str, expect: str, period: float):
+        import subprocess  # noqa: PLC0415
+        self._t0 = time.monotonic()
+        self._proc = subprocess.Popen([sys.executable, "-S", "-c", _BEAT, name, str(period), expect, "0"],
+                                      stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, close_fds=True)
+
+    def stop(self) -> None:
+        try:
+            self._proc.stdin.close()
+            self._proc.wait(timeout=5)
+        except Exception:  # noqa: BLE001  (never fail a sweep for its heartbeat)
+            self._proc.kill()
+
+
+def _fd2(stream) -> bool:
+    """Whether ``stream`` writes to this process' fd 2 (where the heartbeat process writes)."""
+    try:
+        return stream is not None and stream.fileno() == 2
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
+@contextlib.contextmanager
+def phase(name: str, expected: tuple, *, what: str = "", stream="default", heartbeat: float = PHASE_HEARTBEAT):
+    """One phase of a run, announced with its measured-prior duration, a heartbeat line at least every
+    ``heartbeat`` s while it runs (from a separate process: it beats while this one holds the GIL,
+    as a Taichi compile does) and its measured duration when done.
+
+    Parameters
+    ----------
+    name : str
+        What runs, e.g. ``"compiling the SPOINT Taichi kernel"``.
+    expected : (float, float)
+        Its expected duration, s (low, high): :data:`PHASE_SECONDS` times the count of its items.
+    what : str
+        Detail for the first line (why it runs, what makes it shorter next time).
+    stream : file or None
+        Default: the sweep's (:func:`set_phase_stream`); None: the log only, no heartbeat.
+    """
+    stream = _phase_out["stream"] if stream == "default" else stream
+    expect = f"{hms(expected[0])}-{hms(expected[1])}"
+    _say(f"{name}: started, expected {expect}" + (f" ({what})" if what else ""), stream)
+    beat = _Heartbeat(name, expect, heartbeat) if heartbeat > 0 and _fd2(stream) else None
+    t = time.perf_counter()
+    try:
+        yield
+    finally:
+        if beat is not None:
+            beat.stop()
+        _say(f"{name}: done in {hms(time.perf_counter() - t)} (expected {expect})", stream)
+
+
+#: batch models whose Taichi kernel this process has compiled (a compile is once per process)
+_compiled: set = set()
+
+
+def taichi_cache_warm() -> bool:
+    """Whether Taichi's offline cache folder (in the cache folder) holds compiled kernels."""
+    from kernels.cache import cache_dir  # noqa: PLC0415
+    folder = cache_dir() / "taichi"
+    return folder.is_dir() and any(folder.glob("*.tic"))
+
+
+def first_batch(model: str, n: int):
+    """The phase of a batch model's first batch in this process, which compiles its Taichi kernel
+    (offline cache cold: tens of seconds, warm: seconds); a null context for later batches."""
+    if model in _compiled:
+        return contextlib.nullcontext()
+    _compiled.add(model)
+    warm = taichi_cache_warm()
+    lo, hi = PHASE_SECONDS["kernel compile, warm" if warm else "kernel compile, cold"]
+    how = ("offline cache warm: loaded, not compiled" if warm else
+           "first run: Taichi compiles it once, then it is cached in the cache folder's taichi/")
+    return phase(f"compiling the {model.upper()} Taichi kernel and running its first {n} cases", (lo, hi + 1.0),
+                 what=how)

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import store as st
-from .progress import Progress, green_sets_text
+from .progress import PHASE_SECONDS, Progress, first_batch, green_sets_text, phase, set_phase_stream
 
 log = logging.getLogger(__name__)
 
@@ -203,6 +203,7 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
     from . import lock as lk  # noqa: PLC0415
     t_all = time.perf_counter()
     tm = defaultdict(float)
+    set_phase_stream(progress)  # the phases' lines (friction curves, Green's functions, compile) go there too
     spec = spec if isinstance(spec, Spec) else load_spec(spec)
     url = st.resolve_url(store or f"{spec.name}.zarr")
     so = storage_options
@@ -336,7 +337,14 @@ def _prepare_dynamics(cases, client, workers, tm) -> None:
     if client is None and len(missing) > 1:
         from .cluster import dask_client  # noqa: PLC0415
         ctx = dask_client(None, min(len(missing), workers or os.cpu_count() or 1))
-    with ctx as cl:
+    par = max(1, min(len(missing), workers or os.cpu_count() or 1))
+    waves = [c for c in rails if c.rail_model == "wfe"]  # unless cached: then only the low end
+    w_hi = PHASE_SECONDS["wave solutions"][1]
+    g_lo, g_hi = PHASE_SECONDS["Green's functions"]
+    expect = (len(missing) * g_lo / par, len(waves) * w_hi + len(missing) * g_hi / par)
+    with phase(f"Green's functions ({len(missing)} set(s); first the speed-independent wave solutions of "
+               f"{len(waves)} waveguide rail(s) unless cached)", expect,
+               what="once per rail and (speed, dx, contact position), cached afterwards"), ctx as cl:
         if cl is None:
             for c in rails:
                 task_prepare_rail(c)
@@ -456,10 +464,13 @@ def _friction_curves(cases, client, tm):
     if reps:
         log.info("friction curves: %d to derive or read from the cache (a CONTACT steady-state sweep "
                  "each, 1-2 s on one core when not cached)", len(reps))
-    if client is not None:
-        results = client.gather(client.map(task_friction_curve, reps, pure=False))
-    else:
-        results = [task_friction_curve(c) for c in reps]
+    lo, hi = PHASE_SECONDS["friction curve"]
+    with phase(f"friction curves ({len(reps)})", (lo * len(reps), hi * len(reps)),
+               what="CONTACT steady states, cached afterwards") if reps else contextlib.nullcontext():
+        if client is not None:
+            results = client.gather(client.map(task_friction_curve, reps, pure=False))
+        else:
+            results = [task_friction_curve(c) for c in reps]
     curves = []
     for c, r in zip(reps, results):
         if isinstance(r, str):
@@ -660,8 +671,9 @@ class _Job:
             if model in batch:
                 cases = [self.cases[i] for i in idx]
                 log.debug("chunk %d-%d: %d %s cases", region.start, region.stop - 1, len(cases), model)
-                res = run_cases(cases, model, threads=self.threads, tail=self.tail, settings=self.settings,
-                                friction=self.friction(cases), calibration=self.calibration(cases))
+                with first_batch(model, len(cases)):  # announced with a heartbeat: a compile holds the GIL
+                    res = run_cases(cases, model, threads=self.threads, tail=self.tail, settings=self.settings,
+                                    friction=self.friction(cases), calibration=self.calibration(cases))
                 self.tm["batch_kernel"] += float(np.nansum(res["runtime"]))
                 parts.append((idx, res))
         self.tm["batch_wall"] += time.perf_counter() - t

@@ -7,6 +7,7 @@ from __future__ import annotations
 import io
 import logging
 import time
+from pathlib import Path
 
 import pytest
 
@@ -40,7 +41,8 @@ def test_elapsed_counts_from_the_start_of_the_run():
     assert "elapsed 0:01:40" in out.getvalue()
 
 
-def test_eta_weighs_models_by_their_prior_cost_until_measured():
+def test_eta_weighs_models_by_their_prior_cost_until_measured(monkeypatch):
+    monkeypatch.setattr(pg, "taichi_cache_warm", lambda: True)  # the warm start-up prior
     clock = Clock()
     pr = pg.PRIOR_STEP_SECONDS
     work = [("spoint", 1000)] * 50 + [("contact", 1000)] * 3
@@ -101,7 +103,10 @@ def test_green_sets_are_named_in_units_people_use():
     text = pg.green_sets_text(keys)
     assert text.startswith("Green's functions: 3 set(s) for the cases to run (beam 20 km/h, dx 0.25 mm; "
                            "wfe 20 km/h, dx 0.5 mm; wfe 80 km/h, dx 0.5 mm, rail offset 5 mm)")
-    assert text.endswith("expected per set: beam 0:00:01-0:00:02, wfe 0:00:08-0:00:30")
+    assert "expected per set: beam 0:00:01-0:00:02, wfe 0:00:08-0:00:30" in text
+    # issue 30: "expected per set 0:00:08-0:00:30" preceded 242 s of the rail's one-off wave solutions
+    assert text.endswith("its speed-independent wave solutions unless cached: 0:00:52-0:04:10")
+    assert "wave solutions" not in pg.green_sets_text([("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0)])
 
 
 def test_cases_as_kernel_cases():
@@ -190,3 +195,56 @@ def test_runner_logs_its_phases_and_the_cli_writes_them_to_a_log_file(tmp_path, 
     assert cli.main(["sweep", str(spec), "--store", str(tmp_path / "u.zarr"), "--quiet"]) == 0
     assert "friction curve" not in capsys.readouterr().err
     assert not logging.getLogger("services").handlers and not logging.getLogger("kernels").handlers
+
+
+def test_a_phase_beats_while_this_process_holds_the_gil(tmp_path):
+    """issue 30: the progress line froze for 30-100 s while Taichi compiled (a compile holds the GIL, so a
+    heartbeat thread cannot run). A phase's heartbeat comes from a child process: here the parent holds
+    the GIL for 2.5 s (a switch interval of 100 s) and the child still writes a line every 0.5 s."""
+    import subprocess
+    import sys
+    code = ("import sys, time; from services import progress as pg\n"
+            "with pg.phase('busy', (1.0, 2.0), stream=sys.stderr, heartbeat=0.5):\n"
+            "    sys.setswitchinterval(100.0)\n"
+            "    t = time.perf_counter()\n"
+            "    while time.perf_counter() - t < 2.5: pass\n"
+            "    sys.setswitchinterval(0.005)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       cwd=Path(__file__).resolve().parents[1])
+    lines = r.stderr.splitlines()
+    assert r.returncode == 0, r.stderr
+    assert lines[0] == "busy: started, expected 0:00:01-0:00:02"
+    beats = [ln for ln in lines if "elapsed, expected 0:00:01-0:00:02 (still running)" in ln]
+    assert len(beats) >= 3, lines
+    assert lines[-1].startswith("busy: done in 0:00:0") and lines[-1].endswith("(expected 0:00:01-0:00:02)")
+
+
+def test_first_batch_of_a_model_is_announced_once_with_the_cold_or_warm_compile(monkeypatch):
+    out = io.StringIO()
+    pg.set_phase_stream(out)
+    monkeypatch.setattr(pg, "_compiled", set())
+    try:
+        monkeypatch.setattr(pg, "taichi_cache_warm", lambda: False)
+        with pg.first_batch("spoint", 12):
+            pass
+        with pg.first_batch("spoint", 16):
+            pass
+        monkeypatch.setattr(pg, "taichi_cache_warm", lambda: True)
+        with pg.first_batch("fastsim", 4):
+            pass
+    finally:
+        pg.set_phase_stream(None)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == ("compiling the SPOINT Taichi kernel and running its first 12 cases: started, expected "
+                        "0:00:30-0:01:46 (first run: Taichi compiles it once, then it is cached in the cache "
+                        "folder's taichi/)")
+    assert lines[2].startswith("compiling the FASTSIM Taichi kernel and running its first 4 cases: started, "
+                               "expected 0:00:01-0:00:06 (offline cache warm")
+    assert len(lines) == 4  # the second SPOINT batch is no phase
+
+
+def test_eta_counts_the_cold_compile_when_the_offline_cache_is_empty(monkeypatch):
+    monkeypatch.setattr(pg, "taichi_cache_warm", lambda: False)
+    p, _ = make(Clock(), [("spoint", 1000)] * 50)
+    cold = sum(pg.PHASE_SECONDS["kernel compile, cold"]) / 2
+    assert p.eta() == pytest.approx(50 * 1000 * pg.PRIOR_STEP_SECONDS["spoint"] + cold)
