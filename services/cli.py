@@ -277,6 +277,9 @@ def _taichi_off_stdout(quiet: bool):
             return None
         return line
 
+    # Taichi buffers kernel prints (and logs "Graphical python shell detected") when sys.stdout is not
+    # sys.__stdout__, as with this wrapper; our kernels print nothing
+    os.environ.setdefault("TI_ENABLE_PYBUF", "0")
     saved_env = os.environ.get("ENABLE_TAICHI_HEADER_PRINT")
     if quiet:
         os.environ["ENABLE_TAICHI_HEADER_PRINT"] = "0"

@@ -302,14 +302,14 @@ def _beat(ref, stop: threading.Event, period: float) -> None:
 #: measured cost of the phases (low, high), s, 2 shared cores, cold cache (issue 30, README "First run"):
 #: a friction curve 2.9-10.5 s each (8 in 34 s); the waveguide rail's speed-independent wave solutions
 #: ~52 s of CPU, 242 s wall measured on a loaded machine; one (speed, dx) set 8-30 s; the Taichi
-#: kernel's compilation from a cold offline cache 30-103 s (SPOINT), 30-73 s (FASTSIM), 1-5 s with a
+#: kernel's compilation from a cold offline cache 30-113 s (SPOINT), 30-73 s (FASTSIM), 2-14 s with a
 #: warm one; the demo's report 20-40 s
 PHASE_SECONDS = {
     "friction curve": (1.5, 10.0),
     "wave solutions": (52.0, 250.0),
     "Green's functions": (8.0, 30.0),
-    "kernel compile, cold": (30.0, 105.0),
-    "kernel compile, warm": (1.0, 5.0),
+    "kernel compile, cold": (30.0, 120.0),
+    "kernel compile, warm": (2.0, 20.0),
     "report": (10.0, 40.0),
 }
 #: seconds between the heartbeat lines of a phase (issue 30: at least every 10 s)

@@ -145,7 +145,8 @@ def _squealing(ds: xr.Dataset, status: np.ndarray, limit: int = _MAX_TABLE_ROWS)
     if by is not None and sq.size:
         sq = sq[np.argsort(-np.nan_to_num(st.values(ds, by).astype(float)[sq], nan=-np.inf), kind="stable")]
     params = [n for n in ("model", "mu", "gy", "speed") if n in ds.variables]
-    params += [n for n in fg.panel_keys(ds) if n not in params and n in ds.variables]
+    params += [n for n in fg.panel_keys(ds) if n not in params and n in ds.variables  # what varies only
+               and len(np.unique(st.values(ds, n)[sq])) > 1]
     head = ["case"] + [fg.csv_column(n) for n in params]
     cols = [(v, h, f) for v, (h, f) in _SQUEAL_COLUMNS.items() if v in ds]
     head += [h for _, h, _ in cols]

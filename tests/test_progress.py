@@ -236,10 +236,10 @@ def test_first_batch_of_a_model_is_announced_once_with_the_cold_or_warm_compile(
         pg.set_phase_stream(None)
     lines = out.getvalue().splitlines()
     assert lines[0] == ("compiling the SPOINT Taichi kernel and running its first 12 cases: started, expected "
-                        "0:00:30-0:01:46 (first run: Taichi compiles it once, then it is cached in the cache "
+                        "0:00:30-0:02:01 (first run: Taichi compiles it once, then it is cached in the cache "
                         "folder's taichi/)")
     assert lines[2].startswith("compiling the FASTSIM Taichi kernel and running its first 4 cases: started, "
-                               "expected 0:00:01-0:00:06 (offline cache warm")
+                               "expected 0:00:02-0:00:21 (offline cache warm")
     assert len(lines) == 4  # the second SPOINT batch is no phase
 
 

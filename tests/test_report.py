@@ -618,6 +618,38 @@ def test_report_screenshot_in_headless_chromium(tmp_path):
     for bad in REPRS:
         assert bad not in dom, bad
     assert dom.count("<img") == 8 and "km/h" in dom
+    _screenshot_is_drawn(tmp_path, index)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.access(CHROMIUM, os.X_OK),
+                    reason=f"Chromium not installed at {CHROMIUM} (Debian: apt-get install -y chromium)")
+def test_demo_like_report_in_headless_chromium(tmp_path, monkeypatch):
+    """issue 30, as the browser shows it: the sound maps (L_WA, L_pA at 7.5 m), the frequency maps binned
+    by wheel mode and the sound-mode map, the table of squealing cases, the link to one CSV of all cases,
+    the floors stated, the absolute store URL; every linked file exists."""
+    monkeypatch.chdir(tmp_path)
+    ds = _demo_like()
+    index = report.write_report(write_store(ds, "demo.zarr"), "out")
+    dom = _chromium(tmp_path, index.resolve(), "--dump-dom")
+    for bad in REPRS:
+        assert bad not in dom, bad
+    for png in ("stability_L_F2", "stability_L_WA", "stability_L_pA", "stability_dominant_frequency",
+                "stability_sound_mode_frequency"):
+        assert f'src="figures/{png}.png"' in dom, png
+    assert 'id="squealing-table"' in dom and 'href="cases.csv"' in dom
+    assert "binned by wheel mode" in dom and "below 0 dB" in dom and "below 40 dB(A)" in dom
+    assert str(tmp_path / "demo.zarr") in dom  # provenance: absolute
+    page = parse(index)
+    n_sq = int(((ds.squeal.values > 0.5) & (ds.status.values == 1)).sum())
+    assert len(page.table("squealing-table")) == n_sq > 0
+    for href in page.links + page.imgs:
+        if "://" not in href and not href.startswith("#"):
+            assert (index.parent / href).is_file(), href
+    _screenshot_is_drawn(tmp_path, index.resolve())
+
+
+def _screenshot_is_drawn(tmp_path, index):
     shot = tmp_path / "shot.png"
     _chromium(tmp_path, index, "--window-size=1280,2400", f"--screenshot={shot}")
     data = shot.read_bytes()
