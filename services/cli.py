@@ -644,6 +644,9 @@ def _delegate(module):
             st.check_out_dir(args.out)
             if module == "report":  # nightly checks its own (its store may live there)
                 outdir.check(args.out)
+        if module == "report":  # at once: importing the figures and reading the store take seconds
+            print(f"squeal report: reading {args.store}, writing {args.out}/index.html ...", file=sys.stderr,
+                  flush=True)
         try:
             mod = importlib.import_module(f"services.{module}")
         except ModuleNotFoundError as e:

@@ -238,7 +238,8 @@ def test_read_only_commands_speak_before_the_heavy_imports(tmp_path):
     from tests.test_report import synthetic_results, write_store
     url = write_store(synthetic_results(models=("spoint",), tails=False), tmp_path / "q.zarr")
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
-    for argv, first in ((["status", url], f"store      {url}"), (["show", url, "--case", "0"], f"reading {url}")):
+    for argv, first in ((["status", url], f"store      {url}"), (["show", url, "--case", "0"], f"reading {url}"),
+                        (["report", url, "--out", str(tmp_path / "r")], f"squeal report: reading {url}")):
         r = subprocess.run([sys.executable, "-X", "importtime", "-m", "services.cli", *argv], env=env, cwd=ROOT,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=120)
         lines = r.stdout.splitlines()
