@@ -170,7 +170,8 @@ def expected_boundary(ds: xr.Dataset, panel: fg.MapPanel) -> set:
     for k, v in panel.key.items():
         sel &= ds[k].values == v
     idx = np.nonzero(sel & (ds.status.values == 1))[0]
-    mu_u, gy_u = list(np.unique(ds.mu.values[sel])), list(np.unique(ds.gy.values[sel]))
+    # neighbours on the figure's whole grid (every panel has it), not on the panel's own values
+    mu_u, gy_u = list(np.unique(ds.mu.values)), list(np.unique(ds.gy.values))
     pos = {c: (mu_u.index(ds.mu.values[c]), gy_u.index(ds.gy.values[c])) for c in idx}
     out = set()
     for a in idx:
@@ -279,8 +280,8 @@ def check_rendered(index: Path, ds: xr.Dataset) -> dict:
     panels = fg.map_panels(ds)
     assert len(man["stability_L_F2"]) == len(panels)
     for mp, p in zip(man["stability_L_F2"], panels):
-        n_cells = len(np.unique(ds.mu.values[p.case[p.case >= 0]])) * len(
-            np.unique(ds.gy.values[p.case[p.case >= 0]]))
+        # every panel is drawn on the figure's whole grid (issue 30: cells line up across panels)
+        n_cells = len(np.unique(ds.mu.values)) * len(np.unique(ds.gy.values))
         assert mp["n_cells"] == n_cells == mp["done"] + mp["pending"] + mp["failed"] + mp["absent"]
         assert {tuple(b) for b in mp["boundary"]} == expected_boundary(ds, p)
         cells = [c for c in np.ravel(mp["cases"]) if c >= 0]
