@@ -466,7 +466,8 @@ def _friction_curves(cases, client, tm):
                  "each, 1-2 s on one core when not cached)", len(reps))
     lo, hi = PHASE_SECONDS["friction curve"]
     with phase(f"friction curves ({len(reps)})", (lo * len(reps), hi * len(reps)),
-               what="CONTACT steady states, cached afterwards") if reps else contextlib.nullcontext():
+               what=f"CONTACT steady states, {lo:g}-{hi:g} s each unless cached (then well under a second); "
+                    "cached afterwards") if reps else contextlib.nullcontext():
         if client is not None:
             results = client.gather(client.map(task_friction_curve, reps, pure=False))
         else:
