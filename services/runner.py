@@ -461,9 +461,6 @@ def _friction_curves(cases, client, tm):
                 first.append(i)
             case_curve[i] = keys[c.friction_key]
     reps = [cases[i] for i in first]
-    if reps:
-        log.info("friction curves: %d to derive or read from the cache (a CONTACT steady-state sweep "
-                 "each, 1-2 s on one core when not cached)", len(reps))
     lo, hi = PHASE_SECONDS["friction curve"]
     with phase(f"friction curves ({len(reps)})", (lo * len(reps), hi * len(reps)),
                what=f"CONTACT steady states, {lo:g}-{hi:g} s each unless cached (then well under a second); "

@@ -177,7 +177,8 @@ def test_runner_logs_its_phases_and_the_cli_writes_them_to_a_log_file(tmp_path, 
     assert cli.main(["sweep", str(spec), "--store", str(store), "--log-file", str(log_file)]) == 0
     err = capsys.readouterr().err
     # stderr: the phases at INFO (the friction curves: the count, then each as it finishes) ...
-    assert "friction curves: 2 to derive or read from the cache" in err
+    assert "friction curves (2): started, expected 0:00:03-0:00:20 (CONTACT steady states" in err
+    assert "friction curves (2): done in " in err
     assert err.count("friction curve mu = ") == 2 and "at 50 km/h ready in" in err
     # ... and the progress line once per update (not doubled by its log records); no DEBUG lines
     assert err.count("logged: 2/2 cases") == 1 and "chunk 0-1" not in err
