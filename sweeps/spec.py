@@ -678,18 +678,14 @@ def _text_to_si(field_: str, text) -> float:
 def _with_unit(err, section, key, value):
     """A spec value of a field that needs its unit (``speed``): text such as ``"50 km/h"`` (or a list of
     such texts) to SI numbers; a bare number or a range table is refused with the ways to write it."""
+    if isinstance(value, dict):
+        err.fail(section, key, value, f"a range of {key}s needs its unit in the key: {key}_kmh = {{start = ..., "
+                 f"stop = ..., step = ...}} (km/h) or {key}_ms = {{...}} (m/s)")
     items = value if isinstance(value, list) else [value]
-    if isinstance(value, dict) or any(_is_number(x) for x in items):
-        bare = value if not isinstance(value, dict) else value.get("start", 50)
-        ex = bare if _is_number(bare) else (next((x for x in items if _is_number(x)), 50)
-                                            if isinstance(bare, list) else 50)
-        ex = f"{ex:g}" if _is_number(ex) else "50"
-        why = (f"a {key} needs its unit: write {key}_kmh = {ex} (km/h), {key} = \"{ex} km/h\", or "
-               f"{key}_ms = {ex} (m/s)")
-        if isinstance(value, dict):
-            why = (f"a range of {key}s needs its unit in the key: {key}_kmh = {{start = ..., stop = ..., "
-                   f"step = ...}} (km/h) or {key}_ms = {{...}} (m/s)")
-        err.fail(section, key, value, why)
+    bare = next((x for x in items if _is_number(x)), None)
+    if bare is not None:
+        err.fail(section, key, value, f"a {key} needs its unit: write {key}_kmh = {bare:g} (km/h), {key} = "
+                 f"\"{bare:g} km/h\", or {key}_ms = {bare:g} (m/s)")
     try:
         si = [_text_to_si(key, x) for x in items]
     except ValueError as e:
