@@ -312,6 +312,7 @@ class Bins:
     code: dict
     labels: tuple
     short: tuple
+    colour: tuple = ()
 
 
 def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, rows: str = "mu", cols: str = "gy",
@@ -378,7 +379,8 @@ def stability_maps(ds: xr.Dataset, path, var: str = "L_F2", *, rows: str = "mu",
     if binned is not None:
         shown = [np.where(p.bin >= 0, p.bin.astype(float), np.nan) for p in panels]
         vmin, vmax = -0.5, max(len(binned.labels), 1) - 0.5
-        colours = ListedColormap([plt.get_cmap("tab10")(k % 10) for k in range(max(len(binned.labels), 1))])
+        keys = binned.colour or tuple(range(len(binned.labels)))
+        colours = ListedColormap([plt.get_cmap("tab20")(k % 20) for k in keys] or ["0.5"])
     else:
         finite = np.concatenate([v[np.isfinite(v)] for v in shown]) if panels else np.array([])
         vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
@@ -513,7 +515,12 @@ def mode_bins(var: str = "dominant_frequency"):
             labels.append(mode if h == 1 else f"{h} × {fm:.0f} Hz = {h * fm:.0f} Hz ({_ordinal(h)} harmonic of "
                           f"{mode})")
             short.append(f"{fm:.0f}" if h == 1 else f"{h}×{fm:.0f}")
-        return Bins(code=code, labels=tuple(labels), short=tuple(short))
+        # one colour per (mode, harmonic) in every figure of the store: from the mode's rank among the
+        # store's wheel-mode frequencies (tab20: even entries the mode, odd ones its harmonics)
+        ranks = {round(float(x), 6): k for k, x in enumerate(modes[0])} if modes is not None else {}
+        colour = tuple((2 * ranks[round(fm, 6)] + (h > 1)) if h and round(fm, 6) in ranks else 2 * len(ranks) + 2 * j
+                       for j, (h, fm, n) in enumerate(uniq))
+        return Bins(code=code, labels=tuple(labels), short=tuple(short), colour=colour)
     return bins
 
 
