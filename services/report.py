@@ -264,7 +264,8 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     chosen = None if cases is None else [int(c) for c in cases]
     bad = [c for c in chosen or [] if not 0 <= c < n]
     if bad:
-        raise ValueError(f"cases = {bad} out of range: the store holds cases 0..{n - 1}")
+        raise ValueError(f"--cases {' '.join(map(str, bad))} (cases = {bad}) out of range: the store holds "
+                         f"cases 0..{n - 1}")
     out = Path(out_dir)
     extra = set()  # files beside the figures
     earlier = outdir.claim(out, own)  # refused before anything is written: a store, a folder of other files

@@ -341,6 +341,8 @@ def test_report_cli_errors(tmp_path, capsys):
     url = write_store(synthetic_results(models=("spoint",)), tmp_path / "s.zarr")
     with pytest.raises(ValueError, match="out of range"):
         report.write_report(url, tmp_path / "o", cases=[99])
+    assert report.main(argparse.Namespace(store=url, out=str(tmp_path / "o"), cases=[99, 98])) == 2
+    assert "--cases 99 98 (cases = [99, 98]) out of range" in capsys.readouterr().err  # the CLI's flag
     assert report.main(argparse.Namespace(store=url, out=str(tmp_path / "o"), cases=[2])) == 0
     assert json.loads((tmp_path / "o" / "report.json").read_text())["time_histories"] == [2]
     # through the `squeal` CLI (services/cli.py delegates to report.main)
