@@ -403,8 +403,10 @@ def phase(name: str, expected: tuple, *, what: str = "", stream="default", heart
         _say(f"{name}: done in {hms(time.perf_counter() - t)} (expected {expect})", stream)
 
 
-#: batch models whose Taichi kernel this process has compiled (a compile is once per process)
+#: batch models whose Taichi kernel this process has compiled (a compile is once per process), and the
+#: Green's function sets (``Case.dynamics_key``) each has run with
 _compiled: set = set()
+_sets: dict = {}
 
 
 def taichi_cache_warm() -> bool:
@@ -414,13 +416,23 @@ def taichi_cache_warm() -> bool:
     return folder.is_dir() and any(folder.glob("*.tic"))
 
 
-def first_batch(model: str, n: int):
-    """The phase of a batch model's first batch in this process, which compiles its Taichi kernel
-    (offline cache cold: tens of seconds, warm: seconds); a null context for later batches."""
-    if model in _compiled:
+def first_batch(model: str, n: int, keys=()):
+    """The phase of a batch that may compile a Taichi kernel: a batch model's first batch in this
+    process (offline cache cold: tens of seconds, warm: seconds), and a later one with Green's function
+    sets (``keys``: their ``Case.dynamics_key``) the model has not run with here -- the kernel is
+    specialised on the number of Green's function terms, so another speed, step or rail may compile it
+    again. A null context for the other batches."""
+    new = set(keys) - _sets.setdefault(model, set())
+    _sets[model] |= set(keys)
+    if model in _compiled and not new:
         return contextlib.nullcontext()
-    _compiled.add(model)
     warm = taichi_cache_warm()
+    if model in _compiled:  # compiled here before: only a new Green's function length compiles again
+        lo, hi = PHASE_SECONDS["kernel compile, warm"][0], PHASE_SECONDS["kernel compile, cold"][1]
+        return phase(f"running {model.upper()} on {len(new)} new Green's function set(s), {n} cases", (lo, hi + 1.0),
+                     what="compiles the kernel again if the number of Green's function terms is new, "
+                          "else seconds")
+    _compiled.add(model)
     lo, hi = PHASE_SECONDS["kernel compile, warm" if warm else "kernel compile, cold"]
     how = ("offline cache warm: loaded, not compiled" if warm else
            "first run: Taichi compiles it once, then it is cached in the cache folder's taichi/")

@@ -669,7 +669,8 @@ class _Job:
             if model in batch:
                 cases = [self.cases[i] for i in idx]
                 log.debug("chunk %d-%d: %d %s cases", region.start, region.stop - 1, len(cases), model)
-                with first_batch(model, len(cases)):  # announced with a heartbeat: a compile holds the GIL
+                # announced with a heartbeat: a compile holds the GIL
+                with first_batch(model, len(cases), {c.dynamics_key for c in cases}):
                     res = run_cases(cases, model, threads=self.threads, tail=self.tail, settings=self.settings,
                                     friction=self.friction(cases), calibration=self.calibration(cases))
                 self.tm["batch_kernel"] += float(np.nansum(res["runtime"]))

@@ -224,18 +224,24 @@ def test_first_batch_of_a_model_is_announced_once_with_the_cold_or_warm_compile(
     out = io.StringIO()
     pg.set_phase_stream(out)
     monkeypatch.setattr(pg, "_compiled", set())
+    monkeypatch.setattr(pg, "_sets", {})
     try:
         monkeypatch.setattr(pg, "taichi_cache_warm", lambda: False)
-        with pg.first_batch("spoint", 12):
+        with pg.first_batch("spoint", 12, {"wfe 50"}):
             pass
-        with pg.first_batch("spoint", 16):
+        with pg.first_batch("spoint", 16, {"wfe 50"}):
             pass
         monkeypatch.setattr(pg, "taichi_cache_warm", lambda: True)
         with pg.first_batch("fastsim", 4):
             pass
+        with pg.first_batch("spoint", 16, {"wfe 50", "beam 50"}):  # a new Green's function set
+            pass
     finally:
         pg.set_phase_stream(None)
     lines = out.getvalue().splitlines()
+    assert lines[4].startswith("running SPOINT on 1 new Green's function set(s), 16 cases: started, expected "
+                               "0:00:02-0:02:01 (compiles the kernel again if the number of Green's function terms")
+    lines = lines[:4]
     assert lines[0] == ("compiling the SPOINT Taichi kernel and running its first 12 cases: started, expected "
                         "0:00:30-0:02:01 (first run: Taichi compiles it once, then it is cached in the cache "
                         "folder's taichi/)")
