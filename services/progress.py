@@ -420,7 +420,8 @@ def first_batch(model: str, n: int, keys=()):
     """The phase of a batch that may compile a Taichi kernel: a batch model's first batch in this
     process (offline cache cold: tens of seconds, warm: seconds), and a later one with Green's function
     sets (``keys``: their ``Case.dynamics_key``) the model has not run with here -- the kernel is
-    specialised on the number of Green's function terms, so another speed, step or rail may compile it
+    specialised on the number of Green's function terms (padded to a multiple of 8, kernels.batch.common
+    TERM_PAD), so another speed, step or rail may compile it
     again. A null context for the other batches."""
     new = set(keys) - _sets.setdefault(model, set())
     _sets[model] |= set(keys)
@@ -430,7 +431,7 @@ def first_batch(model: str, n: int, keys=()):
     if model in _compiled:  # compiled here before: only a new Green's function length compiles again
         lo, hi = PHASE_SECONDS["kernel compile, warm"][0], PHASE_SECONDS["kernel compile, cold"][1]
         return phase(f"running {model.upper()} on {len(new)} new Green's function set(s), {n} cases", (lo, hi + 1.0),
-                     what="compiles the kernel again if the number of Green's function terms is new, "
+                     what="compiles the kernel again if its Green's function term count (padded to 8) is new, "
                           "else seconds")
     _compiled.add(model)
     lo, hi = PHASE_SECONDS["kernel compile, warm" if warm else "kernel compile, cold"]

@@ -240,7 +240,7 @@ def test_first_batch_of_a_model_is_announced_once_with_the_cold_or_warm_compile(
         pg.set_phase_stream(None)
     lines = out.getvalue().splitlines()
     assert lines[4].startswith("running SPOINT on 1 new Green's function set(s), 16 cases: started, expected "
-                               "0:00:02-0:02:01 (compiles the kernel again if the number of Green's function terms")
+                               "0:00:02-0:02:01 (compiles the kernel again if its Green's function term count")
     lines = lines[:4]
     assert lines[0] == ("compiling the SPOINT Taichi kernel and running its first 12 cases: started, expected "
                         "0:00:30-0:02:01 (first run: Taichi compiles it once, then it is cached in the cache "
