@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import os
 import sys
 
 #: exit code -> meaning (README, Reliability)
@@ -25,6 +26,22 @@ EXIT_CODES = {0: "done", 1: "nightly: regressions; verify: damage found",
               3: "the store is being written by another sweep (its lock)",
               4: "a store write failed (disk full, no permission, I/O error): finished chunks are kept",
               130: "interrupted (Ctrl-C)", 143: "terminated (SIGTERM)"}
+
+
+#: help of a STORE argument
+_STORE_HELP = "results store of `squeal sweep`: a folder or fsspec URL (s3://bucket/run.zarr)"
+
+
+def _version() -> str:
+    """``squeal (curve-squeal) X.Y.Z, Python A.B.C`` from the installed distribution (fast: no import of
+    the package's heavy modules)."""
+    import importlib.metadata as md  # noqa: PLC0415
+    import platform  # noqa: PLC0415
+    try:
+        v = md.version("curve-squeal")
+    except md.PackageNotFoundError:
+        v = "unknown (not installed; run from a source tree)"
+    return f"squeal (curve-squeal) {v}, Python {platform.python_version()}"
 
 
 def _add_run_options(p):
@@ -40,7 +57,8 @@ def _add_run_options(p):
     p.add_argument("--extend", action="store_true",
                    help="allow a store made from another spec: append the cases it lacks")
     p.add_argument("--retry-failed", action="store_true", help="run failed cases again")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress lines and no Taichi output; results, warnings and errors only")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  "FASTSIM Taichi batches, CONTACT on dask, results in one zarr store.",
                                  epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()))
     _add_logging_options(ap, argparse.SUPPRESS)
+    ap.add_argument("--version", action="version", version=_version(),
+                    help="the version of curve-squeal and Python, and exit")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("sweep", help="run, resume or extend a sweep into a store")
@@ -58,53 +78,69 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_sweep)
 
     p = sub.add_parser("status", help="cases done / failed / pending of a store")
-    p.add_argument("store", metavar="STORE")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
     p.set_defaults(handler=_status)
 
     p = sub.add_parser("verify", help="check a store's integrity: damaged chunks by variable and cases "
                                       "(exit 1 if any)")
-    p.add_argument("store", metavar="STORE")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
     p.set_defaults(handler=_verify)
 
     p = sub.add_parser("show", help="one case's parameters and metrics")
-    p.add_argument("store", metavar="STORE")
-    p.add_argument("--case", type=int, metavar="K", help="case index")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
+    p.add_argument("--case", type=int, metavar="K", help="case index (0-based, as `squeal show` and the "
+                   "report list them)")
     p.add_argument("--where", nargs="+", default=[], metavar="FIELD=VALUE",
-                   help="select by parameter values instead, e.g. mu=0.4 gy=-0.01 model=spoint")
+                   help="select by parameter values instead, e.g. mu=0.4 gy=-0.01 model=spoint; a speed "
+                        "in km/h as speed_kmh=50 or speed=50km/h (speed=13.8889 is m/s, as stored and "
+                        "printed)")
     p.set_defaults(handler=_show)
 
     p = sub.add_parser("demo", help="run the demo sweep and write its report (the main job)")
-    p.add_argument("--store", metavar="DIR", default="demo.zarr", help="default: ./demo.zarr")
-    p.add_argument("--out", metavar="DIR", default="demo-report", help="default: ./demo-report")
+    p.add_argument("--store", metavar="DIR", default="demo.zarr",
+                   help="store of the demo sweep (default: ./demo.zarr; rerun to resume)")
+    p.add_argument("--out", metavar="DIR", default="demo-report",
+                   help="folder of its report (default: ./demo-report); new, empty, or an earlier report's")
     _add_run_options(p)
     p.set_defaults(handler=_demo)
 
     p = sub.add_parser("report", help="static HTML report of a store")
-    p.add_argument("store", metavar="STORE")
-    p.add_argument("--out", metavar="DIR", default="report", help="default: ./report")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
+    p.add_argument("--out", metavar="DIR", default="report",
+                   help="folder for index.html, report.json and figures/ (default: ./report); new, empty, "
+                        "or one an earlier report wrote (never a store or a folder of other files)")
     p.add_argument("--cases", type=int, nargs="+", metavar="K",
                    help="cases whose time histories and spectra to show (default: the seed's case 5, "
                         "mu = 0.4, gy = -0.01, and its counterparts in the other models); see `squeal show`")
     p.set_defaults(handler=_delegate("report"))
 
     p = sub.add_parser("nightly", help="regression sweep compared with a baseline store")
-    p.add_argument("--baseline", metavar="URL", required=True)
-    p.add_argument("--spec", default="nightly", metavar="SPEC")
-    p.add_argument("--store", metavar="URL")
-    p.add_argument("--out", metavar="DIR")
-    p.add_argument("--update-baseline", action="store_true")
+    p.add_argument("--baseline", metavar="URL", required=True,
+                   help="store of an earlier run of the same sweep to compare with (path or fsspec URL)")
+    p.add_argument("--spec", default="nightly", metavar="SPEC",
+                   help="shipped spec name or TOML path of the regression sweep (default: nightly)")
+    p.add_argument("--store", metavar="URL",
+                   help="store of tonight's run (default: OUT/current-<UTC time>.zarr)")
+    p.add_argument("--out", metavar="DIR",
+                   help="folder of the comparison report (default: ./nightly-report); new, empty, or an "
+                        "earlier nightly's")
+    p.add_argument("--update-baseline", action="store_true",
+                   help="accept tonight's run: copy it over --baseline (or create the baseline)")
     p.set_defaults(handler=_delegate("nightly"))
 
     p = sub.add_parser("export", help="copy a finished store to any fsspec URL")
-    p.add_argument("store", metavar="STORE")
-    p.add_argument("url", metavar="URL")
+    p.add_argument("store", metavar="STORE", help=_STORE_HELP)
+    p.add_argument("url", metavar="URL", help="destination: a path or fsspec URL (s3://bucket/x.zarr) that "
+                   "holds nothing yet")
     p.add_argument("--overwrite", action="store_true",
                    help="replace URL if it holds a sweep store (anything else is never deleted)")
     p.add_argument("--allow-partial", action="store_true", help="copy a store with pending cases too")
     p.set_defaults(handler=_delegate("export"))
 
-    p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes")
-    p.add_argument("--out", metavar="PATH", help="default: the kernels' data folder")
+    p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes (a .npz)")
+    p.add_argument("--out", metavar="PATH", help="file to write (default: wheel_c20_modes.npz in the cache "
+                   "folder, $CURVE_SQUEAL_CACHE or ~/.cache/curve-squeal; the shipped file in the "
+                   "package is never overwritten)")
     p.set_defaults(handler=_wheel_modes)
     for p in sub.choices.values():  # also after the subcommand: `squeal sweep demo -v`
         _add_logging_options(p, argparse.SUPPRESS)
@@ -174,15 +210,17 @@ def _teardown_logging(installed) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``squeal``; returns the exit code (:data:`EXIT_CODES`)."""
     import warnings  # noqa: PLC0415
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     handlers = _setup_logging(args)
-    with warnings.catch_warnings():
+    flags = _boolean_flags(parser, args.command)
+    with warnings.catch_warnings(), _taichi_off_stdout(getattr(args, "quiet", False)), _flag_names(flags):
         warnings.showwarning = _warning_line(args.command)
         try:
             with _sigterm_as_interrupt():
                 return int(args.handler(args) or 0)
         except ValueError as e:
-            print(f"squeal {args.command}: error: {e}", file=sys.stderr)
+            print(f"squeal {args.command}: error: {_with_flags(str(e), flags)}", file=sys.stderr)
             return 3 if type(e).__name__ == "StoreLocked" else 2
         except KeyboardInterrupt as e:
             return _interrupted(args.command, e)
@@ -230,6 +268,102 @@ def _interrupted(command, e) -> int:
           "released): rerun to resume", file=sys.stderr)
     return EXIT_TERMINATED if isinstance(e, Terminated) else 130
 
+# --------------------------------------------------------------------------------------------------
+# what other code prints: Taichi's lines off stdout, Python keyword names as the CLI's flags
+
+#: what Taichi prints on stdout (its banner at import, its arch at init)
+_TAICHI_PREFIX = "[Taichi]"
+
+
+class _Lines:
+    """A text stream that passes each line through ``transform`` (which returns the text to write, or
+    None to drop the line). A partial line is held only while it could still become a line to
+    transform (it starts like ``hold``); anything else is written at once, so prompts are not delayed.
+    ``hold=None``: every write is transformed as it comes (a progress line drawn in place has no end)."""
+
+    def __init__(self, stream, transform, hold: str | None = None):
+        self._stream, self._transform, self._hold, self._buf = stream, transform, hold, ""
+
+    def write(self, text: str) -> int:
+        if self._hold is None:
+            self._stream.write(self._transform(text) or "")
+            return len(text)
+        self._buf += text
+        while "\n" in self._buf:
+            line, self._buf = self._buf.split("\n", 1)
+            out = self._transform(line + "\n")
+            if out:
+                self._stream.write(out)
+        if self._buf and not (self._buf.startswith(self._hold) or self._hold.startswith(self._buf)):
+            self._stream.write(self._buf)
+            self._buf = ""
+        return len(text)
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def __getattr__(self, name):  # isatty, encoding, fileno ... of the wrapped stream
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _taichi_off_stdout(quiet: bool):
+    """Taichi's banner and arch lines never on stdout (results only) nor inside the progress line: they
+    go to the log (stderr, on a line of their own; with ``--quiet`` to ``--log-file`` only). Spawned
+    workers inherit ``ENABLE_TAICHI_HEADER_PRINT=0`` under ``--quiet``."""
+    log = logging.getLogger("services.cli")
+    level = logging.DEBUG if quiet else logging.INFO
+
+    def divert(line):
+        if line.startswith(_TAICHI_PREFIX):
+            log.log(level, line.rstrip("\n"))
+            return None
+        return line
+
+    # Taichi buffers kernel prints (and logs "Graphical python shell detected") when sys.stdout is not
+    # sys.__stdout__, as with this wrapper; our kernels print nothing
+    os.environ.setdefault("TI_ENABLE_PYBUF", "0")
+    saved_env = os.environ.get("ENABLE_TAICHI_HEADER_PRINT")
+    if quiet:
+        os.environ["ENABLE_TAICHI_HEADER_PRINT"] = "0"
+    saved, sys.stdout = sys.stdout, _Lines(sys.stdout, divert, _TAICHI_PREFIX)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stdout = saved
+        if quiet:
+            if saved_env is None:
+                os.environ.pop("ENABLE_TAICHI_HEADER_PRINT", None)
+            else:
+                os.environ["ENABLE_TAICHI_HEADER_PRINT"] = saved_env
+
+
+def _boolean_flags(parser, command) -> dict:
+    """``{dest: "--flag"}`` of the on/off options of ``command`` (e.g. allow_partial: --allow-partial)."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
+    return {a.dest: a.option_strings[-1] for a in sub._actions
+            if isinstance(a, argparse._StoreTrueAction) and a.option_strings}
+
+
+def _with_flags(text: str, flags: dict) -> str:
+    """A message of the Python API in the CLI's words: ``pass allow_partial=True`` -> ``pass
+    --allow-partial``."""
+    for dest, flag in flags.items():
+        text = text.replace(f"{dest}=True", flag)
+    return text
+
+
+@contextlib.contextmanager
+def _flag_names(flags: dict):
+    """stderr with :func:`_with_flags` applied (the delegated commands print their own errors)."""
+    saved, sys.stderr = sys.stderr, _Lines(sys.stderr, lambda line: _with_flags(line, flags))
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        sys.stderr = saved
+
 
 def _warning_line(command):
     """Warnings of the spec checks (implausible values) as one line on stderr, like the errors."""
@@ -265,25 +399,32 @@ def _sweep(args):
 def _demo(args):
     import importlib.util  # noqa: PLC0415
 
+    from . import outdir  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     st.check_out_dir(args.out)
+    outdir.check(args.out)  # before the kernels: never into a store or a folder of other files
     _run(args, "demo", args.store)
     if importlib.util.find_spec("services.report") is None:
         print("services.report is not available: report skipped", file=sys.stderr)
         return 0
+    from pathlib import Path  # noqa: PLC0415
+
     from . import report  # noqa: PLC0415
-    path = report.write_report(args.store, args.out)
+    from .progress import PHASE_SECONDS, phase  # noqa: PLC0415
+    inside = Path(args.store).parent.resolve() == Path(args.out).resolve()  # --store OUT/demo.zarr
+    with phase("report", PHASE_SECONDS["report"], stream=None if args.quiet else sys.stderr):
+        path = report.write_report(args.store, args.out, own=[Path(args.store).name] if inside else [])
     print(f"report: {path}")
     return 0
 
 
 def _status(args):
+    print(f"store      {args.store}", flush=True)  # at once: opening a store takes seconds
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store, check=False)  # lost values are listed below, not refused
     status = st.case_status(ds)
     models = st.values(ds, "model")
-    print(f"store      {args.store}")
     info = st.sweep_info(ds)
     print(f"sweep      {info.spec_name} (spec {info.spec_hash[:12]}), created {info.created}, "
           f"code {info.code_version}")
@@ -351,6 +492,7 @@ _SHOW_MAX_ROWS = 50
 
 
 def _show(args):
+    print(f"reading {args.store} ...", file=sys.stderr, flush=True)  # at once: opening takes seconds
     import numpy as np  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     ds = st.open_dataset(args.store)
@@ -375,8 +517,6 @@ def _unit(units: str) -> str:
 def _show_case(ds, k: int, store) -> None:
     """One case: every parameter with its units (none for strings), status, metrics."""
     import numpy as np  # noqa: PLC0415
-    from kernels.params import KMH  # noqa: PLC0415
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     from . import store as st  # noqa: PLC0415
     row = ds.isel(case=k).compute()
     print(f"case {k} of {st.sweep_info(ds).spec_name} ({store})")
@@ -387,19 +527,34 @@ def _show_case(ds, k: int, store) -> None:
         if isinstance(v, str):
             print(f"  {name:30s} {v:>22s}")
             continue
-        extra = f" ({v / KMH:.4g} km/h)" if name == "speed" else ""
+        extra = f" ({v / _KMH:.4g} km/h)" if name == "speed" else ""
         print(f"  {name:30s} {v!s:>22s} {_unit(row[name].attrs.get('units', ''))}{extra}".rstrip())
     flag = int(row.status.values)
     print(f"  {'status':30s} {st.STATUS_NAMES[flag]:>22s}")
     if flag == st.FAILED:
         print(f"  {'reason':30s} {row.reason.values.item()}")
-    for name in list(METRICS) + ["runtime"]:
+    for name in _results(ds) + ["runtime"]:
         v = float(row[name].values)
+        meanings = str(row[name].attrs.get("flag_meanings", "")).split()
+        flags = list(row[name].attrs.get("flag_values", range(len(meanings))))
         if name == "squeal":
             shown = "—" if np.isnan(v) else ("yes" if v > 0.5 else "no")
             print(f"  {name:30s} {shown:>22s}")
+        elif meanings and v in flags:  # a coded state (e.g. 2 growing): its meaning
+            print(f"  {name:30s} {meanings[flags.index(v)]:>22s}")
         else:
             print(f"  {name:30s} {v:22.6g} {_unit(row[name].attrs.get('units', ''))}".rstrip())
+
+
+#: per-case variables of a store that are not results of the kernels (bookkeeping)
+_NOT_RESULTS = ("status", "reason", "runtime", "written_at", "friction_curve")
+
+
+def _results(ds) -> list[str]:
+    """The store's per-case result variables (the metrics it was written with), in store order: read
+    from the store rather than from kernels.squeal.metrics (whose import takes seconds)."""
+    return [n for n, v in ds.data_vars.items() if v.dims == ("case",) and n not in _NOT_RESULTS
+            and v.dtype.kind in "fiub"]
 
 
 def _show_table(ds, hits, where) -> None:
@@ -445,17 +600,20 @@ def _select(ds, where):
     masks, hints = {}, {}
     for item in where:
         name, sep, value = item.partition("=")
+        name, value, factor = _where_units(item, name, value)
         if not sep or name not in params:
             raise ValueError(f"--where {item!r} is not allowed: use FIELD=VALUE with FIELD a case "
-                             f"parameter ({', '.join(params)})")
+                             f"parameter ({', '.join(params)}; speed_kmh=50 or speed=50km/h for a speed "
+                             "in km/h)")
         vals = st.values(ds, name)
         if vals.dtype.kind in "fiu":
             try:
                 x = float(value)
             except ValueError:
                 raise ValueError(f"--where {item!r} is not allowed: {name} is a number") from None
-            masks[item] = np.isclose(vals.astype(float), x, rtol=1e-9, atol=1e-12)
-            hints[item] = _nearest(name, np.unique(vals.astype(float)), x)
+            shown = vals.astype(float) / factor  # in the unit the value was given in
+            masks[item] = _same_number(shown, x, value)
+            hints[item] = _nearest(name, np.unique(vals.astype(float)), x, factor)
         else:
             masks[item] = vals == value
             hints[item] = _close_strings(name, np.unique(vals), value)
@@ -483,15 +641,47 @@ def _listing(name, vals, limit=12) -> str:
     return ", ".join(text) + (f", ... ({len(vals)} values)" if len(vals) > limit else "")
 
 
-def _nearest(name, vals, x) -> str:
-    """Hint for a number that no case has: the stored values next to it."""
+#: m/s per km/h (kernels.params.KMH; not imported from there: `import kernels` takes seconds)
+_KMH = 1.0 / 3.6
+#: --where keys and value suffixes in display units: -> (case parameter, factor to its stored unit)
+_WHERE_KEYS = {"speed_kmh": ("speed", _KMH), "speed_ms": ("speed", 1.0)}
+_WHERE_SUFFIXES = {"km/h": _KMH, "kmh": _KMH, "m/s": 1.0}
+
+
+def _where_units(item, name, value):
+    """(parameter, number text, factor to the stored unit) of one ``--where`` item: ``speed_kmh=60``,
+    ``speed=60km/h`` and ``speed="60 km/h"`` select the speed in km/h, ``speed=16.6667`` in m/s (as
+    stored and printed)."""
+    if name in _WHERE_KEYS:
+        return (*_WHERE_KEYS[name][:1], value, _WHERE_KEYS[name][1])
+    text = value.strip().strip("'\"")
+    for suffix, factor in _WHERE_SUFFIXES.items():
+        if name == "speed" and text.lower().endswith(suffix):
+            return name, text[: -len(suffix)].strip(), factor
+    return name, value, 1.0
+
+
+def _same_number(vals, x: float, text: str):
+    """Stored numbers equal to ``x`` to 1e-9 relative, or as ``squeal show`` prints them (6 significant
+    digits: ``speed=16.6667`` is the 16.666666... m/s it printed)."""
     import numpy as np  # noqa: PLC0415
+    exact = np.isclose(vals, x, rtol=1e-9, atol=1e-12)
+    printed = np.array([float(f"{v:.6g}") == float(f"{x:.6g}") for v in vals], bool)
+    return exact | printed
+
+
+def _nearest(name, vals, x, factor=1.0) -> str:
+    """Hint for a number that no case has: the stored values next to it (in the unit it was given)."""
+    import numpy as np  # noqa: PLC0415
+    vals = vals / factor
     i = int(np.searchsorted(vals, x))
     near = sorted({float(vals[j]) for j in (i - 1, i) if 0 <= j < len(vals)}, key=lambda v: abs(v - x))
     units = ""
-    if name == "speed":
-        from kernels.params import KMH  # noqa: PLC0415
-        units = f" m/s (speeds are stored in m/s: {x:g} km/h is speed={x * KMH:.6g})"
+    if name == "speed" and factor == 1.0:
+        units = (f" m/s (speeds are stored in m/s: {x:g} km/h is speed_kmh={x:g}, speed={x:g}km/h or "
+                 f"speed={x * _KMH:.6g})")
+    elif name == "speed":
+        name, units = "speed_kmh", " km/h"
     return (f"{name} = {x:g} is not in the store; nearest: {' or '.join(f'{v:.6g}' for v in near)}{units} "
             f"(stored: {_listing(name, vals)})")
 
@@ -508,9 +698,15 @@ def _delegate(module):
     def handler(args):
         import importlib  # noqa: PLC0415
 
+        from . import outdir  # noqa: PLC0415
         from . import store as st  # noqa: PLC0415
         if getattr(args, "out", None):
             st.check_out_dir(args.out)
+            if module == "report":  # nightly checks its own (its store may live there)
+                outdir.check(args.out)
+        if module == "report":  # at once: importing the figures and reading the store take seconds
+            print(f"squeal report: reading {args.store}, writing {args.out}/index.html ...", file=sys.stderr,
+                  flush=True)
         try:
             mod = importlib.import_module(f"services.{module}")
         except ModuleNotFoundError as e:
@@ -522,9 +718,20 @@ def _delegate(module):
 
 
 def _wheel_modes(args):
+    """Write the default wheel's modes to ``--out`` or the cache folder: never into the installed
+    package (whose shipped file every run reads)."""
+    from pathlib import Path  # noqa: PLC0415
+
+    from kernels.cache import cache_dir  # noqa: PLC0415
     from kernels.dynamics import wheel_fe  # noqa: PLC0415
-    path = wheel_fe.write_default_modes(args.out)
-    print(f"wheel modes: {path}")
+    path = Path(args.out) if args.out else cache_dir() / "wheel_modes" / Path(wheel_fe.DEFAULT_MODES_PATH).name
+    if path.is_dir():
+        raise ValueError(f"--out {str(path)!r} is not allowed: it is a folder; give the .npz file to write")
+    if path.resolve() == Path(wheel_fe.DEFAULT_MODES_PATH).resolve() and args.out:
+        print(f"squeal wheel-modes: note: --out is the shipped file {path}: it is replaced", file=sys.stderr)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    written = wheel_fe.write_default_modes(path)
+    print(f"wheel modes: {written}")
     return 0
 
 
