@@ -437,6 +437,8 @@ def _status(args):
               f"{np.count_nonzero(s == st.FAILED)} failed")
     if "squeal" in ds:
         print(f"squealing  {int(np.count_nonzero(st.flags(ds)[status == st.DONE]))} of the done cases")
+    if "state" in ds:
+        _status_states(ds, status)
     runtime = st.values(ds, "runtime").astype(float)
     if np.isfinite(runtime).any():
         print(f"kernel     {np.nansum(runtime):.1f} s in total")
@@ -445,6 +447,21 @@ def _status(args):
     for r in sorted(set(reasons))[:5]:
         print(f"failed     {np.count_nonzero(reasons == r)} x {r}")
     return 0
+
+
+def _status_states(ds, status) -> None:
+    """The states the done cases reached (kernels.squeal.state); those whose cap was too short are flagged:
+    still growing or undecided is not quiet."""
+    import numpy as np  # noqa: PLC0415
+    from kernels.squeal.state import GROWING, STATE_NAMES, UNDECIDED  # noqa: PLC0415
+    from . import store as st  # noqa: PLC0415
+    code = np.asarray(ds["state"].values, float)[status == st.DONE]
+    counts = [(name, int(np.count_nonzero(code == i))) for i, name in enumerate(STATE_NAMES)]
+    print("states     " + (", ".join(f"{n} {c}" for n, c in counts if c) or "none recorded"))
+    short = int(np.count_nonzero((code == GROWING) | (code == UNDECIDED)))
+    if short:
+        print(f"not quiet  {short} done cases reached their cap still growing or undecided: their level is not "
+              "a verdict; raise [run] duration (the cap) and rerun them")
 
 
 def _status_damage(ds, status, store) -> None:
@@ -540,6 +557,9 @@ def _show_case(ds, k: int, store) -> None:
         if name == "squeal":
             shown = "—" if np.isnan(v) else ("yes" if v > 0.5 else "no")
             print(f"  {name:30s} {shown:>22s}")
+        elif name == "state":
+            from kernels.squeal.state import state_name  # noqa: PLC0415
+            print(f"  {name:30s} {state_name(v):>22s}")
         elif meanings and v in flags:  # a coded state (e.g. 2 growing): its meaning
             print(f"  {name:30s} {meanings[flags.index(v)]:>22s}")
         else:

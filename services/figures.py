@@ -524,6 +524,32 @@ def mode_bins(var: str = "dominant_frequency"):
     return bins
 
 
+#: tab20 colour of each state (kernels.squeal.state codes 0..4): grey undecided, blue decaying, orange
+#: growing, red limit cycle, purple irregular
+_STATE_COLOURS = (15, 0, 2, 6, 8)
+
+
+def state_bins():
+    """The ``bins`` of :func:`stability_maps` for ``state``: one category per state a case reached
+    (:mod:`kernels.squeal.state`), named, in a fixed colour; 'growing' (the cap too short to decide) is
+    labelled as not quiet."""
+    from kernels.squeal.state import STATE_NAMES  # noqa: PLC0415
+
+    long = {"growing": "growing at the cap (not decided: not quiet)", "limit_cycle": "limit cycle",
+            "undecided": "undecided (flat at the cap without growth)"}
+
+    def bins(ds: xr.Dataset, cases) -> Bins:
+        v = _values(ds, "state").astype(float)
+        present = sorted({int(v[c]) for c in cases if np.isfinite(v[c])})
+        code = {c: present.index(int(v[c])) for c in cases if np.isfinite(v[c])}
+        names = [STATE_NAMES[k] for k in present]
+        return Bins(code=code, labels=tuple(long.get(n, n) for n in names),
+                    short=tuple({"limit_cycle": "LC", "decaying": "D", "growing": "G", "irregular": "I",
+                                 "undecided": "?"}[n] for n in names),
+                    colour=tuple(_STATE_COLOURS[k] for k in present))
+    return bins
+
+
 def _ordinal(h: int) -> str:
     return {2: "2nd", 3: "3rd"}.get(h, f"{h}th")
 

@@ -299,6 +299,15 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
             fpanels = fg.stability_maps(small, figure(name, f"stability_{var}"), var, mask_quiet=True,
                                         floor=-np.inf, bins=fg.mode_bins(var))
             manifest[f"stability_{var}"] = _panel_manifest(fpanels)
+    # the verdict's ground (issue 25): the state each case reached and the growth rate of its envelope
+    if "state" in small and np.isfinite(small["state"].values.astype(float)).any():
+        tpanels = fg.stability_maps(small, figure("state", "stability_state"), "state", floor=-np.inf,
+                                    bins=fg.state_bins())
+        manifest["stability_state"] = _panel_manifest(tpanels)
+    if "growth_rate" in small and np.isfinite(small["growth_rate"].values.astype(float)).any():
+        gpanels = fg.stability_maps(small, figure("growth", "stability_growth_rate"), "growth_rate",
+                                    cmap="coolwarm", floor=-np.inf)
+        manifest["stability_growth_rate"] = _panel_manifest(gpanels)
     speed_panels = []
     if fg.speed_axis(small):
         speed_panels = fg.stability_maps(small, figure("speed", "speed_map_L_F2"), "L_F2",
