@@ -143,8 +143,10 @@ def batch_kernel(model):
 
     W = model.LANES
     C, IC = Columns(model.PRM), Columns(model.IPRM)
-    # CPU: one block per task, so that the threads share out even a few blocks (Taichi's default is
-    # 32 iterations per task: 32 blocks would run on one thread); GPU: threads per CUDA block
+    # CPU: one block per task, taken by the threads one by one, so that they share out even a few blocks
+    # (Taichi's default is 32 iterations per task: 32 blocks would run on one thread; and only with its
+    # make_cpu_multithreading_loop off, kernels.batch.runtime, does block_dim decide); GPU: threads per
+    # CUDA block
     block_dim = 1 if (taichi_config() or {}).get("arch", "cpu") == "cpu" else 32
 
     @ti.kernel
