@@ -63,7 +63,7 @@ def ensure_taichi(threads: int | None = None, arch: str | None = None, debug: bo
         import taichi as ti
 
         arch_obj = ti.cpu if want["arch"] == "cpu" else ti.cuda
-        folder = cache_dir() / "taichi" / CACHE_TAG
+        folder = cache_dir() / f"taichi-{CACHE_TAG}"  # beside, not in, the folders of other settings
         folder.mkdir(parents=True, exist_ok=True)
         ti.init(arch=arch_obj, default_fp=ti.f64, default_ip=ti.i32, cpu_max_num_threads=want["threads"],
                 make_cpu_multithreading_loop=CPU_MULTITHREADING_LOOP,
