@@ -27,7 +27,7 @@ from ..errors import SolveError
 from ..params import Case
 from ..registry import CONTACT_MODELS, load
 from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
-                              rail_metrics_many, sound_metrics, window_metrics)
+                              rail_metrics_many, sound_metrics_many, window_metrics_many)
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
 TAICHI_MODELS = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
@@ -112,17 +112,18 @@ def _modal_array(out: dict, i: int, ms: np.ndarray, name: str = "modal_velocity_
     a[i, :len(ms)] = ms
 
 
-def _rail_sound(cases, dyns, run, n_window) -> dict:
-    """case index -> the rail's sound metrics of the done cases, one call per rail Green's function (the
-    cases sharing a dynamics share it)."""
+def _rail_sound(cases, dyns, run, n_window, done) -> dict:
+    """The rail's sound metrics of the ``done`` cases (indices), name -> array over them, one call per rail
+    Green's function (the cases sharing a dynamics share it)."""
     groups = {}
-    for i in np.flatnonzero(np.asarray(run.status) == 1):
-        groups.setdefault((id(dyns[i].rail), cases[i].dynamics_key), []).append(int(i))
+    for j, i in enumerate(done):
+        groups.setdefault((id(dyns[i].rail), cases[i].dynamics_key), []).append(j)
     out = {}
-    for idx in groups.values():
-        F = np.stack([run.tail[i][-n_window:, 1:3] for i in idx])
-        m = rail_metrics_many(cases[idx[0]], dyns[idx[0]].rail, F)
-        out.update({i: {k: float(v[j]) for k, v in m.items()} for j, i in enumerate(idx)})
+    for js in groups.values():
+        i0 = done[js[0]]
+        m = rail_metrics_many(cases[i0], dyns[i0].rail, run.tail[done[js], -n_window:, 1:3])
+        for k, v in m.items():
+            out.setdefault(k, np.full(len(done), np.nan))[js] = v
     return out
 
 
@@ -250,20 +251,32 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     kw = {"calibrations": [cal_of(c) for c in cases]} if cal_of else {}
     run = runner(cases, dyns, frictions, max(tail, n_window), hist_ids, threads, n_window=n_window, **kw)
     out = _empty_result(n, tail)
-    rail = _rail_sound(cases, dyns, run, n_window)
-    for i, c in enumerate(cases):
-        if run.status[i] != 1:
-            out["reason"][i] = run.reason[i]
-            continue
-        tb = run.tail[i]
-        ms = run.modal_velocity_ms[i]
-        _store(out, i, window_metrics(tb[:, 1], tb[:, 2], c.dt, tb[:, 5], tb[:, 6], int(run.n_open[i]),
-                                      n_window, **thresholds)
-               | {"P_wheel": run.P_wheel[i], "P_wheel_damping": run.P_wheel_damping[i]}
-               | sound_metrics(ms[np.isfinite(ms)]) | rail[i])
-        _modal_array(out, i, ms[np.isfinite(ms)])
-        if tail:
-            out["F2_tail"][i] = tb[-tail:, 1]
-            out["F3_tail"][i] = tb[-tail:, 2]
+    # the metrics of all done cases at once (issue 32: per case in Python they took as long as the kernel)
+    done = np.flatnonzero(np.asarray(run.status) == 1)
+    for i in np.flatnonzero(np.asarray(run.status) != 1):
+        out["reason"][i] = run.reason[i]
     out["histories"] = run.histories
+    if not len(done):
+        return out
+    tb = run.tail[done]
+    ms = run.modal_velocity_ms[done]
+    wheel = sound_metrics_many(ms)
+    metrics = (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in done]), tb[:, :, 5],
+                                   tb[:, :, 6], run.n_open[done], n_window, **thresholds)
+               | {"P_wheel": run.P_wheel[done], "P_wheel_damping": run.P_wheel_damping[done]}
+               | wheel | _rail_sound(cases, dyns, run, n_window, done))
+    for name in METRIC_NAMES:
+        out[name][done] = metrics[name]
+    out["status"][done] = 1
+    # per-mode arrays as wide as the most modes a done case has (its finite entries come first)
+    width = int(np.isfinite(ms).sum(axis=1).max(initial=0))
+    out["modal_velocity_ms"] = np.full((n, width), np.nan)
+    out["modal_velocity_ms"][done] = ms[:, :width]
+    has = np.isfinite(wheel["sound_power_mode"]).any(axis=1)
+    if has.any():
+        out["sound_power_mode"] = np.full((n, wheel["sound_power_mode"].shape[1]), np.nan)
+        out["sound_power_mode"][done[has]] = wheel["sound_power_mode"][has]
+    if tail:
+        out["F2_tail"][done] = tb[:, -tail:, 1]
+        out["F3_tail"][done] = tb[:, -tail:, 2]
     return out

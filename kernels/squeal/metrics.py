@@ -151,3 +151,99 @@ def count_openings(contact_open) -> int:
     """Number of closed -> open transitions (a run starting open counts one)."""
     o = np.asarray(contact_open, bool)
     return int(np.count_nonzero(o[1:] & ~o[:-1]) + int(o[0])) if len(o) else 0
+
+
+# -- many cases at once (the batch path, issue 32): equal to the per-case functions above ---------------
+
+def _windows(name: str, x, n: int, n_cases: int | None = None) -> np.ndarray:
+    """The last ``n`` samples of every row of ``x`` (n_cases, n_samples), float."""
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 2:
+        raise ValueError(f"{name} has shape {a.shape}, not allowed: must be (n_cases, n_samples)")
+    if n_cases is not None and a.shape[0] != n_cases:
+        raise ValueError(f"{name} has {a.shape[0]} cases, not allowed: F2 has {n_cases}")
+    if n < 2:
+        raise ValueError(f"n = {n!r} is not allowed: the analysis window needs at least 2 samples")
+    if a.shape[1] < n:
+        raise ValueError(f"{name} has {a.shape[1]} samples, fewer than the analysis window n = {n}: "
+                         "simulate longer or choose a smaller n")
+    return a[:, -n:]
+
+
+def spectrum_peaks_many(F2, dt, n: int = N_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """(dominant frequency in Hz, tonality in dB) per row of ``F2`` (n_cases, n_samples), time step ``dt``
+    (s, scalar or one per case): :func:`spectrum_peak` of every case, one
+    ``scipy.signal.periodogram`` over the cases of each distinct time step."""
+    w = _windows("F2", F2, n)
+    dt = np.broadcast_to(np.asarray(dt, dtype=float), (len(w),))
+    if not np.all(np.isfinite(dt) & (dt > 0)):
+        raise ValueError(f"dt = {dt[~(np.isfinite(dt) & (dt > 0))][0]!r} is not allowed: must be > 0 s")
+    f_dom, ton = np.zeros(len(w)), np.zeros(len(w))
+    for d in np.unique(dt):
+        idx = np.flatnonzero(dt == d)
+        f, P = signal.periodogram(w[idx], fs=1.0 / d, window="hann", detrend="constant", axis=-1)
+        f, P = f[1:], P[:, 1:]
+        k = np.argmax(P, axis=1)
+        peak = P[np.arange(len(idx)), k]
+        med = np.median(P, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(med <= 0, np.inf, 10.0 * np.log10(peak / np.where(med <= 0, 1.0, med)))
+        quiet = peak <= 0.0
+        f_dom[idx] = np.where(quiet, 0.0, f[k])
+        ton[idx] = np.where(quiet, 0.0, t)
+    return f_dom, ton
+
+
+def window_metrics_many(F2, F3, dt, full_slip, contact_open, n_openings, n: int = N_WINDOW,
+                        level_db: float = SQUEAL_LEVEL_DB, tonality_db: float = SQUEAL_TONALITY_DB) -> dict:
+    """:func:`window_metrics` of many cases at once: the histories (tails) as (n_cases, n_samples) arrays,
+    ``dt`` (s) scalar or one per case, ``n_openings`` one per case; returns each metric as an array over the
+    cases (``squeal`` bool, ``loss_of_contact`` int), equal to calling :func:`window_metrics` per case (to
+    round-off of the reductions; the equations are that function's)."""
+    w2 = _windows("F2", F2, n)
+    m = len(w2)
+    w3 = _windows("F3", F3, n, m)
+    slip = _windows("full_slip", full_slip, n, m) >= 0.5
+    win_open = _windows("contact_open", contact_open, n, m) >= 0.5
+    n_open = np.asarray(n_openings)
+    if n_open.shape != (m,):
+        raise ValueError(f"n_openings has shape {n_open.shape}, not allowed: must be ({m},), one per case")
+    rms = np.sqrt(np.mean((w2 - w2.mean(axis=1, keepdims=True)) ** 2, axis=1))
+    with np.errstate(divide="ignore"):
+        L = 20.0 * np.log10(rms)
+    f_dom, ton = spectrum_peaks_many(w2, dt, n)
+    return {
+        "L_F2": L,
+        "dominant_frequency": f_dom,
+        "tonality": ton,
+        "squeal": (L > level_db) & (ton > tonality_db),
+        "stick_fraction": np.mean(~slip & ~win_open, axis=1),
+        "slip_fraction": np.mean(slip & ~win_open, axis=1),
+        "loss_of_contact": n_open.astype(int),
+        "F2_mean": np.mean(w2, axis=1),
+        "F3_mean": np.mean(w3, axis=1),
+    }
+
+
+def sound_metrics_many(modal_velocity_ms) -> dict:
+    """:func:`sound_metrics` of many cases: ``modal_velocity_ms`` (n_cases, n_modes) kg m^2/s^2, NaN where a
+    case has no value for a mode (its finite entries are its modes, as :func:`sound_metrics` gets them).
+    Returns each metric as an array over the cases (NaN for a case without the default wheel's modes) and
+    ``sound_power_mode`` (n_cases, n_modes of the default wheel) W, NaN for those cases; one
+    :func:`kernels.sound.power.wheel_sound` call for the cases that have them."""
+    from ..sound.radiation import default_radiation
+    ms = np.asarray(modal_velocity_ms, dtype=float)
+    if ms.ndim != 2:
+        raise ValueError(f"modal_velocity_ms has shape {ms.shape}, not allowed: must be (n_cases, n_modes)")
+    k = len(default_radiation().frequency_hz)
+    fin = np.isfinite(ms)
+    # the cases whose finite entries are exactly the first k columns
+    ok = (fin.sum(axis=1) == k) & (fin[:, :k].all(axis=1) if ms.shape[1] >= k else False)
+    out = {name: np.full(len(ms), np.nan) for name in SOUND_METRICS}
+    out["sound_power_mode"] = np.full((len(ms), k), np.nan)
+    if np.any(ok):
+        res = wheel_sound(ms[ok, :k])
+        for name in SOUND_METRICS:
+            out[name][ok] = res[name]
+        out["sound_power_mode"][ok] = res["W_mode"]
+    return out
