@@ -4,6 +4,8 @@
                                      [--duration 0.5] [--threads 2] [--rail wfe] [--repeats 3]
                                      [--reference-cases 1] [--scaling 100 1000] [--modes 0 8 16 31]
                                      [--sound on|off|both]
+    python benchmarks/bench_batch.py --thread-scan [1 2 ...] [--model ...] [--cases 1000] [--duration 0.5]
+                                     [--repeats 3] [--scan-repeats 2]
 
 Prints, for the batch kernel of ``--model`` on the default dynamics (mu x gy grid, 4 friction
 coefficients, so 4 CONTACT-derived friction curves):
@@ -26,12 +28,31 @@ coefficients, so 4 CONTACT-derived friction curves):
 
 The kernels are timed through their runners (``run_batch``: packing + kernel + reading), the same path
 ``simulate_batch`` takes; compilation is outside the timing (offline cache).
+
+``--thread-scan`` (issue 32): Taichi's thread count is fixed per process, so every thread count (default
+1, 2, ... up to the core count) runs in a fresh process, the counts alternated (order flipped every one of
+``--scan-repeats``), and inside each the end-to-end and the runner timings alternated over ``--repeats``.
+Per thread count, min of all repeats, wall and CPU seconds of:
+
+* the probe (fixed work: 16 blocks per core), GFLOP/s and its speed-up over 1 thread (it must scale, or it
+  is no limit);
+* ``launch``: the Taichi kernel call alone (the launch, timed inside ``run_model``);
+* ``kernel``: the runner (packing + launch + reading: the "kernel only" of the tables);
+* ``e2e``: ``simulate_batch`` end to end (runner + friction curves, checks, metrics, sound);
+
+with the speed-up over 1 thread, the parallel efficiency (speed-up / threads), CPU / wall, the share of
+the kernel's CPU time the busiest and the second busiest of Taichi's threads did (psutil; the main thread
+excluded), and the throughput of e2e over kernel and over launch. The load average before and after is
+printed: on a shared machine wall times are only comparable within one run.
 """
 
 import argparse
 import functools
+import json
 import os
 import platform
+import subprocess
+import sys
 import time
 
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
@@ -105,7 +126,7 @@ def run_probe(threads, repeats):
     """GFLOP/s of the probe per wall second and per CPU-second (min times over ``repeats``; 2 flops per
     FMA)."""
     fma_chains = probe_kernel()
-    out = np.zeros(16 * threads)
+    out = np.zeros(16 * max(threads, os.cpu_count() or 1))  # the same work for every thread count
     n = 2_000_000
     fma_chains(out, 10, PROBE_A, PROBE_C)
     wall, cpu = np.inf, np.inf
@@ -187,6 +208,116 @@ def time_runner(runner, cases, dyns, frs, threads):
     return time.process_time() - t0, time.perf_counter() - w0, run
 
 
+def thread_cpu() -> dict:
+    """CPU seconds per thread of this process but the calling (main) one, by thread id (psutil)."""
+    import threading
+
+    import psutil
+
+    me = threading.get_native_id()
+    return {t.id: t.user_time + t.system_time for t in psutil.Process().threads() if t.id != me}
+
+
+def scan_worker(args):
+    """One thread count in this process (``--worker``): prints one JSON line of timings (``thread_scan``)."""
+    import kernels.batch.common as common
+    from kernels import simulate_batch
+    from kernels.batch.runtime import ensure_taichi
+
+    cases = grid(args.cases, args.duration, args.rail, args.model)
+    dyn = case_dynamics(cases[0])
+    dyns = [dyn] * len(cases)
+    entry = CONTACT_MODELS[args.model]
+    frs = [friction_curve_for(c) if entry.friction_curve else None for c in cases]
+    kw = {}
+    if entry.calibration:
+        cal = load(entry.calibration)
+        kw["calibrations"] = [cal(c) for c in cases]
+    runner = load(entry.batch)
+    ensure_taichi(args.threads)
+    probe = run_probe(args.threads, args.repeats)
+    runner(cases[:2], dyns[:2], frs[:2], 1000, [], args.threads, **{k: v[:2] for k, v in kw.items()})
+    simulate_batch(cases[:2], args.model, threads=args.threads)  # compiled / loaded outside the timing
+    (name, kernel), = common._KERNELS.items()
+    launches = []
+
+    def timed(*a, **k):
+        before, t, w = thread_cpu(), time.process_time(), time.perf_counter()
+        kernel(*a, **k)
+        w, t, after = time.perf_counter() - w, time.process_time() - t, thread_cpu()
+        launches.append((w, t, sorted((after[i] - before.get(i, 0.0) for i in after), reverse=True)))
+
+    common._KERNELS[name] = timed
+    times = {"kernel": [], "e2e": []}
+
+    def run(what):
+        t, w = time.process_time(), time.perf_counter()
+        if what == "kernel":
+            out = runner(cases, dyns, frs, 1000, [], args.threads, **kw)
+            failed = int((out.status != 1).sum())
+        else:
+            out = simulate_batch(cases, args.model, threads=args.threads)
+            failed = int((out["status"] != 1).sum())
+        times[what].append((time.perf_counter() - w, time.process_time() - t))
+        return failed
+
+    load0 = os.getloadavg()[0]
+    failed = 0
+    for rep in range(args.repeats):
+        for what in (("e2e", "kernel") if rep % 2 == 0 else ("kernel", "e2e")):
+            failed = max(failed, run(what))
+    busy = min(launches, key=lambda x: x[0])[2]
+    print(json.dumps({"threads": args.threads, "probe": probe, "steps": sum(c.n_steps for c in cases),
+                      "launch": [x[:2] for x in launches], "kernel": times["kernel"], "e2e": times["e2e"],
+                      "busy": [b / max(sum(busy), 1e-12) for b in busy[:2]], "failed": failed,
+                      "load": [load0, os.getloadavg()[0]]}))
+
+
+def thread_scan(args):
+    """Every thread count in its own process, alternated; the table of the module docstring."""
+    counts = args.thread_scan or list(range(1, (os.cpu_count() or 1) + 1))
+    res = {t: [] for t in counts}
+    load0 = _load()
+    for rep in range(args.scan_repeats):
+        for t in (counts if rep % 2 == 0 else counts[::-1]):
+            cmd = [sys.executable, __file__, "--worker", "--threads", str(t), "--model", args.model,
+                   "--cases", str(args.cases), "--duration", str(args.duration), "--rail", args.rail,
+                   "--repeats", str(args.repeats)]
+            r = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "CURVE_SQUEAL_TI_DEBUG": "0"})
+            if r.returncode != 0:
+                raise SystemExit(f"worker with {t} threads failed:\n{r.stderr[-3000:]}")
+            res[t].append(json.loads(r.stdout.strip().splitlines()[-1]))
+    steps = res[counts[0]][0]["steps"]
+    best = {}
+    for t, runs in res.items():
+        b = {"probe": max(x["probe"][0] for x in runs)}
+        for what in ("launch", "kernel", "e2e"):
+            pairs = [p for x in runs for p in x[what]]
+            b[what] = min(p[0] for p in pairs), min(p[1] for p in pairs)
+        b["busy"] = max((x["busy"] for x in runs), key=lambda s: s[1] if len(s) > 1 else 0.0)
+        b["failed"] = max(x["failed"] for x in runs)
+        best[t] = b
+    base = best[counts[0]]
+    print(f"machine: {_cpu_name()}, {os.cpu_count()} cores; model = {args.model}; rail = {args.rail}; "
+          f"{args.cases} cases x {args.duration} s ({steps / args.cases:.0f} steps); {args.scan_repeats} "
+          f"processes x {args.repeats} alternated repeats per thread count; load average before {load0}, "
+          f"after {_load()}")
+    print("speed-up and efficiency against the first thread count; M = million case-steps/s (wall)")
+    print(f"{'threads':>7} | {'probe GFLOP/s':>18} | {'launch: wall s  cpu/wall  speed-up  eff':>40} | "
+          f"{'kernel: wall s   M  speed-up':>28} | {'e2e: wall s   M  speed-up  eff':>30} | "
+          f"{'e2e/kernel  e2e/launch':>22} | busiest threads")
+    for t, b in best.items():
+        lw, lc = b["launch"]
+        kw_, ew = b["kernel"][0], b["e2e"][0]
+        su = {k: base[k][0] / b[k][0] * counts[0] for k in ("launch", "kernel", "e2e")}
+        print(f"{t:7d} | {b['probe']:7.1f} ({b['probe'] / base['probe'] * counts[0]:4.2f}x)     | "
+              f"{lw:12.3f}  {lc / lw:8.2f}  {su['launch']:8.2f}  {su['launch'] / t:4.0%} | "
+              f"{kw_:10.3f} {steps / kw_ / 1e6:5.2f} {su['kernel']:8.2f} | "
+              f"{ew:10.3f} {steps / ew / 1e6:5.2f} {su['e2e']:8.2f}  {su['e2e'] / t:4.0%} | "
+              f"{kw_ / ew:10.1%}  {lw / ew:10.1%} | "
+              f"{' / '.join(f'{x:.0%}' for x in b['busy'])}" + (f"; failed {b['failed']}" if b["failed"] else ""))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     batch_models = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
@@ -204,7 +335,15 @@ def main():
                     help="also time the whole batch with only the first K wheel modes (rail unchanged)")
     ap.add_argument("--sound", default="on", choices=("on", "off", "both"),
                     help="kernel with/without the wheel's modal velocity accumulation; both: alternated, ratio")
+    ap.add_argument("--thread-scan", type=int, nargs="*", default=None,
+                    help="thread counts, each in a fresh process (default 1 .. core count): the scaling table")
+    ap.add_argument("--scan-repeats", type=int, default=2, help="processes per thread count (--thread-scan)")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        return scan_worker(args)
+    if args.thread_scan is not None:
+        return thread_scan(args)
 
     from kernels.batch.runtime import ensure_taichi, taichi_config
 

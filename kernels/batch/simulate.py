@@ -127,9 +127,22 @@ def _rail_sound(cases, dyns, run, n_window, done) -> dict:
     return out
 
 
+def _per_friction_key(of_case: Callable) -> Callable:
+    """``of_case`` called once per :attr:`kernels.params.Case.friction_key` (for the functions of that key
+    only: the default friction curve and calibration), not once per case."""
+    memo = {}
+
+    def of(case):
+        key = case.friction_key
+        if key not in memo:
+            memo[key] = of_case(case)
+        return memo[key]
+    return of
+
+
 def _friction_of(friction) -> Callable:
     if friction is None:
-        return friction_curve_for
+        return _per_friction_key(friction_curve_for)
     if hasattr(friction, "value"):  # one curve for all cases
         return lambda c: friction
     return friction
@@ -199,7 +212,7 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
     entry = CONTACT_MODELS[model]
     fr_of = _friction_of(friction) if entry.friction_curve else (lambda c: None)
     cal_of = (None if not entry.calibration else calibration if callable(calibration)
-              else (lambda c: calibration) if calibration is not None else load(entry.calibration))
+              else (lambda c: calibration) if calibration is not None else _per_friction_key(load(entry.calibration)))
     thresholds = dict(level_db=squeal_level_db, tonality_db=squeal_tonality_db)
     if not entry.batch:  # minutes per case in numpy: say so before the first step
         warn_expensive(cases, model)
@@ -237,16 +250,17 @@ def _run_reference(cases, tail, n_window, hist_ids, dyn_of, fr_of, cal_of, thres
 
 def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, cal_of, thresholds) -> dict:
     n = len(cases)
-    dyns = []
-    for c in cases:
+    dyns, frictions, checked = [], [], set()
+    for c in cases:  # each check once per distinct (object, case value) pair: they are functions of it
         d = dyn_of(c)
-        d.check_case(c)
+        if ("dt", id(d), c.dt) not in checked:
+            d.check_case(c)
+            checked.add(("dt", id(d), c.dt))
         dyns.append(d)
-    frictions = []
-    for c in cases:
         fr = fr_of(c)
-        if fr is not None:
+        if fr is not None and ("mu", id(fr), c.mu) not in checked:
             check_friction(c, fr)
+            checked.add(("mu", id(fr), c.mu))
         frictions.append(fr)
     kw = {"calibrations": [cal_of(c) for c in cases]} if cal_of else {}
     run = runner(cases, dyns, frictions, max(tail, n_window), hist_ids, threads, n_window=n_window, **kw)
@@ -258,7 +272,7 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     out["histories"] = run.histories
     if not len(done):
         return out
-    tb = run.tail[done]
+    tb = run.tail if len(done) == n else run.tail[done]  # a copy only when some failed
     ms = run.modal_velocity_ms[done]
     wheel = sound_metrics_many(ms)
     metrics = (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in done]), tb[:, :, 5],
