@@ -14,8 +14,10 @@ the last ``n_window`` steps, :mod:`kernels.squeal.wheel_power`), see :class:`Bat
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +28,7 @@ from .._validate import warn_expensive
 from ..errors import SolveError
 from ..params import Case
 from ..registry import CONTACT_MODELS, load
+from .runtime import taichi_config
 from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
                               rail_metrics_many, sound_metrics_many, window_metrics_many)
 
@@ -265,32 +268,50 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     kw = {"calibrations": [cal_of(c) for c in cases]} if cal_of else {}
     run = runner(cases, dyns, frictions, max(tail, n_window), hist_ids, threads, n_window=n_window, **kw)
     out = _empty_result(n, tail)
-    # the metrics of all done cases at once (issue 32: per case in Python they took as long as the kernel)
     done = np.flatnonzero(np.asarray(run.status) == 1)
     for i in np.flatnonzero(np.asarray(run.status) != 1):
         out["reason"][i] = run.reason[i]
     out["histories"] = run.histories
     if not len(done):
         return out
-    tb = run.tail if len(done) == n else run.tail[done]  # a copy only when some failed
-    ms = run.modal_velocity_ms[done]
-    wheel = sound_metrics_many(ms)
-    metrics = (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in done]), tb[:, :, 5],
-                                   tb[:, :, 6], run.n_open[done], n_window, **thresholds)
-               | {"P_wheel": run.P_wheel[done], "P_wheel_damping": run.P_wheel_damping[done]}
-               | wheel | _rail_sound(cases, dyns, run, n_window, done))
+    # in pieces on the kernel's threads (numpy and scipy release the GIL in their FFTs and array loops); the
+    # first piece alone first, so that what the metrics cache (decay-rate tables ...) is computed once
+    pieces = [done[k:k + METRICS_PIECE] for k in range(0, len(done), METRICS_PIECE)]
+    of = functools.partial(_metrics_of, cases, dyns, run, n_window, thresholds)
+    parts = [of(pieces[0])]
+    if len(pieces) > 1:
+        with ThreadPoolExecutor((taichi_config() or {}).get("threads", 1)) as pool:
+            parts += pool.map(of, pieces[1:])
+    metrics = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     for name in METRIC_NAMES:
         out[name][done] = metrics[name]
     out["status"][done] = 1
     # per-mode arrays as wide as the most modes a done case has (its finite entries come first)
+    ms = run.modal_velocity_ms[done]
     width = int(np.isfinite(ms).sum(axis=1).max(initial=0))
     out["modal_velocity_ms"] = np.full((n, width), np.nan)
     out["modal_velocity_ms"][done] = ms[:, :width]
-    has = np.isfinite(wheel["sound_power_mode"]).any(axis=1)
+    power = metrics["sound_power_mode"]
+    has = np.isfinite(power).any(axis=1)
     if has.any():
-        out["sound_power_mode"] = np.full((n, wheel["sound_power_mode"].shape[1]), np.nan)
-        out["sound_power_mode"][done[has]] = wheel["sound_power_mode"][has]
+        out["sound_power_mode"] = np.full((n, power.shape[1]), np.nan)
+        out["sound_power_mode"][done[has]] = power[has]
     if tail:
-        out["F2_tail"][done] = tb[:, -tail:, 1]
-        out["F3_tail"][done] = tb[:, -tail:, 2]
+        out["F2_tail"][done] = run.tail[done, -tail:, 1]
+        out["F3_tail"][done] = run.tail[done, -tail:, 2]
     return out
+
+
+#: done cases per piece of the metrics after the kernel (pieces stay in cache and share out over threads)
+METRICS_PIECE = 128
+
+
+def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:
+    """The metrics of the done cases ``idx`` (indices into ``cases``), name -> array over them, and
+    ``sound_power_mode`` (len(idx), n_modes), all cases at once (issue 32: case by case in Python they took
+    as long as the kernel)."""
+    tb = run.tail[idx]
+    return (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in idx]), tb[:, :, 5],
+                                tb[:, :, 6], run.n_open[idx], n_window, **thresholds)
+            | {"P_wheel": run.P_wheel[idx], "P_wheel_damping": run.P_wheel_damping[idx]}
+            | sound_metrics_many(run.modal_velocity_ms[idx]) | _rail_sound(cases, dyns, run, n_window, idx))
