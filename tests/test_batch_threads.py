@@ -54,6 +54,7 @@ def _thread_times(threads: int, n: int, duration: float) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow  # a fresh process: Taichi's start and the kernel's load, ~10 s
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
 def test_two_threads_share_the_batch_kernel():
     """SPOINT, 256 cases (32 blocks) x 0.5 s on the default waveguide rail, two threads: each of the two
