@@ -302,19 +302,19 @@ def thread_scan(args):
           f"{args.cases} cases x {args.duration} s ({steps / args.cases:.0f} steps); {args.scan_repeats} "
           f"processes x {args.repeats} alternated repeats per thread count; load average before {load0}, "
           f"after {_load()}")
-    print("speed-up and efficiency against the first thread count; M = million case-steps/s (wall)")
-    print(f"{'threads':>7} | {'probe GFLOP/s':>18} | {'launch: wall s  cpu/wall  speed-up  eff':>40} | "
-          f"{'kernel: wall s   M  speed-up':>28} | {'e2e: wall s   M  speed-up  eff':>30} | "
-          f"{'e2e/kernel  e2e/launch':>22} | busiest threads")
+    print("speed-up and efficiency against the first thread count; M = million case-steps/s (wall); "
+          "cpu = CPU seconds of all threads")
+    print(f"{'threads':>7} | {'probe GFLOP/s':>14} | {'launch: wall s   cpu  cpu/wall speed-up  eff':>45} | "
+          f"{'kernel: wall s   cpu     M speed-up':>36} | {'e2e: wall s   cpu     M speed-up  eff':>38} | "
+          f"{'e2e/kernel e2e/launch':>21} | busiest threads")
     for t, b in best.items():
-        lw, lc = b["launch"]
-        kw_, ew = b["kernel"][0], b["e2e"][0]
+        (lw, lc), (kw_, kc), (ew, ec) = b["launch"], b["kernel"], b["e2e"]
         su = {k: base[k][0] / b[k][0] * counts[0] for k in ("launch", "kernel", "e2e")}
-        print(f"{t:7d} | {b['probe']:7.1f} ({b['probe'] / base['probe'] * counts[0]:4.2f}x)     | "
-              f"{lw:12.3f}  {lc / lw:8.2f}  {su['launch']:8.2f}  {su['launch'] / t:4.0%} | "
-              f"{kw_:10.3f} {steps / kw_ / 1e6:5.2f} {su['kernel']:8.2f} | "
-              f"{ew:10.3f} {steps / ew / 1e6:5.2f} {su['e2e']:8.2f}  {su['e2e'] / t:4.0%} | "
-              f"{kw_ / ew:10.1%}  {lw / ew:10.1%} | "
+        print(f"{t:7d} | {b['probe']:6.1f} ({b['probe'] / base['probe'] * counts[0]:4.2f}x) | "
+              f"{lw:14.3f} {lc:5.2f} {lc / lw:8.2f} {su['launch']:8.2f} {su['launch'] / t:4.0%} | "
+              f"{kw_:14.3f} {kc:5.2f} {steps / kw_ / 1e6:5.2f} {su['kernel']:8.2f} | "
+              f"{ew:11.3f} {ec:5.2f} {steps / ew / 1e6:5.2f} {su['e2e']:8.2f} {su['e2e'] / t:4.0%} | "
+              f"{kw_ / ew:10.1%} {lw / ew:10.1%} | "
               f"{' / '.join(f'{x:.0%}' for x in b['busy'])}" + (f"; failed {b['failed']}" if b["failed"] else ""))
 
 
