@@ -114,6 +114,7 @@ def test_window_metrics_many_equals_window_metrics_per_case():
     (dict(F3=np.zeros((3, 1000))), "F3 has 3 cases"),
     (dict(n_openings=np.zeros(3)), "n_openings"),
     (dict(dt=-1.0), "dt"),
+    (dict(dt=np.ones(3)), "dt has shape"),
     (dict(n=2000), "fewer than the analysis window"),
 ])
 def test_window_metrics_many_refuses_bad_input(kwargs, match):

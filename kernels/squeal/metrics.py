@@ -175,7 +175,10 @@ def spectrum_peaks_many(F2, dt, n: int = N_WINDOW) -> tuple[np.ndarray, np.ndarr
     (s, scalar or one per case): :func:`spectrum_peak` of every case, one
     ``scipy.signal.periodogram`` over the cases of each distinct time step."""
     w = _windows("F2", F2, n)
-    dt = np.broadcast_to(np.asarray(dt, dtype=float), (len(w),))
+    dt = np.asarray(dt, dtype=float)
+    if dt.ndim and dt.shape != (len(w),):
+        raise ValueError(f"dt has shape {dt.shape}, not allowed: must be a scalar or ({len(w)},), one per case")
+    dt = np.broadcast_to(dt, (len(w),))
     if not np.all(np.isfinite(dt) & (dt > 0)):
         raise ValueError(f"dt = {dt[~(np.isfinite(dt) & (dt > 0))][0]!r} is not allowed: must be > 0 s")
     f_dom, ton = np.zeros(len(w)), np.zeros(len(w))
