@@ -14,8 +14,10 @@ the last ``n_window`` steps, :mod:`kernels.squeal.wheel_power`), see :class:`Bat
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,8 +28,9 @@ from .._validate import warn_expensive
 from ..errors import SolveError
 from ..params import Case
 from ..registry import CONTACT_MODELS, load
+from .runtime import taichi_config
 from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
-                              rail_metrics_many, sound_metrics, state_metrics, window_metrics)
+                              rail_metrics_many, sound_metrics_many, state_metrics, window_metrics_many)
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
 TAICHI_MODELS = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
@@ -125,23 +128,37 @@ def _modal_array(out: dict, i: int, ms: np.ndarray, name: str = "modal_velocity_
     a[i, :len(ms)] = ms
 
 
-def _rail_sound(cases, dyns, run, n_window) -> dict:
-    """case index -> the rail's sound metrics of the done cases, one call per rail Green's function (the
-    cases sharing a dynamics share it)."""
+def _rail_sound(cases, dyns, run, n_window, done) -> dict:
+    """The rail's sound metrics of the ``done`` cases (indices), name -> array over them, one call per rail
+    Green's function (the cases sharing a dynamics share it)."""
     groups = {}
-    for i in np.flatnonzero(np.asarray(run.status) == 1):
-        groups.setdefault((id(dyns[i].rail), cases[i].dynamics_key), []).append(int(i))
+    for j, i in enumerate(done):
+        groups.setdefault((id(dyns[i].rail), cases[i].dynamics_key), []).append(j)
     out = {}
-    for idx in groups.values():
-        F = np.stack([run.tail[i][-n_window:, 1:3] for i in idx])
-        m = rail_metrics_many(cases[idx[0]], dyns[idx[0]].rail, F)
-        out.update({i: {k: float(v[j]) for k, v in m.items()} for j, i in enumerate(idx)})
+    for js in groups.values():
+        i0 = done[js[0]]
+        m = rail_metrics_many(cases[i0], dyns[i0].rail, run.tail[done[js], -n_window:, 1:3])
+        for k, v in m.items():
+            out.setdefault(k, np.full(len(done), np.nan))[js] = v
     return out
+
+
+def _per_friction_key(of_case: Callable) -> Callable:
+    """``of_case`` called once per :attr:`kernels.params.Case.friction_key` (for the functions of that key
+    only: the default friction curve and calibration), not once per case."""
+    memo = {}
+
+    def of(case):
+        key = case.friction_key
+        if key not in memo:
+            memo[key] = of_case(case)
+        return memo[key]
+    return of
 
 
 def _friction_of(friction) -> Callable:
     if friction is None:
-        return friction_curve_for
+        return _per_friction_key(friction_curve_for)
     if hasattr(friction, "value"):  # one curve for all cases
         return lambda c: friction
     return friction
@@ -211,7 +228,7 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
     entry = CONTACT_MODELS[model]
     fr_of = _friction_of(friction) if entry.friction_curve else (lambda c: None)
     cal_of = (None if not entry.calibration else calibration if callable(calibration)
-              else (lambda c: calibration) if calibration is not None else load(entry.calibration))
+              else (lambda c: calibration) if calibration is not None else _per_friction_key(load(entry.calibration)))
     thresholds = dict(level_db=squeal_level_db, tonality_db=squeal_tonality_db)
     if not entry.batch:  # minutes per case in numpy: say so before the first step
         warn_expensive(cases, model)
@@ -249,37 +266,77 @@ def _run_reference(cases, tail, n_window, hist_ids, dyn_of, fr_of, cal_of, thres
 
 def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, cal_of, thresholds) -> dict:
     n = len(cases)
-    dyns = []
-    for c in cases:
+    dyns, frictions, checked = [], [], set()
+    for c in cases:  # each check once per distinct (object, case value) pair: they are functions of it
         d = dyn_of(c)
-        d.check_case(c)
+        if ("dt", id(d), c.dt) not in checked:
+            d.check_case(c)
+            checked.add(("dt", id(d), c.dt))
         dyns.append(d)
-    frictions = []
-    for c in cases:
         fr = fr_of(c)
-        if fr is not None:
+        if fr is not None and ("mu", id(fr), c.mu) not in checked:
             check_friction(c, fr)
+            checked.add(("mu", id(fr), c.mu))
         frictions.append(fr)
     kw = {"calibrations": [cal_of(c) for c in cases]} if cal_of else {}
     run = runner(cases, dyns, frictions, max(tail, n_window), hist_ids, threads, n_window=n_window, **kw)
     out = _empty_result(n, tail)
-    rail = _rail_sound(cases, dyns, run, n_window)
-    for i, c in enumerate(cases):
-        if run.status[i] != 1:
-            out["reason"][i] = run.reason[i]
-            continue
-        tb = run.tail[i]
-        ms = run.modal_velocity_ms[i]
-        M, stop = int(run.envelope_steps[i]), int(run.stop[i])
-        _store(out, i, window_metrics(tb[:, 1], tb[:, 2], c.dt, tb[:, 5], tb[:, 6], int(run.n_open[i]),
-                                      n_window, state=int(run.state[i]), **thresholds)
-               | state_metrics(int(run.state[i]), int(run.k_decided[i]), run.envelope[i, :stop // M],
-                               run.envelope_frequency[i, :stop // M], M, c.dt, stop, n_window)
-               | {"P_wheel": run.P_wheel[i], "P_wheel_damping": run.P_wheel_damping[i]}
-               | sound_metrics(ms[np.isfinite(ms)]) | rail[i])
-        _modal_array(out, i, ms[np.isfinite(ms)])
-        if tail:
-            out["F2_tail"][i] = tb[-tail:, 1]
-            out["F3_tail"][i] = tb[-tail:, 2]
+    done = np.flatnonzero(np.asarray(run.status) == 1)
+    for i in np.flatnonzero(np.asarray(run.status) != 1):
+        out["reason"][i] = run.reason[i]
     out["histories"] = run.histories
+    if not len(done):
+        return out
+    # in pieces on the kernel's threads (numpy and scipy release the GIL in their FFTs and array loops); the
+    # first piece alone first, so that what the metrics cache (decay-rate tables ...) is computed once
+    pieces = [done[k:k + METRICS_PIECE] for k in range(0, len(done), METRICS_PIECE)]
+    of = functools.partial(_metrics_of, cases, dyns, run, n_window, thresholds)
+    parts = [of(pieces[0])]
+    if len(pieces) > 1:
+        with ThreadPoolExecutor((taichi_config() or {}).get("threads", 1)) as pool:
+            parts += pool.map(of, pieces[1:])
+    metrics = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    for name in METRIC_NAMES:
+        out[name][done] = metrics[name]
+    out["status"][done] = 1
+    # per-mode arrays as wide as the most modes a done case has (its finite entries come first)
+    ms = run.modal_velocity_ms[done]
+    width = int(np.isfinite(ms).sum(axis=1).max(initial=0))
+    out["modal_velocity_ms"] = np.full((n, width), np.nan)
+    out["modal_velocity_ms"][done] = ms[:, :width]
+    power = metrics["sound_power_mode"]
+    has = np.isfinite(power).any(axis=1)
+    if has.any():
+        out["sound_power_mode"] = np.full((n, power.shape[1]), np.nan)
+        out["sound_power_mode"][done[has]] = power[has]
+    if tail:
+        out["F2_tail"][done] = run.tail[done, -tail:, 1]
+        out["F3_tail"][done] = run.tail[done, -tail:, 2]
     return out
+
+
+#: done cases per piece of the metrics after the kernel (pieces stay in cache and share out over threads)
+METRICS_PIECE = 128
+
+
+def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:
+    """The metrics of the done cases ``idx`` (indices into ``cases``), name -> array over them, and
+    ``sound_power_mode`` (len(idx), n_modes), all cases at once (issue 32: case by case in Python they took
+    as long as the kernel)."""
+    tb = run.tail[idx]
+    return (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in idx]), tb[:, :, 5],
+                                tb[:, :, 6], run.n_open[idx], n_window, state=run.state[idx], **thresholds)
+            | _state_metrics(cases, run, n_window, idx)
+            | {"P_wheel": run.P_wheel[idx], "P_wheel_damping": run.P_wheel_damping[idx]}
+            | sound_metrics_many(run.modal_velocity_ms[idx]) | _rail_sound(cases, dyns, run, n_window, idx))
+
+
+def _state_metrics(cases, run, n_window, idx) -> dict:
+    """:func:`kernels.squeal.metrics.state_metrics` of the done cases ``idx`` from the kernel's envelopes,
+    name -> array over them."""
+    rows = []
+    for i in idx:
+        M, stop = int(run.envelope_steps[i]), int(run.stop[i])
+        rows.append(state_metrics(int(run.state[i]), int(run.k_decided[i]), run.envelope[i, :stop // M],
+                                  run.envelope_frequency[i, :stop // M], M, cases[i].dt, stop, n_window))
+    return {k: np.array([r[k] for r in rows], float) for k in rows[0]}
