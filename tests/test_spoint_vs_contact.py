@@ -71,7 +71,7 @@ def same_mode(fa: float, fb: float, rtol: float = MODE_RTOL, max_harmonic: int =
 def _point(model, rail, dx=0.5e-3):
     """The point model over the grid, DURATION and window of the stored references."""
     mod, _ = _refs()
-    cases = [default_case(mu=mu, gy=gy, dx=dx, duration=mod.DURATION, rail_model=rail) for mu, gy in GRID]
+    cases = [mod.reference_case(rail, mu, gy, dx) for mu, gy in GRID]
     return simulate_batch(cases, model, n_window=mod.window(dx))
 
 
@@ -98,7 +98,8 @@ def test_references_are_complete():
         for model in ("contact", "contact-implicit"):
             for mu, gy in GRID:
                 _row(rail, model, mu, gy)
-    assert all(r["duration"] == mod.DURATION for r in rows.values() if "duration" in r)
+    assert all(r["duration"] == mod.DURATION for r in rows.values() if "duration" in r
+               and r.get("run_until", "duration") == "duration")
 
 
 @pytest.mark.parametrize("model, rail, mu, gy", _params())
@@ -135,8 +136,8 @@ def test_point_models_agree_with_contact_at_the_fine_step(model):
     verdict, L_F2 within 1 dB and its dominant frequency in case 5 and at mu = 0.3, gy = -0.01."""
     cases = [(0.4, -0.01), (0.3, -0.01)]
     mod, _ = _refs()
-    res = simulate_batch([default_case(mu=mu, gy=gy, dx=0.25e-3, duration=mod.DURATION) for mu, gy in cases],
-                         model, n_window=mod.window(0.25e-3))
+    res = simulate_batch([mod.reference_case("wfe", mu, gy, 0.25e-3) for mu, gy in cases], model,
+                         n_window=mod.window(0.25e-3))
     for i, (mu, gy) in enumerate(cases):
         ref = _row("wfe", "contact-implicit", mu, gy, 0.25e-3)
         assert bool(res["squeal"][i]) == ref["squeal"]
@@ -160,7 +161,7 @@ def test_stored_references_are_current(rail, model, mu, gy):
 
     mod, _ = _refs()
     row = _row(rail, model, mu, gy)
-    base = default_case(mu=mu, gy=gy, dx=row["dx"], rail_model=rail)
+    base = mod.reference_case(rail, mu, gy, row["dx"])
     case = base.replace(duration=mod.PREFIX_STEPS * base.dt)
     with threadpool_limits(1):
         th = simulate(case, model)
@@ -171,8 +172,8 @@ def test_stored_references_are_current(rail, model, mu, gy):
 
 @pytest.fixture(scope="module", params=RAILS)
 def case5_pair(request):
-    base = default_case(duration=0.5, rail_model=request.param)
-    fine = base.replace(dx=base.dx / 2)
+    base = default_case(duration=0.5, rail_model=request.param, run_until="duration", seed_impulse=100 * 3.6e-5)
+    fine = base.replace(dx=base.dx / 2, seed_impulse=100 * 1.8e-5)  # the paper protocol: 100 N for one step
     # same analysis time window: twice the samples at half the step
     return base, simulate_batch([base], "spoint", n_window=1000, tail=1000), \
         simulate_batch([fine], "spoint", n_window=2000, tail=2000)
@@ -208,3 +209,65 @@ def test_halving_dx_keeps_the_dominant_frequency(case5_pair):
     base, coarse, fine = case5_pair
     bin_hz = 1 / (1000 * base.dt)
     assert abs(coarse["dominant_frequency"][0] - fine["dominant_frequency"][0]) <= bin_hz * 1.0001
+
+
+# -- at the decided state (issue 25): every case run until its state is decided -------------------------
+
+def _decided_rows(rail):
+    mod, rows = _refs()
+    out = {}
+    for mu, gy in GRID:
+        k = mod.key(rail, "contact-implicit", mu, gy, 0.5e-3, True)
+        if k in rows and rows[k].get("error") is None:
+            out[(mu, gy)] = rows[k]
+    return out
+
+
+@functools.cache
+def _point_decided(model, rail):
+    mod, _ = _refs()
+    cases = [mod.reference_case(rail, mu, gy, 0.5e-3, True) for mu, gy in GRID]
+    return simulate_batch(cases, model, n_window=mod.window(0.5e-3))
+
+
+#: (model, rail, mu, gy) -> why the decided-state target is not met, with the measured numbers
+NOT_MET_DECIDED = {}
+
+
+def _decided_params():
+    out = []
+    for model in POINT_MODELS:
+        for mu, gy in GRID:
+            reason = NOT_MET_DECIDED.get((model, "wfe", mu, gy))
+            marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+            out.append(pytest.param(model, "wfe", mu, gy, marks=marks, id=f"{model}-wfe-mu{mu}-gy{gy}"))
+    return out
+
+
+def test_decided_references_are_stored():
+    """The waveguide grid's implicit CONTACT runs to the decided state are stored (docs/contact_references.py
+    limit), each with the state, growth rate and envelope it reached."""
+    rows = _decided_rows("wfe")
+    missing = [k for k in GRID if k not in rows]
+    assert not missing, f"no decided CONTACT rows for {missing}: run `python docs/contact_references.py limit`"
+    for r in rows.values():
+        assert r["run_until"] == "decided" and r["simulated_time"] < r["duration"]
+
+
+@pytest.mark.parametrize("model, rail, mu, gy", _decided_params())
+def test_point_model_agrees_with_implicit_contact_at_the_decided_state(model, rail, mu, gy):
+    """Issue 25's targets against implicit CONTACT run to its decided state: the same state and verdict; where
+    both reach a limit cycle, L_F2 within 1 dB, the same wheel mode and the growth rate within 5 %."""
+    ref = _decided_rows(rail).get((mu, gy))
+    if ref is None:
+        pytest.fail(f"no decided CONTACT row for {rail} mu={mu} gy={gy}: run `docs/contact_references.py limit`")
+    res = _point_decided(model, rail)
+    i = GRID.index((mu, gy))
+    assert res["status"][i] == 1, res["reason"][i]
+    got = {k: float(res[k][i]) for k in ("L_F2", "dominant_frequency", "state", "growth_rate")}
+    assert got["state"] == ref["state"], (got, ref["state"], ref["L_F2"])
+    assert bool(res["squeal"][i]) == ref["squeal"], (got, ref["L_F2"])
+    if ref["squeal"]:
+        assert abs(got["L_F2"] - ref["L_F2"]) <= 1.0, (got, ref["L_F2"])
+        assert same_mode(got["dominant_frequency"], ref["dominant_frequency"]), (got, ref["dominant_frequency"])
+        assert got["growth_rate"] == pytest.approx(ref["growth_rate"], rel=0.05), (got, ref["growth_rate"])

@@ -315,6 +315,7 @@ def batch_kernel(model):
                         e_prev2[l] = e_prev[l]
                         e_prev[l] = x
                         e_cnt[l] += 1
+                        window_end = 0
                         if e_cnt[l] == Mv[l]:
                             Mf = ti.cast(Mv[l], ti.f64)
                             mean = e_s1[l] / Mf
@@ -336,30 +337,29 @@ def batch_kernel(model):
                             e_c[l] = 0.0
                             e_cnt[l] = 0
                             e_j[l] = j + 1
-                            if lstate[l] == st.UNDECIDED and dec[l] == 1 and j + 1 >= st.STATE_WINDOWS \
-                                    and k < kcap[l]:
-                                slope, spread = _fit_ring(ring, W, 2 * st.STATE_WINDOWS, l, j, st.STATE_WINDOWS)
-                                drift = _drift_ring(ring, W, st.STATE_WINDOWS, l, j)
-                                s_new, r_new = decide_lane(slope, spread, drift, a, amin[l], amax[l], rough[l], j + 1,
-                                                           Mv[l], dt[l], False)
-                                rough[l] = r_new
-                                if s_new != st.UNDECIDED:
-                                    lstate[l] = s_new
-                                    kdec[l] = k
-                                    kstop[l] = k + 1 + n_window
-                                    wstart[l] = k + 1
-                        if kdec[l] < 0 and k == kcap[l]:
+                            window_end = 1
+                        # the decision (kernels.squeal.state.StateMonitor.step): at a window end from the
+                        # STATE_WINDOWS-th on, or at the cap (the last chance, whatever the windows say)
+                        early = window_end == 1 and lstate[l] == st.UNDECIDED and dec[l] == 1 \
+                            and e_j[l] >= st.STATE_WINDOWS and k < kcap[l]
+                        cap = kdec[l] < 0 and k == kcap[l]
+                        if early or cap:
                             nf = ti.min(st.STATE_WINDOWS, e_j[l])
+                            s_new = st.UNDECIDED
                             if nf >= 2:
                                 jl = e_j[l] - 1
                                 slope, spread = _fit_ring(ring, W, 2 * st.STATE_WINDOWS, l, jl, nf)
                                 drift = _drift_ring(ring, W, st.STATE_WINDOWS, l, jl)
-                                s_cap, r_cap = decide_lane(slope, spread, drift,
+                                s_new, r_new = decide_lane(slope, spread, drift,
                                                            ring[(jl % (2 * st.STATE_WINDOWS)) * W + l],
-                                                           amin[l], amax[l], rough[l], e_j[l], Mv[l], dt[l], True)
-                                lstate[l] = s_cap
-                                rough[l] = r_cap
-                            kdec[l] = k
+                                                           amin[l], amax[l], rough[l], e_j[l], Mv[l], dt[l], cap)
+                                rough[l] = r_new
+                            if s_new != st.UNDECIDED or cap:
+                                lstate[l] = s_new
+                                kdec[l] = k
+                                if not cap:
+                                    kstop[l] = k + 1 + n_window
+                                    wstart[l] = k + 1
                 h = advance_lanes(q, terms, gi, nt, d2, d3)
                 if ti.static(sound):
                     need = 0  # a lane needs its modal displacement from the step before its window

@@ -52,8 +52,9 @@ METRICS = {
     # kernels.squeal.state: the run's envelope, from the numpy loop and the batch kernels alike
     "state": ("1", "state the case reached: 0 undecided, 1 decaying, 2 growing (at the cap), 3 limit cycle, "
                    "4 irregular"),
-    "growth_rate": ("1/s", "growth rate of the F2 envelope in its exponential phase (negative: decaying)"),
-    "growth_frequency": ("Hz", "frequency of F2 in the exponential phase of its envelope"),
+    "growth_rate": ("1/s", "growth rate of the F2 envelope in its exponential phase (negative: decaying; 0 for a "
+                           "run of fewer than two envelope windows)"),
+    "growth_frequency": ("Hz", "frequency of F2 in the exponential phase of its envelope (0: none measured)"),
     "window_start": ("s", "time of the analysis window's first sample"),
     "simulated_time": ("s", "time the case was simulated for (its state decided and its window done, or its cap)"),
 }

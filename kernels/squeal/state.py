@@ -248,19 +248,25 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     """Growth rate and frequency from the envelope ``a`` (ln rms per window) and ``w`` (rad/s per window) of a
     case whose state ``state`` was decided after ``n_decided`` complete windows (module docstring).
 
-    NaN where the envelope has too few windows to tell (fewer than three in the phase)."""
+    Where the exponential phase has fewer than three windows (an undecided case, a decaying one in numerical
+    silence, a short run) the line through the last ``STATE_WINDOWS`` windows is the estimate; a run of fewer
+    than two windows has none: 0.0 and 0.0 (the store reads NaN as a lost result)."""
     a = np.asarray(a, float)[:n_decided]
     w = np.asarray(w, float)[:n_decided]
     T = M * dt
-    nan = Growth(np.nan, np.nan)
-    if len(a) < 2 or state == UNDECIDED:
-        return nan
-    if state == DECAYING:  # the last line above numerical silence
-        idx = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
-        if len(idx) < 2:
-            return nan
+
+    def line(idx):
         b = np.polyfit(idx.astype(float), a[idx], 1)[0]
         return Growth(float(b / T), float(np.median(w[idx])) / (2 * np.pi), int(idx[0]), int(idx[-1]))
+
+    if len(a) < 2:
+        return Growth(0.0, 0.0)
+    last = np.arange(max(0, len(a) - STATE_WINDOWS), len(a))
+    if state == UNDECIDED:
+        return line(last)
+    if state == DECAYING:  # the last line above numerical silence
+        idx = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
+        return line(idx if len(idx) >= 2 else last)
     # saturated level: the decision line's mean; growing: no saturation, the phase runs to the end
     sat = float(np.mean(a[-STATE_WINDOWS:])) if state in (LIMIT_CYCLE, IRREGULAR) else np.inf
     reach = np.flatnonzero(a >= sat - EXP_END_DB / DB)
@@ -272,7 +278,7 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     if len(idx) < 3:
         idx = np.arange(i_min, i_sat + 1)
         if len(idx) < 3:
-            return nan
+            return line(last)
     slope = np.polyfit(idx.astype(float), a[idx], 1)[0]
     # the frequency where the growing mode dominates most: the upper half of the phase (the lag-one estimate
     # is power-weighted, and the ringing modes it outgrows are higher, measured: 1160 Hz at the trough
