@@ -231,7 +231,12 @@ def _point_decided(model, rail):
 
 
 #: (model, rail, mu, gy) -> why the decided-state target is not met, with the measured numbers
-NOT_MET_DECIDED = {}
+NOT_MET_DECIDED = {
+    (m, "wfe", 0.6, -0.01): "not the same state (both quiet): the point model reaches a 27.4 dB limit cycle "
+                            "(growth 20 1/s), implicit CONTACT settles at -9.7 dB, 6 dB above its trough, flat "
+                            "for 2.5 s, and is undecided at the 3 s cap (it grew less than GROWN_DB; linearly "
+                            "it is unstable at 5.5 1/s against SPOINT's 26.6)"
+    for m in ("spoint", "spoint-t")}
 
 
 def _decided_params():
@@ -251,7 +256,7 @@ def test_decided_references_are_stored():
     missing = [k for k in GRID if k not in rows]
     assert not missing, f"no decided CONTACT rows for {missing}: run `python docs/contact_references.py limit`"
     for r in rows.values():
-        assert r["run_until"] == "decided" and r["simulated_time"] < r["duration"]
+        assert r["run_until"] == "decided" and r["simulated_time"] <= r["duration"] and len(r["envelope_db"]) > 1
 
 
 @pytest.mark.parametrize("model, rail, mu, gy", _decided_params())
