@@ -248,9 +248,10 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     """Growth rate and frequency from the envelope ``a`` (ln rms per window) and ``w`` (rad/s per window) of a
     case whose state ``state`` was decided after ``n_decided`` complete windows (module docstring).
 
-    Where the exponential phase has fewer than three windows (an undecided case, a decaying one in numerical
-    silence, a short run) the line through the last ``STATE_WINDOWS`` windows is the estimate; a run of fewer
-    than two windows has none: 0.0 and 0.0 (the store reads NaN as a lost result)."""
+    A decaying or undecided case, and one whose exponential phase has fewer than three windows, gets the line
+    through its last ``STATE_WINDOWS`` windows above ``QUIET_FLOOR_DB`` (with fewer than two there, the rate
+    at which the seed's window falls to that floor in one window: it decays at least that fast); a run of
+    fewer than two windows has none: 0.0 and 0.0 (the store reads NaN as a lost result)."""
     a = np.asarray(a, float)[:n_decided]
     w = np.asarray(w, float)[:n_decided]
     T = M * dt
@@ -261,12 +262,14 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
 
     if len(a) < 2:
         return Growth(0.0, 0.0)
-    last = np.arange(max(0, len(a) - STATE_WINDOWS), len(a))
-    if state == UNDECIDED:
+    # the last line above numerical silence (round-off below it would make the rate noise), else the fall
+    # from the seed's window to the next
+    audible = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
+    if len(audible) < 2:  # silent from the second window on: it decays at least this fast
+        return Growth(float((QUIET_FLOOR_DB / DB - a[0]) / T), float(w[0]) / (2 * np.pi), 0, 0)
+    last = audible
+    if state in (UNDECIDED, DECAYING):
         return line(last)
-    if state == DECAYING:  # the last line above numerical silence
-        idx = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
-        return line(idx if len(idx) >= 2 else last)
     # saturated level: the decision line's mean; growing: no saturation, the phase runs to the end
     sat = float(np.mean(a[-STATE_WINDOWS:])) if state in (LIMIT_CYCLE, IRREGULAR) else np.inf
     reach = np.flatnonzero(a >= sat - EXP_END_DB / DB)
