@@ -36,7 +36,7 @@ def test_shipped_nightly_runs_and_passes_against_its_own_baseline(tmp_path, caps
 @pytest.mark.slow
 def test_shipped_paper_spec_runs_end_to_end_with_short_durations(tmp_path):
     text = load_spec("paper").text
-    short = re.sub(r"duration = 0\.5", "duration = 0.004", text).replace("tail = 2000", "tail = 50")
+    short = re.sub(r"duration = 3\.0", "duration = 0.004", text).replace("tail = 2000", "tail = 50")
     spec = parse_spec(short + "\n[metrics]\nwindow = 100\n", "paper-short.toml")
     cases = spec.cases()
     assert len(cases) == 7 * 11 + 12 + 12

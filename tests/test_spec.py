@@ -150,7 +150,7 @@ def test_bad_specs_name_file_key_and_value(tmp_path, text, fragments):
 def test_missing_spec_lists_shipped():
     with pytest.raises(ValueError, match="shipped specs: .*demo"):
         load_spec("no-such-sweep")
-    assert math.isclose(load_spec("demo").duration, 0.5)
+    assert math.isclose(load_spec("demo").duration, 3.0)
 
 
 def test_speed_in_kmh_is_stored_in_si_bit_for_bit():
