@@ -30,23 +30,11 @@ HERE = Path(__file__).resolve().parent
 if str(HERE.parent) not in sys.path:
     sys.path.insert(0, str(HERE.parent))
 
-STORE_SPEC = """
-[sweep]
-name = "kill-test"
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+from test_store import SPEC as _STORE_TEST_SPEC  # noqa: E402  the same small sweep as the store tests
 
-[axes]
-mu = [0.3, 0.4, 0.5]
-gy = [0.0, -0.01, -0.02, -0.03]
-
-[[reference]]
-model = "contact"
-gy = [-0.01]
-
-[run]
-duration = 0.1
-tail = 7
-chunk = 4
-"""
+STORE_SPEC = _STORE_TEST_SPEC.replace('name = "store-test"', 'name = "kill-test"')
 STORE_BIGGER = STORE_SPEC.replace("mu = [0.3, 0.4, 0.5]", "mu = [0.3, 0.4, 0.5, 0.6]")
 
 SWEEP_SPEC = """
