@@ -44,13 +44,13 @@ def run_one(case, model, implicit):
 def main():
     from threadpoolctl import threadpool_limits
 
-    from kernels import default_case
+    from contact_references import reference_case  # the paper protocol: 0.5 s, 100 N for one step
 
     rows = []
     with threadpool_limits(1):
         for dx, cases in ((0.5e-3, CASES), (0.25e-3, FINE)):
             for mu, gy in cases:
-                case = default_case(mu=mu, gy=gy, dx=dx)
+                case = reference_case("wfe", mu, gy, dx)
                 for model in ("spoint", "spoint-t") if dx == 0.5e-3 else ("spoint",):
                     for implicit in (True, False):
                         r = run_one(case, model, implicit)

@@ -17,6 +17,7 @@ import xarray as xr
 
 from kernels.errors import SolveError
 from kernels.squeal.metrics import METRICS
+from kernels.squeal.state import DECAYING
 from services import runner
 from services import store as st
 from kernels.params import case_key
@@ -376,16 +377,26 @@ def test_programming_error_in_a_case_is_not_stored_as_failed(monkeypatch, spec, 
 
 
 def test_spec_thresholds_decide_the_squeal_flag(spec):
-    """The spec's thresholds reach the kernel's one squeal verdict: level and tonality, both strict."""
-    cases = [c for c in spec.cases() if c.model == "spoint"]
+    """The spec's thresholds reach the kernel's one squeal verdict: level and tonality, both strict, and a
+    decaying case is never squeal. At 0.4 s the four cases are still growing (22.9-53.0 dB); at the spec's
+    0.05 s the seed's transient still decays in all four."""
+    cases = [c.replace(duration=0.4) for c in spec.cases() if c.model == "spoint"]
     base = runner.run_cases(cases, "spoint", settings={"window": WINDOW})
-    L, ton = base["L_F2"], base["tonality"]
-    level, tonal = float(np.median(L)), float(np.min(ton)) - 1.0  # splits the cases by level only
-    res = runner.run_cases(cases, "spoint", settings={"window": WINDOW, "squeal_level_db": level,
-                                                      "squeal_tonality_db": tonal})
-    want = (L > level) & (ton > tonal)
-    assert 0 < want.sum() < len(cases)
-    np.testing.assert_array_equal(res["squeal"].astype(bool), want)
+    L, ton, state = base["L_F2"], base["tonality"], base["state"]
+    assert not (state == DECAYING).any()
+    Ls, ts = np.sort(L), np.sort(ton)
+    # the median level, the level between the two loudest, and a tonality above the least tonal case's
+    for level, tonal in ((float(np.median(L)), ts[0] - 1.0), (0.5 * (Ls[-2] + Ls[-1]), ts[0] - 1.0),
+                         (Ls[0] - 1.0, 0.5 * (ts[0] + ts[1]))):
+        res = runner.run_cases(cases, "spoint", settings={"window": WINDOW, "squeal_level_db": level,
+                                                          "squeal_tonality_db": tonal})
+        want = (L > level) & (ton > tonal)
+        assert 0 < want.sum() < len(cases)
+        np.testing.assert_array_equal(res["squeal"].astype(bool), want)
+    short = [c.replace(duration=0.05) for c in cases]
+    res = runner.run_cases(short, "spoint", settings={"window": WINDOW, "squeal_level_db": -1e3,
+                                                      "squeal_tonality_db": -1e3})
+    assert (res["state"] == DECAYING).all() and not res["squeal"].any()
 
 
 def test_exception_in_a_chunk_fails_its_cases_in_the_store(monkeypatch, tmp_path):

@@ -213,8 +213,9 @@ def _squeal_run(mu, gy, dx, implicit):
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
+    from contact_references import reference_case
     from squeal_point_models import run_one
-    return run_one(default_case(mu=mu, gy=gy, dx=dx), "spoint", implicit)
+    return run_one(reference_case("wfe", mu, gy, dx), "spoint", implicit)
 
 
 def test_one_step_lag_makes_spoint_squeal_at_the_2_16_khz_mode():
