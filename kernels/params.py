@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from . import _validate as v
 from . import registry
+from .dynamics.wheel_damper import DAMPER_FAMILIES
 
 KMH = 1.0 / 3.6  # m/s per km/h
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
@@ -172,6 +173,16 @@ class Case:
         (a force for one step is an impulse proportional to dt: halving dx started it 6 dB lower).
         Default 3.6e-3 N s = 100 N for the default step of 36 us (0.5 % of the default creep force); 0 for
         none.
+    wheel_damper_zeta : float
+        Damping ratio a wheel damper adds to the wheel modes it acts on, -, in [0, 0.2]; 0 (default): no
+        damper. The default wheel's n >= 2 modes have 1e-4 of their own; ring dampers and tuned absorbers
+        give 1e-3 ... 1e-2 (:mod:`kernels.dynamics.wheel_damper`).
+    wheel_damper_n_min : int
+        Lowest number of nodal diameters the damper acts on (default 2: the squealing modes; n = 0, 1 move
+        the whole rim with the axle).
+    wheel_damper_family : str
+        Which modes of n >= ``wheel_damper_n_min`` it acts on: ``"all"`` (default), ``"axial"``
+        (out of plane) or ``"radial"`` (in plane, radial and circumferential).
     material : Material
         Wheel and rail material (identical bodies).
     geometry : ContactGeometry
@@ -194,6 +205,9 @@ class Case:
     rail_model: str = _field("wfe", "1", "rail model")
     tangential_stiffness_factor: float = _field(1.2, "1", "SPOINT tangential over normal contact stiffness")
     seed_impulse: float = _field(DEFAULT_SEED_IMPULSE, "N s", "initial lateral impulse on the contact")
+    wheel_damper_zeta: float = _field(0.0, "1", "damping ratio added by the wheel damper")
+    wheel_damper_n_min: int = _field(2, "1", "lowest number of nodal diameters the wheel damper acts on")
+    wheel_damper_family: str = _field("all", "1", "wheel mode family the wheel damper acts on")
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
 
@@ -223,6 +237,10 @@ class Case:
         # a perturbation, not a load: its one-step force at most the preload
         v.real("Case.seed_impulse", self.seed_impulse, lo=-float(self.preload) * self.dx / self.speed,
                hi=float(self.preload) * self.dx / self.speed)
+        v.real("Case.wheel_damper_zeta", self.wheel_damper_zeta, lo=0.0, hi=0.2)
+        object.__setattr__(self, "wheel_damper_n_min",
+                           v.integer("Case.wheel_damper_n_min", self.wheel_damper_n_min, lo=0, hi=20))
+        v.choice("Case.wheel_damper_family", self.wheel_damper_family, DAMPER_FAMILIES)
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
@@ -263,13 +281,16 @@ class Case:
     # -- identity: what a derived quantity depends on ------------------------------------------------
     @property
     def dynamics_key(self) -> tuple:
-        """(rail_model, dx, speed, contact_offset, rail_contact_offset): the inputs of the case's wheel and
-        rail Green's functions (:func:`kernels.dynamics.case.case_dynamics`); ``rail_contact_offset`` is
-        0.0 for a rail that does not resolve it (:data:`kernels.registry.RAIL_MODELS`), so such cases share
-        one set. Cases with equal keys share their dynamics."""
+        """(rail_model, dx, speed, contact_offset, rail_contact_offset, wheel_damper): the inputs of the
+        case's wheel and rail Green's functions (:func:`kernels.dynamics.case.case_dynamics`);
+        ``rail_contact_offset`` is 0.0 for a rail that does not resolve it
+        (:data:`kernels.registry.RAIL_MODELS`), so such cases share one set; ``wheel_damper`` is
+        (zeta, n_min, family), ``()`` without a damper. Cases with equal keys share their dynamics."""
         resolves = registry.RAIL_MODELS[self.rail_model].resolves_contact_offset
+        damper = ((self.wheel_damper_zeta, self.wheel_damper_n_min, self.wheel_damper_family)
+                  if self.wheel_damper_zeta > 0 else ())
         return (self.rail_model, self.dx, self.speed, self.contact_offset,
-                self.rail_contact_offset if resolves else 0.0)
+                self.rail_contact_offset if resolves else 0.0, damper)
 
     @property
     def friction_key(self) -> tuple:

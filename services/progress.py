@@ -57,9 +57,11 @@ def green_sets_text(keys) -> str:
     from kernels.params import KMH  # noqa: PLC0415  (lazy: kernels imports Taichi)
     keys = sorted(set(keys))
     sets = []
-    for rail, dx, speed, offset, rail_offset in keys:
+    for rail, dx, speed, offset, rail_offset, damper in keys:
         extra = "".join(f", {n} {v * 1e3:g} mm" for n, v in (("wheel offset", offset),
                                                              ("rail offset", rail_offset)) if v)
+        if damper:
+            extra += f", wheel damper zeta {damper[0]:g} on {damper[2]} n >= {damper[1]}"
         sets.append(f"{rail} {speed / KMH:.4g} km/h, dx {dx * 1e3:g} mm{extra}")
     rails = sorted({k[0] for k in keys})
     expect = ", ".join(f"{r} {hms(GREEN_SECONDS[r][0])}-{hms(GREEN_SECONDS[r][1])}" for r in rails

@@ -62,19 +62,24 @@ class Dynamics:
 @functools.lru_cache(maxsize=32)
 def _case_dynamics(key: tuple) -> Dynamics:
     from .rails import rail_for
+    from .wheel_damper import with_damper
     from .wheel_fe import default_wheel
 
-    rail_model, dx, speed, contact_offset, rail_contact_offset = key
+    rail_model, dx, speed, contact_offset, rail_contact_offset, damper = key
     case = Case(rail_model=rail_model, dx=dx, speed=speed, contact_offset=contact_offset,
                 rail_contact_offset=rail_contact_offset)
     dt = case.dt
     rail = rail_for(case).moving_exponential(speed, dt)
-    return Dynamics(default_wheel(contact_offset).exponential(dt, (2, 3)), rail)
+    wheel = default_wheel(contact_offset)
+    if damper:
+        wheel = with_damper(wheel, *damper)
+    return Dynamics(wheel.exponential(dt, (2, 3)), rail)
 
 
 def case_dynamics(case: Case) -> Dynamics:
-    """Default wheel (FE modes of the 780 mm wheel) and the case's rail on its time grid; one object per
-    :attr:`kernels.params.Case.dynamics_key` (cached in memory; the rail's Green's function on disk)."""
+    """Default wheel (FE modes of the 780 mm wheel, with the case's wheel damper) and the case's rail on its
+    time grid; one object per :attr:`kernels.params.Case.dynamics_key` (cached in memory; the rail's Green's
+    function on disk)."""
     return _case_dynamics(case.dynamics_key)
 
 

@@ -364,8 +364,10 @@ def wheel_modes(profile=None, *, n_max=None, f_max: float = 6000.0, contact_offs
     _damping_ratios(damping, np.zeros(1, dtype=int))
     fe = _solve_wheel(profile, material, n_max, f_max, element_size)
     n, _, shape = fe.contact_shapes(contact_offset)
-    f = np.repeat(fe.frequency_hz, np.where(fe.n == 0, 1, 2))
-    return ModalWheel(f, _damping_ratios(damping, n), shape)
+    rep = np.where(fe.n == 0, 1, 2)
+    f = np.repeat(fe.frequency_hz, rep)
+    return ModalWheel(f, _damping_ratios(damping, n), shape, mode_n=n,
+                      mode_kind=tuple(KINDS[k] for k in np.repeat(fe.kind, rep)))
 
 
 def write_default_modes(path=None) -> Path:
@@ -391,9 +393,7 @@ def write_default_modes(path=None) -> Path:
         "damping": f"modal damping ratios (n=0, n=1, n>=2) = {DEFAULT_DAMPING} (assumption)",
         "f_max_hz": "6000",
         "element_size_m": str(DEFAULT_ELEMENT_SIZE),
-        "mode_n": json.dumps(n.tolist()),
         "mode_symmetry": json.dumps(sym.tolist()),
-        "mode_kind": json.dumps([KINDS[k] for k in np.repeat(fe.kind, rep)]),
         "mode_circles": json.dumps(np.repeat(fe.circles, rep).tolist()),
     }
     path.parent.mkdir(parents=True, exist_ok=True)

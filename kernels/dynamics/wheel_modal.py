@@ -15,12 +15,14 @@ Modal data file format (what any FE tool can write):
 
 * ``.npz`` with arrays ``frequency_hz`` (n,), ``damping_ratio`` (n,), ``shape`` (n, 3) in kg^-1/2
   (columns: longitudinal, lateral, vertical at the contact point), optional ``residual_flexibility``
-  (3, 3) in m/N;
+  (3, 3) in m/N, optional ``mode_n`` and ``mode_kind`` (JSON lists: nodal diameters and
+  ``"axial"``/``"radial"``/``"circumferential"`` per mode, what a wheel damper acts on);
 * ``.csv`` with header ``frequency_hz,damping_ratio,phi_x,phi_y,phi_z`` (``#`` lines are comments).
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +32,8 @@ from .. import _validate as v
 from .greens import ExponentialGreen
 
 CSV_COLUMNS = ("frequency_hz", "damping_ratio", "phi_x", "phi_y", "phi_z")
+#: a mode's dominant motion (:data:`kernels.dynamics.wheel_fe.KINDS`): out of plane, or in plane
+MODE_KINDS = ("axial", "radial", "circumferential")
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,12 +50,18 @@ class ModalWheel:
         Mass-normalised mode shape at the contact point, directions (1, 2, 3), kg^-1/2.
     residual_flexibility : array (3, 3)
         Quasi-static flexibility of the modes left out, added to the instantaneous term, m/N.
+    mode_n : array (n,) of int, optional
+        Nodal diameters of each mode (``None``: not known, e.g. modes measured or from a CSV file).
+    mode_kind : tuple (n,) of str, optional
+        Each mode's dominant motion, one of :data:`MODE_KINDS` (``None``: not known).
     """
 
     frequency_hz: np.ndarray
     damping_ratio: np.ndarray
     shape: np.ndarray
     residual_flexibility: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    mode_n: np.ndarray | None = None
+    mode_kind: tuple | None = None
 
     def __post_init__(self):
         f = v.array("ModalWheel.frequency_hz", self.frequency_hz, shape=(None,), lo=0.0, lo_open=True)
@@ -64,6 +74,20 @@ class ModalWheel:
         for name, a in (("frequency_hz", f), ("damping_ratio", z), ("shape", phi), ("residual_flexibility", r)):
             a.setflags(write=False)
             object.__setattr__(self, name, a)
+        if self.mode_n is not None:
+            nd = v.array("ModalWheel.mode_n", self.mode_n, shape=(n,), lo=0.0)
+            if np.any(nd != np.round(nd)):
+                raise ValueError(f"ModalWheel.mode_n = {nd} is not allowed: nodal diameters are whole numbers")
+            nd = nd.astype(np.int64)
+            nd.setflags(write=False)
+            object.__setattr__(self, "mode_n", nd)
+        if self.mode_kind is not None:
+            kinds = tuple(str(k) for k in self.mode_kind)
+            if len(kinds) != n:
+                raise ValueError(f"ModalWheel.mode_kind has {len(kinds)} entries for {n} modes")
+            for k in kinds:
+                v.choice("ModalWheel.mode_kind", k, MODE_KINDS)
+            object.__setattr__(self, "mode_kind", kinds)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -76,7 +100,9 @@ class ModalWheel:
                 if missing:
                     raise ValueError(f"{path}: missing arrays {sorted(missing)}")
                 res = d["residual_flexibility"] if "residual_flexibility" in d.files else np.zeros((3, 3))
-                return cls(d["frequency_hz"], d["damping_ratio"], d["shape"], res)
+                meta = {k: json.loads(str(d[k])) for k in ("mode_n", "mode_kind") if k in d.files}
+                return cls(d["frequency_hz"], d["damping_ratio"], d["shape"], res, meta.get("mode_n"),
+                           meta.get("mode_kind"))
         if path.suffix == ".csv":
             data = np.genfromtxt(path, delimiter=",", names=True, comments="#")
             names = data.dtype.names or ()
@@ -91,9 +117,11 @@ class ModalWheel:
         """Write ``.npz`` (with optional extra string attributes) or ``.csv``."""
         path = Path(path)
         if path.suffix == ".npz":
+            meta = {k: json.dumps(list(val) if k == "mode_kind" else val.tolist())
+                    for k, val in (("mode_n", self.mode_n), ("mode_kind", self.mode_kind)) if val is not None}
             np.savez(path, frequency_hz=self.frequency_hz, damping_ratio=self.damping_ratio, shape=self.shape,
                      residual_flexibility=self.residual_flexibility,
-                     **{k: np.asarray(str(val)) for k, val in attrs.items()})
+                     **{k: np.asarray(str(val)) for k, val in {**meta, **attrs}.items()})
         elif path.suffix == ".csv":
             # genfromtxt(names=True) takes the first line as the column names: attributes go after it
             rows = np.column_stack([self.frequency_hz, self.damping_ratio, self.shape])
