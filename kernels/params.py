@@ -238,8 +238,10 @@ class Case:
         v.real("Case.seed_impulse", self.seed_impulse, lo=-float(self.preload) * self.dx / self.speed,
                hi=float(self.preload) * self.dx / self.speed)
         v.real("Case.wheel_damper_zeta", self.wheel_damper_zeta, lo=0.0, hi=0.2)
-        object.__setattr__(self, "wheel_damper_n_min",
-                           v.integer("Case.wheel_damper_n_min", self.wheel_damper_n_min, lo=0, hi=20))
+        n_min = self.wheel_damper_n_min
+        if isinstance(n_min, float) and n_min.is_integer():  # a spec's numbers arrive as floats
+            n_min = int(n_min)
+        object.__setattr__(self, "wheel_damper_n_min", v.integer("Case.wheel_damper_n_min", n_min, lo=0, hi=20))
         v.choice("Case.wheel_damper_family", self.wheel_damper_family, DAMPER_FAMILIES)
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")

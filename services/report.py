@@ -23,6 +23,7 @@ from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 
 from . import figures as fg
 from . import outdir
+from .mitigations import mitigation_rows
 from . import store as st
 
 #: the seed's "case 5" (paper Figs. 3-4): gy = -0.01, mu = 0.4; default choice for time histories
@@ -350,6 +351,8 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     squealing = _squealing(small, status)
     manifest["squealing"] = {"n": squealing["n"], "head": squealing["head"],
                              "cases": [int(r[0]) for r in squealing["rows"]]}
+    mitigations = mitigation_rows(small)
+    manifest["mitigations"] = mitigations
     manifest["figures"] = sorted(f["png"] for f in figs.values())
     manifest["csv"] = sorted(f["csv"] for f in figs.values())
 
@@ -374,7 +377,8 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
                    "speed": _fmt(fg.display("speed", d.params["speed"])) if "speed" in d.params else "—",
                    "n": len(d.curve.s)} for d in curves],
         provenance=_provenance(small, store_url), spec_text=str(small.attrs.get("spec_text", "")),
-        squealing=squealing, floors={k: _fmt(v) for k, v in fg.FLOORS.items()},
+        squealing=squealing, mitigations=[{k: (_fmt(v) if isinstance(v, float) else v) for k, v in r.items()}
+                                          for r in mitigations], floors={k: _fmt(v) for k, v in fg.FLOORS.items()},
         comparison=comparison)
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")

@@ -38,6 +38,10 @@ Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
     cases = [{mu = 0.3, gy = -0.01}]       # and/or explicit grid points
     duration = 0.2                         # optional, else [run] duration
 
+    [[measure]]                            # a mitigation: the whole grid again with other values
+    name = "wheel damper 0.002"            # unique; the report compares each measure with the grid
+    wheel_damper_zeta = 0.002              # Case fields it changes (not axes, model or duration)
+
     [run]
     duration = 3.0                         # cap of every case's simulated time, s (it stops once decided)
     tail = 0                               # F2/F3 samples kept at the end of every case
@@ -100,7 +104,7 @@ def _case_fields() -> tuple[tuple, tuple, tuple]:
 #: Case fields that take a number / a string (what axes and [fixed] may set), and sub-dataclasses
 #: ([fixed] may set them as tables of numbers)
 NUMERIC_FIELDS, STRING_FIELDS, TABLE_FIELDS = _case_fields()
-SECTIONS = ("sweep", "axes", "fixed", "reference", "run", "metrics")
+SECTIONS = ("sweep", "axes", "fixed", "reference", "measure", "run", "metrics")
 RUN_KEYS = ("duration", "tail", "chunk", "max_cases", "max_steps")
 METRIC_KEYS = ("window", "squeal_level_db", "squeal_tonality_db")
 REFERENCE_KEYS = ("model", "duration", "cases")
@@ -128,7 +132,8 @@ PLAUSIBLE = (
 
 @dataclass(frozen=True)
 class Reference:
-    """A subset of the grid that also runs with ``model``.
+    """A subset of the grid that runs again with ``model`` (a ``[[reference]]``) or with the Case fields
+    ``fixed`` changed (a ``[[measure]]`` called ``name``, over the whole grid).
 
     ``select`` maps axis names to the allowed values (a sub-grid); ``points`` are explicit grid points
     (each a mapping axis -> value). A grid case is selected when it lies in the sub-grid, or -- when
@@ -139,6 +144,8 @@ class Reference:
     select: dict
     points: tuple
     duration: float | None
+    fixed: dict = dataclasses.field(default_factory=dict)
+    name: str = ""
 
 
 @dataclass(frozen=True)
@@ -210,6 +217,16 @@ class Spec:
         occurs twice (same parameters) is kept once.
         """
         return _expand(self)
+
+    def measure_pairs(self) -> list[tuple[str, str, str]]:
+        """``(measure name, case_key of the grid case, case_key of the same grid point with the measure)``
+        for every ``[[measure]]`` and grid point: what the report compares, point by point."""
+        out = []
+        for ref in self.references:
+            if ref.name:
+                out += [(ref.name, case_key(_build(self, p)[0]), case_key(_build(self, p, ref)[0]))
+                        for p in _grid(self)]
+        return out
 
 
 def shipped_specs() -> list[str]:
@@ -310,6 +327,16 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     if not isinstance(ref_doc, list) or not all(isinstance(r, dict) for r in ref_doc):
         err.fail("", "reference", ref_doc, "must be a table [reference] or tables [[reference]]")
     references = tuple(_reference(err, i, r, axes, max_cases) for i, r in enumerate(ref_doc))
+    measure_doc = doc.get("measure", [])
+    if not isinstance(measure_doc, list) or not all(isinstance(r, dict) for r in measure_doc):
+        err.fail("", "measure", measure_doc, "must be tables [[measure]], each with a name and the Case fields "
+                 "it changes")
+    base_model = fixed.get("model", _case_default("model"))
+    measures = tuple(_measure(err, i, r, axes, base_model) for i, r in enumerate(measure_doc))
+    names = [m.name for m in measures]
+    if len(set(names)) < len(names):
+        err.fail("measure", "name", names, "every measure needs its own name")
+    references += measures
 
     spec = Spec(name=name, description=description, source=source, text=text, axes=axes, fixed=fixed,
                 references=references, duration=duration, tail=tail, chunk=chunk, window=window,
@@ -514,6 +541,23 @@ def _reference(err, i, doc, axes, max_n) -> Reference:
     return Reference(model=model, select=select, points=tuple(points), duration=dur)
 
 
+def _measure(err, i, doc, axes, model) -> Reference:
+    sec = f"measure {i}" if i else "measure"
+    err.unknown(sec, doc, ("name",) + NUMERIC_FIELDS + STRING_FIELDS)
+    name = _string(err, sec, "name", doc.get("name"), required=True)
+    changes = {}
+    for k, v in doc.items():
+        if k == "name":
+            continue
+        if k in axes or k in ("model", "run_until"):
+            err.fail(sec, k, v, "a measure changes a case's physics, not " + (
+                "an axis of the grid" if k in axes else "how it is run"))
+        changes[k] = _fixed_value(err, k, v)
+    if not changes:
+        err.fail(sec, "name", name, "a measure must change at least one Case field (e.g. wheel_damper_zeta)")
+    return Reference(model=model, select={}, points=(), duration=None, fixed=changes, name=name)
+
+
 def _grid(spec):
     names = list(spec.axes)
     for values in itertools.product(*(spec.axes[k] for k in names)):
@@ -543,6 +587,8 @@ def _build(spec, point, ref=None):
     if ref is not None:
         kw["model"] = ref.model
         where["model"] = "reference"
+        kw.update(ref.fixed)
+        where.update({k: "measure" for k in ref.fixed})
         if ref.duration is not None:
             kw["duration"] = ref.duration
             where["duration"] = "reference"
@@ -734,6 +780,10 @@ def _with_unit(err, section, key, value):
 def _where_of(spec, field, ref, ref_i):
     """The spec section a Case field of an expanded case came from."""
     ref_sec = f"reference {ref_i - 1}" if ref_i > 1 else "reference"
+    if ref is not None and ref.name:
+        k = [r for r in spec.references if r.name].index(ref)
+        if field in ref.fixed or field not in spec.axes and field not in spec.fixed:
+            return f"measure {k}" if k else "measure"
     if ref is not None and (field == "model" or (field == "duration" and ref.duration is not None)):
         return ref_sec
     if field in spec.axes:
@@ -746,6 +796,8 @@ def _where_of(spec, field, ref, ref_i):
 
 
 def _value_of(spec, field, point, ref):
+    if ref is not None and field in ref.fixed:
+        return ref.fixed[field]
     if ref is not None and field == "model":
         return ref.model
     if ref is not None and field == "duration" and ref.duration is not None:

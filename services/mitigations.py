@@ -1,0 +1,59 @@
+"""The mitigation table: every ``[[measure]]`` of a store's spec against its baseline grid, point by point.
+
+A measure (:mod:`sweeps.spec`) is the spec's whole grid run again with some Case fields changed (a wheel
+damper, another contact position ...). Its row says what an engineer choosing a measure asks: how many of
+the grid's cases still squeal, how much quieter the wheel (L_WA) and the pass-by level (L_pA at 7.5 m)
+get, and how far the most unstable case is from stability (its growth rate: below 0 all decay). Levels
+are compared as energy means over the grid points both have done, :math:`10\\log_{10}\\overline{10^{L/10}}`
+(the loud cases dominate, as they do in what people hear), so one decaying case at -60 dB does not swamp
+the mean. Rows are ranked by the fraction still squealing, then by the change of L_pA.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import store as st
+
+#: the levels compared, with their table headings
+LEVELS = {"L_WA": "ΔL_WA (dB(A))", "L_pA": "ΔL_pA at 7.5 m (dB(A))"}
+
+
+def _energy_mean(L: np.ndarray) -> float:
+    L = L[np.isfinite(L)]
+    return float(10 * np.log10(np.mean(10 ** (L / 10)))) if L.size else float("nan")
+
+
+def mitigation_rows(ds) -> list[dict]:
+    """One row per measure of the store's spec (none when it has no ``[[measure]]``), best first:
+    ``measure``, ``cases`` (pairs both done), ``squeal`` (fraction with the
+    measure), ``squeal_baseline``, the level changes of :data:`LEVELS` (dB) and ``growth_max`` /
+    ``growth_max_baseline`` (1/s)."""
+    from sweeps import parse_spec  # noqa: PLC0415
+
+    text = str(ds.attrs.get("spec_text", ""))
+    if "[[measure]]" not in text:
+        return []
+    pairs = parse_spec(text, "the store's spec_text").measure_pairs()
+    keys = {k: i for i, k in enumerate(st.values(ds, "case_key").tolist())}
+    done = st.case_status(ds) == st.DONE
+    flags = st.flags(ds)
+    vals = {n: st.values(ds, n).astype(float) for n in (*LEVELS, "growth_rate") if n in ds}
+    by_measure: dict[str, list[tuple[int, int]]] = {}
+    for name, base, meas in pairs:
+        b, m = keys.get(base), keys.get(meas)
+        if b is not None and m is not None and done[b] and done[m]:
+            by_measure.setdefault(name, []).append((b, m))
+    rows = []
+    for name, ij in by_measure.items():
+        b, m = (np.array(x) for x in zip(*ij))
+        row = {"measure": name, "cases": len(ij), "squeal": float(flags[m].mean()),
+               "squeal_baseline": float(flags[b].mean())}
+        for n in LEVELS:
+            row[n] = _energy_mean(vals[n][m]) - _energy_mean(vals[n][b]) if n in vals else float("nan")
+        g = vals.get("growth_rate")
+        row["growth_max"] = float(np.nanmax(g[m])) if g is not None else float("nan")
+        row["growth_max_baseline"] = float(np.nanmax(g[b])) if g is not None else float("nan")
+        rows.append(row)
+    rows.sort(key=lambda r: (r["squeal"], np.nan_to_num(r["L_pA"], nan=np.inf)))
+    return rows
