@@ -23,6 +23,8 @@ from .dynamics.wheel_damper import DAMPER_FAMILIES
 KMH = 1.0 / 3.6  # m/s per km/h
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
 DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
+#: the seed's rail pad (kernels.dynamics.rail_beam.RailPad): Young's modulus, Pa, and loss factor
+SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR = 4.8e6, 0.25
 #: how a case's run ends (kernels.squeal.state)
 RUN_UNTIL = ("decided", "duration")
 
@@ -173,6 +175,13 @@ class Case:
         (a force for one step is an impulse proportional to dt: halving dx started it 6 dB lower).
         Default 3.6e-3 N s = 100 N for the default step of 36 us (0.5 % of the default creep force); 0 for
         none.
+    pad_modulus : float
+        Young's modulus of the rail pad, Pa (seed: 4.8 MPa, a soft pad: 84 MN/m^2 per metre of rail
+        vertically under the beam's 140 mm wide, 10 mm thick layer; stiff pads are 10-100x that), both rails
+        (:class:`kernels.dynamics.rail_beam.RailPad`). Its rail-on-pad resonances move as
+        sqrt(s / m'), s the pad stiffness per length, m' the rail mass per length.
+    pad_loss_factor : float
+        Loss factor of the rail pad at its rail-on-pad resonance, in [0, 2] (seed: 0.25).
     wheel_damper_zeta : float
         Damping ratio a wheel damper adds to the wheel modes it acts on, -, in [0, 0.2]; 0 (default): no
         damper. The default wheel's n >= 2 modes have 1e-4 of their own; ring dampers and tuned absorbers
@@ -205,6 +214,8 @@ class Case:
     rail_model: str = _field("wfe", "1", "rail model")
     tangential_stiffness_factor: float = _field(1.2, "1", "SPOINT tangential over normal contact stiffness")
     seed_impulse: float = _field(DEFAULT_SEED_IMPULSE, "N s", "initial lateral impulse on the contact")
+    pad_modulus: float = _field(SEED_PAD_MODULUS, "Pa", "Young's modulus of the rail pad")
+    pad_loss_factor: float = _field(SEED_PAD_LOSS_FACTOR, "1", "loss factor of the rail pad")
     wheel_damper_zeta: float = _field(0.0, "1", "damping ratio added by the wheel damper")
     wheel_damper_n_min: int = _field(2, "1", "lowest number of nodal diameters the wheel damper acts on")
     wheel_damper_family: str = _field("all", "1", "wheel mode family the wheel damper acts on")
@@ -237,6 +248,9 @@ class Case:
         # a perturbation, not a load: its one-step force at most the preload
         v.real("Case.seed_impulse", self.seed_impulse, lo=-float(self.preload) * self.dx / self.speed,
                hi=float(self.preload) * self.dx / self.speed)
+        # Pa: a foam under-sleeper pad is ~1 MPa, a stiff studded pad ~100 MPa in this layer model
+        v.real("Case.pad_modulus", self.pad_modulus, lo=1e5, hi=1e9)
+        v.real("Case.pad_loss_factor", self.pad_loss_factor, lo=0.0, hi=2.0)
         v.real("Case.wheel_damper_zeta", self.wheel_damper_zeta, lo=0.0, hi=0.2)
         n_min = self.wheel_damper_n_min
         if isinstance(n_min, float) and n_min.is_integer():  # a spec's numbers arrive as floats
@@ -283,16 +297,17 @@ class Case:
     # -- identity: what a derived quantity depends on ------------------------------------------------
     @property
     def dynamics_key(self) -> tuple:
-        """(rail_model, dx, speed, contact_offset, rail_contact_offset, wheel_damper): the inputs of the
-        case's wheel and rail Green's functions (:func:`kernels.dynamics.case.case_dynamics`);
+        """(rail_model, dx, speed, contact_offset, rail_contact_offset, pad, wheel_damper): the inputs of
+        the case's wheel and rail Green's functions (:func:`kernels.dynamics.case.case_dynamics`);
         ``rail_contact_offset`` is 0.0 for a rail that does not resolve it
-        (:data:`kernels.registry.RAIL_MODELS`), so such cases share one set; ``wheel_damper`` is
-        (zeta, n_min, family), ``()`` without a damper. Cases with equal keys share their dynamics."""
+        (:data:`kernels.registry.RAIL_MODELS`), so such cases share one set; ``pad`` is (pad_modulus,
+        pad_loss_factor); ``wheel_damper`` is (zeta, n_min, family), ``()`` without a damper. Cases with
+        equal keys share their dynamics."""
         resolves = registry.RAIL_MODELS[self.rail_model].resolves_contact_offset
         damper = ((self.wheel_damper_zeta, self.wheel_damper_n_min, self.wheel_damper_family)
                   if self.wheel_damper_zeta > 0 else ())
         return (self.rail_model, self.dx, self.speed, self.contact_offset,
-                self.rail_contact_offset if resolves else 0.0, damper)
+                self.rail_contact_offset if resolves else 0.0, (self.pad_modulus, self.pad_loss_factor), damper)
 
     @property
     def friction_key(self) -> tuple:

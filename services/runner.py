@@ -332,7 +332,7 @@ def _prepare_dynamics(cases, client, workers, tm) -> None:
     missing = [c for c in reps.values() if not dynamics_ready(c)]
     if not missing:
         return
-    rails = list({(c.rail_model, c.dynamics_key[4]): c for c in missing}.values())
+    rails = list({(c.rail_model,) + c.dynamics_key[4:6]: c for c in missing}.values())  # position, pad
     log.info("Green's functions: %d of %d set(s) to compute, %d rail(s) first", len(missing), len(reps),
              len(rails))
     ctx = contextlib.nullcontext(client)

@@ -98,17 +98,20 @@ def test_lost_cases_do_not_count_towards_the_measured_cost():
 
 
 def test_green_sets_are_named_in_units_people_use():
-    keys = [("wfe", 0.5e-3, 80 / 3.6, 0.0, 0.005, ()), ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0, ()),
-            ("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0, ()), ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0, ()),
-            ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0, (0.002, 2, "axial"))]
+    pad = (4.8e6, 0.25)
+    keys = [("wfe", 0.5e-3, 80 / 3.6, 0.0, 0.005, pad, ()), ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0, pad, ()),
+            ("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0, pad, ()), ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0, pad, ()),
+            ("wfe", 0.5e-3, 20 / 3.6, 0.0, 0.0, pad, (0.002, 2, "axial")),
+            ("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0, (19.2e6, 0.25), ())]
     text = pg.green_sets_text(keys)
-    assert text.startswith("Green's functions: 4 set(s) for the cases to run (beam 20 km/h, dx 0.25 mm; "
+    assert text.startswith("Green's functions: 5 set(s) for the cases to run (beam 20 km/h, dx 0.25 mm; "
+                           "beam 20 km/h, dx 0.25 mm, pad 19.2 MPa, loss factor 0.25; "
                            "wfe 20 km/h, dx 0.5 mm; wfe 20 km/h, dx 0.5 mm, wheel damper zeta 0.002 on axial "
                            "n >= 2; wfe 80 km/h, dx 0.5 mm, rail offset 5 mm)")
     assert "expected per set: beam 0:00:01-0:00:02, wfe 0:00:08-0:00:30" in text
     # issue 30: "expected per set 0:00:08-0:00:30" preceded 242 s of the rail's one-off wave solutions
     assert text.endswith("its speed-independent wave solutions unless cached: 0:00:52-0:04:10")
-    assert "wave solutions" not in pg.green_sets_text([("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0, ())])
+    assert "wave solutions" not in pg.green_sets_text([("beam", 0.25e-3, 20 / 3.6, 0.0, 0.0, (4.8e6, 0.25), ())])
 
 
 def test_cases_as_kernel_cases():

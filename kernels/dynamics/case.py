@@ -65,9 +65,9 @@ def _case_dynamics(key: tuple) -> Dynamics:
     from .wheel_damper import with_damper
     from .wheel_fe import default_wheel
 
-    rail_model, dx, speed, contact_offset, rail_contact_offset, damper = key
+    rail_model, dx, speed, contact_offset, rail_contact_offset, (pad_modulus, pad_loss), damper = key
     case = Case(rail_model=rail_model, dx=dx, speed=speed, contact_offset=contact_offset,
-                rail_contact_offset=rail_contact_offset)
+                rail_contact_offset=rail_contact_offset, pad_modulus=pad_modulus, pad_loss_factor=pad_loss)
     dt = case.dt
     rail = rail_for(case).moving_exponential(speed, dt)
     wheel = default_wheel(contact_offset)

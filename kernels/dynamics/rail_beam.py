@@ -44,7 +44,7 @@ from .. import _validate as v
 from .expfit import fit_exponentials
 from .greens import ExponentialGreen
 from .moving_green import WaveExpansion, frequency_grid, moving_green
-from ..params import Material
+from ..params import SEED_PAD_LOSS_FACTOR, SEED_PAD_MODULUS, Material
 
 THEORIES = ("timoshenko", "euler-bernoulli")
 DAMPING = ("viscous", "hysteretic")
@@ -82,12 +82,12 @@ class RailPad:
         rail-on-pad resonance of each direction.
     """
 
-    E: float = 4.8e6
+    E: float = SEED_PAD_MODULUS
     nu: float = 0.45
     rho: float = 10.0
     width: float = 0.14
     thickness: float = 0.01
-    loss_factor: float = 0.25
+    loss_factor: float = SEED_PAD_LOSS_FACTOR
     damping: str = "viscous"
     reference_frequency: float | None = None
 
@@ -326,8 +326,9 @@ class BeamRail:
 
     @classmethod
     def for_case(cls, case) -> "BeamRail":
-        """The default beam rail (it has no torsion: the case's rail contact position does not enter)."""
-        return cls()
+        """The default beam rail on the case's pad (it has no torsion: the case's rail contact position does
+        not enter)."""
+        return cls(pad=RailPad(E=case.pad_modulus, loss_factor=case.pad_loss_factor))
 
     def prepare(self) -> None:
         """Nothing to do: the beam's waves are closed-form."""

@@ -653,13 +653,14 @@ class WFERail:
 
     @classmethod
     def for_case(cls, case) -> "WFERail":
-        """The default waveguide rail with the case's contact point on the head.
+        """The default waveguide rail on the case's pad with the case's contact point on the head.
 
         The rail's directions are those of the force on the rail (-F): its lateral axis points away from
         the flange (to the field side), so a gauge-side contact lies at negative section y (``0.0 - x``,
         not ``-x``: -0.0 would be another key than the shipped default rail's 0.0).
         """
-        return cls(contact_offset=0.0 - case.rail_contact_offset)
+        return cls(contact_offset=0.0 - case.rail_contact_offset,
+                   pad=RailPad(E=case.pad_modulus, loss_factor=case.pad_loss_factor))
 
     def prepare(self) -> None:
         """Compute (or read from the cache) the speed-independent wave solutions, once per rail."""
