@@ -586,6 +586,18 @@ def _concat(parts):
     return idx[order], res
 
 
+def _worker_threads(threads):
+    """``threads``, or in a dask worker without one given, the worker's own thread count: Taichi would take
+    every core of the machine in every worker process otherwise (issue 32)."""
+    if threads is not None:
+        return threads
+    try:
+        from distributed import get_worker  # noqa: PLC0415
+        return int(get_worker().state.nthreads)
+    except (ImportError, ValueError, AttributeError):  # not in a worker
+        return None
+
+
 def task_run_cases(cases, model, threads, tail, settings, friction, calibration=None):
     """Dask task: run ``cases`` with ``model`` and return their results (the caller writes them).
 
@@ -593,7 +605,7 @@ def task_run_cases(cases, model, threads, tail, settings, friction, calibration=
     from kernels._validate import ExpensiveRunWarning  # noqa: PLC0415
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExpensiveRunWarning)
-        return run_cases(cases, model, threads=threads, tail=tail, settings=settings, friction=friction,
+        return run_cases(cases, model, threads=_worker_threads(threads), tail=tail, settings=settings, friction=friction,
                          calibration=calibration)
 
 
@@ -601,6 +613,7 @@ def task_run_chunk(url, region, jobs, threads, tail, settings, storage_options, 
     """Dask task owning one chunk: run its pending cases (``jobs``: [(model, indices, cases)]),
     write them, and return a small summary (statuses, seconds)."""
     parts, kernel_s = [], 0.0
+    threads = _worker_threads(threads)
     for model, idx, cases in jobs:
         res = run_cases(cases, model, threads=threads, tail=tail, settings=settings, friction=friction,
                         calibration=calibration)

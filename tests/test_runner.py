@@ -508,3 +508,13 @@ def test_a_batch_whose_cases_all_failed_writes_no_mode_arrays(monkeypatch, spec)
     res = runner.run_cases(spec.cases()[:3], "spoint")
     assert res["sound_power_mode"].shape == (3, st.n_wheel_modes()) and np.isnan(res["sound_power_mode"]).all()
     assert (res["status"] == st.FAILED).all()
+
+
+def test_a_dask_worker_gives_taichi_its_own_thread_count():
+    """Issue 32: without --threads, a worker's Taichi takes the worker's nthreads, not every core."""
+    from distributed import Client, LocalCluster
+    assert runner._worker_threads(None) is None and runner._worker_threads(2) == 2
+    with LocalCluster(n_workers=1, threads_per_worker=3, processes=False, dashboard_address=None) as lc, \
+            Client(lc) as client:
+        assert client.submit(runner._worker_threads, None).result() == 3
+        assert client.submit(runner._worker_threads, 1).result() == 1
