@@ -93,23 +93,17 @@ class ExpensiveRunWarning(UserWarning):
     """A call that will run for minutes or more (its message gives the estimate)."""
 
 
-#: rough wall seconds per time step, on one core, of the models that run case by case in numpy
-#: (README benchmarks, default contact: CONTACT 4-16 ms, steady FASTSIM 0.3-0.6 ms per step)
-STEP_SECONDS = {"contact": 10e-3, "fastsim-steady": 0.5e-3}
-
-
 def warn_expensive(cases, model: str, threshold_s: float = 60.0) -> float | None:
     r"""Warn (:class:`ExpensiveRunWarning`) before a case-by-case numpy model runs for long.
 
     The estimate is :math:`t \approx t_\mathrm{step} \sum_k n_k` with :math:`n_k` the time steps of
-    case k and :math:`t_\mathrm{step}` from :data:`STEP_SECONDS` (measured, ``benchmarks/``).
+    case k and :math:`t_\mathrm{step}` the model's ``step_seconds`` (:data:`kernels.registry.CONTACT_MODELS`).
 
     Parameters
     ----------
     cases : sequence of kernels.Case
     model : str
-        The model they run with; models not in :data:`STEP_SECONDS` (the Taichi batch models) are
-        never warned about.
+        The model they run with; the Taichi batch models are never warned about.
     threshold_s : float
         Warn when the estimate exceeds this, s.
 
@@ -118,9 +112,12 @@ def warn_expensive(cases, model: str, threshold_s: float = 60.0) -> float | None
     float or None
         The estimate, s (None for a model without one).
     """
-    per = STEP_SECONDS.get(model)
-    if per is None:
+    from .registry import CONTACT_MODELS  # noqa: PLC0415
+
+    m = CONTACT_MODELS.get(model)
+    if m is None or m.batch is not None:
         return None
+    per = m.step_seconds
     steps = sum(int(c.n_steps) for c in cases)
     est = per * steps
     if est > threshold_s:

@@ -41,6 +41,10 @@ class ContactModel:
     calibration : str or None
         ``"module:function"`` deriving its per-contact calibration from a case (cached; a sweep derives
         each once per ``Case.friction_key``, stores it and hands it on), None: it needs none.
+    step_seconds : float
+        Wall seconds per time step of one case on one core, default contact (measured, 2026-12-22, 2 shared
+        cores: batch models per case-step in a batch; numpy models averaged over a case 5 run): the prior of
+        the progress line's estimate and of the warning before a long case-by-case run.
     """
 
     name: str
@@ -50,6 +54,7 @@ class ContactModel:
     friction_curve: bool = False
     lagged: bool = True
     calibration: str | None = None
+    step_seconds: float = 5e-3
 
 
 @dataclass(frozen=True)
@@ -77,21 +82,25 @@ class RailModel:
 
 CONTACT_MODELS = {m.name: m for m in (
     ContactModel("spoint", "single-point contact, Hertz normal + CONTACT-derived global friction curve",
-                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True, False),
+                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True, False,
+                 step_seconds=5e-7),
     ContactModel("spoint-t", "SPOINT with tangential dynamics calibrated from CONTACT's transfer function",
                  "kernels.squeal.steppers:SpointTStepper", "kernels.batch.spoint_t:run_batch", True, False,
-                 "kernels.contact.spoint_t_calibration:calibration_for"),
+                 "kernels.contact.spoint_t_calibration:calibration_for", step_seconds=6e-7),
     ContactModel("fastsim", "Kalker's FASTSIM on the Hertz ellipse, transient (with memory)",
-                 "kernels.squeal.steppers:FastsimStepper", "kernels.batch.fastsim:run_batch"),
+                 "kernels.squeal.steppers:FastsimStepper", "kernels.batch.fastsim:run_batch", step_seconds=3e-6),
     ContactModel("fastsim-steady", "Kalker's steady FASTSIM called every step (no memory)",
-                 "kernels.squeal.steppers:FastsimStepper"),
+                 "kernels.squeal.steppers:FastsimStepper", step_seconds=2.8e-4),
+    # CONTACT: 1.2 ms per step over the first 10 ms of case 5, 2-9 ms over its whole run (warm starts
+    # converge slower once the stick zone moves)
     ContactModel("contact", "Kalker's CONTACT: non-Hertzian NORM + transient TANG on the half-space",
-                 "kernels.squeal.steppers:ContactStepper"),
+                 "kernels.squeal.steppers:ContactStepper", step_seconds=5e-3),
     ContactModel("contact-implicit", "CONTACT with the dynamics' instantaneous term g(0) in every step "
                  "(implicit coupling, Newton on F2, F3)", "kernels.squeal.steppers:ContactImplicitStepper",
-                 lagged=False),
+                 lagged=False, step_seconds=9e-3),
     ContactModel("fastsim-implicit", "transient FASTSIM with the dynamics' instantaneous term g(0) in every "
-                 "step (implicit coupling)", "kernels.squeal.steppers:FastsimImplicitStepper", lagged=False),
+                 "step (implicit coupling)", "kernels.squeal.steppers:FastsimImplicitStepper", lagged=False,
+                 step_seconds=4.3e-4),
 )}
 
 RAIL_MODELS = {r.name: r for r in (

@@ -11,7 +11,7 @@ with :math:`S_m` the case-steps still to run for model :math:`m` (cases times th
 cases left, for the case-by-case models). :math:`c_m` is measured as cases finish: the median over the
 finished cases of their kernel seconds per step (a median, so that one batch carrying the kernel
 compilation does not set the rate of the rest); before the first case of a model has finished it is the stated prior
-:data:`PRIOR_STEP_SECONDS`, and the line says so. Between updates the estimate counts down with the
+:func:`prior_step_seconds`, and the line says so. Between updates the estimate counts down with the
 clock. :math:`t_m` is a batch model's start-up (kernel compilation, :data:`PRIOR_START_SECONDS`, or the
 cold compile of :data:`PHASE_SECONDS` when Taichi's offline cache is empty) until
 its first batch has finished, 0 afterwards. The sum is an upper bound when batch and case-by-case
@@ -38,13 +38,13 @@ from collections import defaultdict
 
 log = logging.getLogger(__name__)
 
-#: prior cost of one case-step per model, s, until the model's first case of the run has finished
-#: (README benchmark rows, 2 shared cores): SPOINT Taichi batch 1.9-3.3 M case-steps/s; transient
-#: FASTSIM batch 0.33 M case-steps/s; steady FASTSIM (numpy) 7.7 s per simulated second at 27 778
-#: steps/s; CONTACT 4.2 ms per step quiet, 9-16 ms loaded
-PRIOR_STEP_SECONDS = {"spoint": 5e-7, "fastsim": 3e-6, "fastsim-steady": 2.8e-4, "contact": 1e-2}
-#: prior of a model missing above (a new one): CONTACT's, the dearest, so the ETA errs long
-DEFAULT_STEP_SECONDS = PRIOR_STEP_SECONDS["contact"]
+def prior_step_seconds() -> dict:
+    """Prior cost of one case-step per model, s, until the model's first case of the run has finished:
+    each model's declared ``step_seconds`` (:data:`kernels.registry.CONTACT_MODELS`)."""
+    from kernels.registry import CONTACT_MODELS  # noqa: PLC0415  (lazy: kernels imports Taichi)
+    return {m.name: m.step_seconds for m in CONTACT_MODELS.values()}
+
+
 #: expected wall time of one set of Green's functions per rail model when neither shipped nor cached, s
 #: (low, high), 2 shared cores (benchmarks/bench_speed_sweep.py): the waveguide's per (speed, dx, contact
 #: position) 8-30 s, after its speed-independent waves (about a minute, once per rail); the beam's ~1 s
@@ -126,7 +126,7 @@ class Progress:
         Seconds without a line after which the line is printed anyway (default 1 s on a terminal,
         :data:`PHASE_HEARTBEAT` (10 s) otherwise); ``0``: no heartbeat thread.
     priors : dict, optional
-        Seconds per case-step per model until measured; default :data:`PRIOR_STEP_SECONDS`.
+        Seconds per case-step per model until measured; default :func:`prior_step_seconds`.
     clock : callable
         Time source, s (tests pass a fake one).
     """
@@ -140,7 +140,7 @@ class Progress:
         self.t0 = clock() if t0 is None else t0
         self.batch = tuple(batch)
         self.workers = max(int(workers or os.cpu_count() or 1), 1)
-        self.priors = dict(PRIOR_STEP_SECONDS if priors is None else priors)
+        self.priors = dict(prior_step_seconds() if priors is None else priors)
         self._start = dict(PRIOR_START_SECONDS)
         if any(m in self.batch for m in (_model_steps(c)[0] for c in work)) and not taichi_cache_warm():
             # a cold offline cache: the first batch compiles the kernel (issue 30: 30-100 s, not 2)
@@ -176,7 +176,7 @@ class Progress:
         with self._lock:
             if self._costs[model]:
                 return statistics.median(self._costs[model]), True
-            return self.priors.get(model, DEFAULT_STEP_SECONDS), False
+            return self.priors.get(model, max(self.priors.values(), default=max(prior_step_seconds().values()))), False  # errs long
 
     def _prior_models(self) -> list[str]:
         return sorted(m for m, n in self._left_cases.items() if n > 0 and not self.cost(m)[1])

@@ -44,7 +44,7 @@ def test_elapsed_counts_from_the_start_of_the_run():
 def test_eta_weighs_models_by_their_prior_cost_until_measured(monkeypatch):
     monkeypatch.setattr(pg, "taichi_cache_warm", lambda: True)  # the warm start-up prior
     clock = Clock()
-    pr = pg.PRIOR_STEP_SECONDS
+    pr = pg.prior_step_seconds()
     work = [("spoint", 1000)] * 50 + [("contact", 1000)] * 3
     p, out = make(clock, work, workers=2)
     expect = (50 * 1000 * pr["spoint"] + pg.PRIOR_START_SECONDS["spoint"]
@@ -92,8 +92,8 @@ def test_lost_cases_do_not_count_towards_the_measured_cost():
     clock = Clock()
     p, _ = make(clock, [("contact", 100)] * 2, workers=1)
     p.advance(1, 1, cases=[("contact", 100)], runtime=[float("nan")])  # its worker died
-    assert p.cost("contact") == (pg.PRIOR_STEP_SECONDS["contact"], False)
-    assert p.eta() == pytest.approx(100 * pg.PRIOR_STEP_SECONDS["contact"])
+    assert p.cost("contact") == (pg.prior_step_seconds()["contact"], False)
+    assert p.eta() == pytest.approx(100 * pg.prior_step_seconds()["contact"])
     assert "1 failed" in p.line()
 
 
@@ -118,7 +118,7 @@ def test_cases_as_kernel_cases():
     from kernels.params import default_case
     c = default_case(model="contact", duration=0.01)
     p, _ = make(Clock(), [c, c], workers=4)
-    assert p.eta() == pytest.approx(c.n_steps * pg.PRIOR_STEP_SECONDS["contact"])  # 2 cases, 2 at once
+    assert p.eta() == pytest.approx(c.n_steps * pg.prior_step_seconds()["contact"])  # 2 cases, 2 at once
 
 
 def test_heartbeat_prints_while_nothing_finishes_and_stops_on_close():
@@ -259,4 +259,4 @@ def test_eta_counts_the_cold_compile_when_the_offline_cache_is_empty(monkeypatch
     monkeypatch.setattr(pg, "taichi_cache_warm", lambda: False)
     p, _ = make(Clock(), [("spoint", 1000)] * 50)
     cold = sum(pg.PHASE_SECONDS["kernel compile, cold"]) / 2
-    assert p.eta() == pytest.approx(50 * 1000 * pg.PRIOR_STEP_SECONDS["spoint"] + cold)
+    assert p.eta() == pytest.approx(50 * 1000 * pg.prior_step_seconds()["spoint"] + cold)

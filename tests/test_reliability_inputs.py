@@ -14,6 +14,7 @@ import pytest
 
 from kernels import simulate_batch, default_case
 from kernels._validate import ExpensiveRunWarning, warn_expensive
+from kernels.registry import CONTACT_MODELS
 from services import cli, runner
 from services import store as st
 from sweeps import parse_spec
@@ -137,10 +138,10 @@ def test_expensive_contact_run_is_announced(monkeypatch):
         warnings.simplefilter("error", ExpensiveRunWarning)
         with pytest.raises(ExpensiveRunWarning, match="3 cases"):
             simulate_batch([default_case(model="contact")] * 3, "contact")
-    cases = [default_case(model="contact", duration=0.5)] * 3  # 3 x 13 889 steps at ~10 ms
-    with pytest.warns(ExpensiveRunWarning, match=r"3 cases, 41667 time steps .* about 7 min"):
+    cases = [default_case(model="contact", duration=0.5)] * 3  # 3 x 13 889 steps at ~5 ms
+    with pytest.warns(ExpensiveRunWarning, match=r"3 cases, 41667 time steps .* about 3 min"):
         est = warn_expensive(cases, "contact")
-    assert est == pytest.approx(41667 * 10e-3)
+    assert est == pytest.approx(41667 * CONTACT_MODELS["contact"].step_seconds)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert warn_expensive([default_case(model="contact", duration=0.05)], "contact") < 60
