@@ -8,6 +8,7 @@ this module imports nothing heavy (``kernels.params`` reads it).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from dataclasses import dataclass
 
@@ -50,6 +51,7 @@ class ContactModel:
     name: str
     description: str
     stepper: str
+    _: dataclasses.KW_ONLY
     batch: str | None = None
     friction_curve: bool = False
     lagged: bool = True
@@ -77,18 +79,21 @@ class RailModel:
     name: str
     description: str
     rail: str
+    _: dataclasses.KW_ONLY
     resolves_contact_offset: bool
 
 
 CONTACT_MODELS = {m.name: m for m in (
     ContactModel("spoint", "single-point contact, Hertz normal + CONTACT-derived global friction curve",
-                 "kernels.squeal.steppers:SpointStepper", "kernels.batch.spoint:run_batch", True, False,
-                 step_seconds=5e-7),
+                 "kernels.squeal.steppers:SpointStepper", batch="kernels.batch.spoint:run_batch",
+                 friction_curve=True, lagged=False, step_seconds=5e-7),
     ContactModel("spoint-t", "SPOINT with tangential dynamics calibrated from CONTACT's transfer function",
-                 "kernels.squeal.steppers:SpointTStepper", "kernels.batch.spoint_t:run_batch", True, False,
-                 "kernels.contact.spoint_t_calibration:calibration_for", step_seconds=6e-7),
+                 "kernels.squeal.steppers:SpointTStepper", batch="kernels.batch.spoint_t:run_batch",
+                 friction_curve=True, lagged=False, calibration="kernels.contact.spoint_t_calibration:calibration_for",
+                 step_seconds=6e-7),
     ContactModel("fastsim", "Kalker's FASTSIM on the Hertz ellipse, transient (with memory)",
-                 "kernels.squeal.steppers:FastsimStepper", "kernels.batch.fastsim:run_batch", step_seconds=3e-6),
+                 "kernels.squeal.steppers:FastsimStepper", batch="kernels.batch.fastsim:run_batch",
+                 step_seconds=3e-6),
     ContactModel("fastsim-steady", "Kalker's steady FASTSIM called every step (no memory)",
                  "kernels.squeal.steppers:FastsimStepper", step_seconds=2.8e-4),
     # CONTACT: 1.2 ms per step over the first 10 ms of case 5, 2-9 ms over its whole run (warm starts
@@ -105,7 +110,7 @@ CONTACT_MODELS = {m.name: m for m in (
 
 RAIL_MODELS = {r.name: r for r in (
     RailModel("beam", "Timoshenko beams on a pad (fast; no torsion)", "kernels.dynamics.rail_beam:BeamRail",
-              False),
+              resolves_contact_offset=False),
     RailModel("wfe", "waveguide finite element rail on a pad (the seed's)", "kernels.dynamics.rail_wfe:WFERail",
-              True),
+              resolves_contact_offset=True),
 )}

@@ -625,7 +625,7 @@ def pack_columns(rows, names, dtype):
 _KERNELS: dict = {}
 
 
-def run_model(model, cases, dynamics, prm, iprm, ftab, itab, dims, n_tail, hist_ids, threads, why: str,
+def run_model(model, cases, dynamics, *, prm, iprm, ftab, itab, dims, n_tail, hist_ids, threads, why: str,
               key=None, n_window: int | None = None, sound: bool = True):
     """Run ``model``'s kernel on ``cases`` (packed parameters ``prm``/``iprm``, tables ``ftab``/``itab``,
     static sizes ``dims``) and return the :class:`kernels.batch.simulate.BatchRun`.

@@ -226,6 +226,6 @@ def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads, n_window=Non
 
     prm, iprm, nx_max = pack_parameters(cases)
     none_f, none_i = np.zeros((1, 1)), np.zeros((1, 1), np.int32)
-    return run_model(sys.modules[__name__], cases, dynamics, prm, iprm, none_f, none_i, (nx_max,), n_tail,
-                     hist_ids, threads, "FASTSIM: the normal load grew the contact beyond its grid",
-                     n_window=n_window, sound=sound)
+    return run_model(sys.modules[__name__], cases, dynamics, prm=prm, iprm=iprm, ftab=none_f, itab=none_i,
+                     dims=(nx_max,), n_tail=n_tail, hist_ids=hist_ids, threads=threads,
+                     why="FASTSIM: the normal load grew the contact beyond its grid", n_window=n_window, sound=sound)

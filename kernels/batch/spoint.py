@@ -297,6 +297,7 @@ def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads, n_window=Non
     from .common import run_model
 
     prm, iprm, ftab, itab, steps = pack_parameters(cases, dynamics, friction)
-    return run_model(sys.modules[__name__], cases, dynamics, prm, iprm, ftab, itab, (steps,), n_tail, hist_ids,
-                     threads, "SPOINT Newton iteration did not converge", key=[c.n_steps for c in cases],
+    return run_model(sys.modules[__name__], cases, dynamics, prm=prm, iprm=iprm, ftab=ftab, itab=itab,
+                     dims=(steps,), n_tail=n_tail, hist_ids=hist_ids, threads=threads,
+                     why="SPOINT Newton iteration did not converge", key=[c.n_steps for c in cases],
                      n_window=n_window, sound=sound)

@@ -192,6 +192,7 @@ def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads, calibrations
     if len(calibrations) != len(cases):
         raise ValueError(f"calibrations has {len(calibrations)} entries: must have one per case ({len(cases)})")
     prm, iprm, ftab, itab, dims = pack_parameters(cases, dynamics, friction, calibrations)
-    return run_model(sys.modules[__name__], cases, dynamics, prm, iprm, ftab, itab, dims, n_tail, hist_ids,
-                     threads, "SPOINT-T Newton iteration did not converge", key=[c.n_steps for c in cases],
+    return run_model(sys.modules[__name__], cases, dynamics, prm=prm, iprm=iprm, ftab=ftab, itab=itab, dims=dims,
+                     n_tail=n_tail, hist_ids=hist_ids, threads=threads,
+                     why="SPOINT-T Newton iteration did not converge", key=[c.n_steps for c in cases],
                      n_window=n_window, sound=sound)

@@ -40,7 +40,7 @@ log = logging.getLogger(__name__)
 LOG_EVERY = 0.1
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class TimeHistory:
     """Result of :func:`simulate`: per-step histories (SI) of one case.
 
@@ -156,8 +156,9 @@ def _run(case: Case, stepper, dyn: Dynamics, friction, n_window: int | None = No
                     el * (n - k - 1) / (k + 1))
     m = monitor.stop
     F, S, chi_w, chi_r, full_slip = F[:m], S[:m], chi_w[:m], chi_r[:m], full_slip[:m]
-    return TimeHistory(case, case.model, np.arange(m) * case.dt, F[:, 0], F[:, 1], F[:, 2], S[:, 0], S[:, 1],
-                       chi_w, chi_r, full_slip, F[:, 2] <= 0.0, friction, stepper.extra(), n_window,
+    return TimeHistory(case=case, model=case.model, t=np.arange(m) * case.dt, F1=F[:, 0], F2=F[:, 1], F3=F[:, 2],
+                       s1=S[:, 0], s2=S[:, 1], chi_wheel=chi_w, chi_rail=chi_r, full_slip=full_slip,
+                       contact_open=F[:, 2] <= 0.0, friction=friction, extra=stepper.extra(), n_window=n_window,
                        **(sound.result() if sound is not None else no_wheel_modes()), rail_green=dyn.rail,
                        state=monitor.state, k_decided=monitor.k_decided, envelope=np.array(monitor.a),
                        envelope_frequency=np.array(monitor.w), envelope_steps=monitor.M)
