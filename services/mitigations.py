@@ -57,3 +57,33 @@ def mitigation_rows(ds) -> list[dict]:
         rows.append(row)
     rows.sort(key=lambda r: (r["squeal"], np.nan_to_num(r["L_pA"], nan=np.inf)))
     return rows
+
+
+def mitigation_figure(rows: list[dict], path) -> bool:
+    """Draw the table's rows (best at the top): the fraction still squealing against the baseline's, and
+    the changes of L_WA and L_pA; a CSV of the same numbers beside it. False (nothing written) without rows."""
+    if not rows:
+        return False
+    from .figures import _write_csv, plt  # noqa: PLC0415  (figures sets the Agg backend first)
+
+    names = [r["measure"] for r in rows][::-1]
+    y = np.arange(len(rows))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 0.45 * len(rows) + 1.4), sharey=True)
+    a.barh(y + 0.2, [r["squeal_baseline"] for r in rows][::-1], 0.4, color="0.75", label="baseline")
+    a.barh(y - 0.2, [r["squeal"] for r in rows][::-1], 0.4, color="C3", label="with the measure")
+    a.set_xlim(0, 1)
+    a.set_xlabel("fraction of the grid that squeals")
+    a.set_yticks(y, names, fontsize=8)
+    a.legend(fontsize=7, loc="lower right")
+    for k, (n, c) in enumerate((("L_WA", "C0"), ("L_pA", "C1"))):
+        b.barh(y + (0.2 if k == 0 else -0.2), [r[n] for r in rows][::-1], 0.4, color=c, label=LEVELS[n])
+    b.axvline(0, color="k", lw=0.8)
+    b.set_xlabel("change against the baseline, dB(A)")
+    b.legend(fontsize=7)
+    for ax in (a, b):
+        ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    _write_csv(path, rows)
+    return True

@@ -23,7 +23,7 @@ from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 
 from . import figures as fg
 from . import outdir
-from .mitigations import mitigation_rows
+from .mitigations import mitigation_figure, mitigation_rows
 from . import store as st
 
 #: the seed's "case 5" (paper Figs. 3-4): gy = -0.01, mu = 0.4; default choice for time histories
@@ -353,6 +353,8 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
                              "cases": [int(r[0]) for r in squealing["rows"]]}
     mitigations = mitigation_rows(small)
     manifest["mitigations"] = mitigations
+    if mitigation_figure(mitigations, figdir / "mitigations.png"):
+        figure("mitigations", "mitigations")
     manifest["figures"] = sorted(f["png"] for f in figs.values())
     manifest["csv"] = sorted(f["csv"] for f in figs.values())
 

@@ -69,3 +69,4 @@ def test_mitigation_table_ranks_the_measures(tmp_path):
     index = write_report(url, tmp_path / "report")
     html = index.read_text()
     assert 'id="mitigation-table"' in html and html.index("damper 0.01") < html.index("damper 0.002")
+    assert (tmp_path / "report" / "figures" / "mitigations.png").stat().st_size > 0
