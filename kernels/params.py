@@ -338,12 +338,15 @@ def case_record(case: Case) -> dict:
 
 
 def case_from_record(rec: dict) -> Case:
-    """Inverse of :func:`case_record` (extra keys are ignored; numpy scalars become Python scalars)."""
+    """Inverse of :func:`case_record` (extra keys are ignored; numpy scalars become Python scalars). A Case
+    field missing from ``rec`` takes its default: a record written before the field existed (an older
+    store) ran with what the default is (a field is only ever added with the default that keeps the old
+    physics: no damper, the seed's pad)."""
     def plain(x):
         return x.item() if hasattr(x, "item") and not isinstance(x, (str, bytes)) else x
 
     subs = _sub_tables()
-    kw = {f.name: plain(rec[f.name]) for f in dataclasses.fields(Case) if f.name not in subs}
+    kw = {f.name: plain(rec[f.name]) for f in dataclasses.fields(Case) if f.name not in subs and f.name in rec}
     for name, cls in subs.items():
         kw[name] = cls(**{g.name: plain(rec[f"{name}_{g.name}"]) for g in dataclasses.fields(cls)})
     return Case(**kw)
