@@ -14,6 +14,7 @@ from .dynamics.wheel_fe import default_wheel, wheel_modes  # noqa: E402
 from .contact.hertz import HertzContact, hertz  # noqa: E402
 from .contact.kalker import kalker_coefficients, linear_creep_forces  # noqa: E402
 from .contact.friction import FrictionCurve  # noqa: E402
+from .contact.friction_law import FrictionLaw  # noqa: E402
 from .contact.fastsim import FastsimResult, fastsim, fastsim_transient  # noqa: E402
 from .contact.contact import (ContactResult, TransientContact, contact_rolling, contact_shift,  # noqa: E402
                               hertz_window)
@@ -30,7 +31,7 @@ from .stability import linear_stability  # noqa: E402
 __all__ = [
     "Case", "ContactGeometry", "Material", "MODELS", "STEEL", "default_case",
     "ExponentialGreen", "RecursiveConvolution", "direct_convolution", "ModalWheel", "default_wheel",
-    "wheel_modes", "HertzContact", "hertz", "kalker_coefficients", "linear_creep_forces", "FrictionCurve",
+    "wheel_modes", "HertzContact", "hertz", "kalker_coefficients", "linear_creep_forces", "FrictionCurve", "FrictionLaw",
     "FastsimResult", "fastsim", "fastsim_transient", "ContactResult", "TransientContact", "contact_rolling",
     "contact_shift", "friction_curve_from_contact", "hertz_window", "WaveExpansion", "frequency_grid", "moving_green", "fit_exponentials", "BeamRail",
     "RailPad", "Dynamics", "case_dynamics", "METRICS",
