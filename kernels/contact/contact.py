@@ -80,6 +80,7 @@ from .tang_krylov import solve_tang_krylov
 from .halfspace import HalfSpace
 from .restricted import RestrictedTangential
 from .hertz import hertz
+from .friction_law import FrictionLaw, as_law
 
 #: default window around the Hertz ellipse: semi-axes times this factor
 MARGIN = 1.15
@@ -91,6 +92,8 @@ SPIN_OFFSET = 1.0 / 6.0
 _SETS_KEPT = 8
 #: TANG's stopping tolerance: largest slip residual over the slip scale of the step (module docstring)
 TANG_TOL = 1e-10
+#: most outer (slip-velocity) iterations of a falling friction law per TANG solve
+MAX_FRICTION_ITERATIONS = 200
 
 _blas = None
 #: identities of solver states (unique over all solvers of a process): a trial repeated from a restored
@@ -287,15 +290,27 @@ class TransientContact:
     tang_tol : float
         TANG's stopping tolerance, relative slip residual in (0, 1e-3]; the force error it allows is
         at most about half of it times :math:`\mu F_3` (module docstring, tolerance policy).
+    friction : kernels.contact.friction_law.FrictionLaw, optional
+        Local friction law :math:`\mu(s)` per element, ``mu_static`` equal to ``mu``; None (default) or
+        a constant law is Coulomb ``mu`` (the same code path, bitwise the same results). A falling law
+        bounds each element by :math:`\mu(s_i) p_i` at its slip velocity
+        :math:`s_i = V |S_i| / \Delta x` (:meth:`_friction_iteration`); rolling steps only.
+    speed : float, optional
+        Rolling speed V, m/s; required with a falling law (it turns the slip per step into a velocity).
     """
 
     def __init__(self, A, B, G, nu, mu, dx, dy, window, *, gap=None, dense=None, solver="krylov",
-                 tang_tol=TANG_TOL):
+                 tang_tol=TANG_TOL, friction: FrictionLaw | None = None, speed=None):
         self.A, self.B = v.positive("A", A), v.positive("B", B)
         self.G, self.nu = v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True)
         self.mu = v.real("mu", mu, lo=0.0)
         self.solver = v.choice("solver", solver, SOLVERS)
         self.tang_tol = v.real("tang_tol", tang_tol, lo=0.0, hi=1e-3, lo_open=True)
+        self.law = as_law(friction, self.mu)
+        self.speed = None if speed is None else v.positive("speed", speed)
+        if self.law is not None and self.speed is None:
+            raise ValueError(f"speed = None is not allowed with friction kind {self.law.kind!r}: must be the "
+                             "rolling speed V > 0 (m/s; slip velocity = V |S| / dx)")
         self.grid = Grid.from_window(window, dx, dy)
         g = self.grid
         self.hs = HalfSpace(self.G, self.nu, g.dx, g.dy, g.nx, g.ny)
@@ -376,30 +391,77 @@ class TransientContact:
         tau_s, stick_s = (self.tau, self.stick) if start is None else start
         tau0 = tau_s.reshape(2, -1)[:, idx]
         stick0 = stick_s.ravel()[idx]
-        bound = self.mu * self.p.ravel()[idx]
         with _one_blas_thread():
-            sol = None
-            if self.solver == "krylov" and not steady:
-                op = self.tang.restricted(idx)
-                try:
-                    sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
-                                            precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
-                                            tol=self.tang_tol)
-                except TangentialSolveError:
-                    sol = None  # the dense Newton below is the fallback
-            if sol is None:
-                M = self.tang.matrix(idx, steady)
-                try:
-                    sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0, tol=self.tang_tol)
-                except TangentialSolveError:
-                    # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
-                    # double precision is slower but converges where the warm start did not
-                    sol = solve_tang(M, b, bound, max_newton=1000, single=False, tol=self.tang_tol)
+            if self.law is None:
+                sol = self._solve_tang(idx, b, self.mu * self.p.ravel()[idx], tau0, stick0, steady)
+            else:
+                sol = self._friction_iteration(idx, b, tau0, stick0, steady)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
         tau[:, idx], S[:, idx], stick[idx] = sol.tau, sol.S, sol.stick
         return tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations
+
+    def _friction_iteration(self, idx, b, tau0, stick0, steady):
+        r"""TANG with a falling friction law: the outer fixed-point iteration over the slip velocity.
+
+        As Vollebregt's CONTACT does it (``m_stang.f90``, "outer loop for velocity-dependent friction"):
+        start from :math:`s = 0` (:math:`\mu = \mu_s`, the Coulomb solution), solve TANG with the fixed
+        bound :math:`g_i = \mu_i p_i`, take the new slip velocities :math:`s_i = V|S_i|/\Delta x`, and
+        update :math:`\mu_i \leftarrow \mu_i + \omega(\mu(s_i) - \mu_i)` until
+        :math:`\max_i |\mu(s_i) - \mu_i| \le` ``tang_tol`` :math:`\mu_s` (so the bound is consistent with
+        the slip to the force tolerance of the module docstring). :math:`\omega = 1` and halved whenever
+        the change grows (CONTACT reduces its ``omgslp`` likewise when the element division alternates).
+        Each TANG solve starts from the previous one. The map contracts when
+        :math:`|d\mu/ds|\,V\,|\partial S_i/\partial\mu_i|/\Delta x < 1`; a steeper law can have several
+        solutions (stick-slip chatter), then the iteration may stop without converging
+        (:class:`kernels.errors.TangentialSolveError`), or steady rolling and the transient from rest
+        reach different ones. Measured on the default contact, 16 x 16, gy = -0.01 (full slip),
+        exponential law 0.4 -> 0.25: v = 1 m/s, steady and transient (64 steps) agree to 1e-12
+        (Fy/Fz 0.3867); v = 0.1 m/s (slope up to 1.04 s/m) steady 0.3103, transient 0.2806, two
+        stationary solutions (``tests/test_contact_friction_law.py`` uses the unique regime).
+        """
+        law, p = self.law, self.p.ravel()[idx]
+        rate = self.speed / self.grid.dx  # slip per step (m) -> slip velocity (m/s)
+        mu_e = np.full(idx.size, law.mu_static)
+        omega, last, its = 1.0, np.inf, 0
+        for _ in range(MAX_FRICTION_ITERATIONS):
+            sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady)
+            its += sol.iterations
+            mu_new = law.mu(rate * np.hypot(*sol.S))
+            change = float(np.max(np.abs(mu_new - mu_e), initial=0.0))
+            if change <= self.tang_tol * law.mu_static:
+                return type(sol)(sol.tau, sol.S, sol.stick, its)
+            if change > last:
+                omega *= 0.5
+            last = change
+            mu_e = mu_e + omega * (mu_new - mu_e)
+            tau0, stick0 = sol.tau, sol.stick
+        raise TangentialSolveError(f"falling friction ({law.kind}, mu_s = {law.mu_static:g}, mu_k = "
+                                   f"{law.mu_kinetic:g}, v = {law.velocity:g} m/s): the slip-velocity iteration "
+                                   f"did not converge in {MAX_FRICTION_ITERATIONS} passes (last change of mu "
+                                   f"{last:.3g}); the law may be too steep for a unique solution")
+
+    def _solve_tang(self, idx, b, bound, tau0, stick0, steady):
+        """One TANG solve with the fixed traction bound ``bound`` (Pa) on the contact elements ``idx``."""
+        sol = None
+        if self.solver == "krylov" and not steady:
+            op = self.tang.restricted(idx)
+            try:
+                sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
+                                        precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
+                                        tol=self.tang_tol)
+            except TangentialSolveError:
+                sol = None  # the dense Newton below is the fallback
+        if sol is None:
+            M = self.tang.matrix(idx, steady)
+            try:
+                sol = solve_tang(M, b, bound, tau0=tau0, stick0=stick0, tol=self.tang_tol)
+            except TangentialSolveError:
+                # the warm-started active set can cycle in fast stick-slip transitions: a cold start in
+                # double precision is slower but converges where the warm start did not
+                sol = solve_tang(M, b, bound, max_newton=1000, single=False, tol=self.tang_tol)
+        return sol
 
     def step(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0, shift1=0.0, shift2=0.0,
              rolling=True) -> ContactResult:
@@ -422,6 +484,9 @@ class TransientContact:
         """
         for name, val in (("gx", gx), ("gy", gy), ("gw", gw), ("shift1", shift1), ("shift2", shift2)):
             v.real(name, val)
+        if self.law is not None and not rolling:
+            raise ValueError(f"rolling = False is not allowed with friction kind {self.law.kind!r}: a shift "
+                             "without rolling has no time step, so no slip velocity (use Coulomb)")
         prev_tau = self.tau
         self.solve_normal(approach, load)
         W = self._rigid(gx, gy, gw, shift1, shift2, rolling)
@@ -447,18 +512,18 @@ class TransientContact:
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
 
-def _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver):
+def _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver, friction=None, speed=None):
     if window is None:
         window = hertz_window(A, B, N, G, nu)
     nx = v.integer("nx", nx, lo=1, hi=4096)
     ny = v.integer("ny", ny, lo=1, hi=4096)
     xmin, xmax, ymin, ymax = window
     return TransientContact(A, B, G, nu, mu, (xmax - xmin) / nx, (ymax - ymin) / ny, window, dense=dense,
-                            solver=solver)
+                            solver=solver, friction=friction, speed=speed)
 
 
 def contact_rolling(A, B, N, G, nu, mu, gx=0.0, gy=0.0, gw=0.0, nx=40, ny=40, steady=True, window=None,
-                    *, n_steps=None, dense=None, solver="krylov") -> ContactResult:
+                    *, n_steps=None, dense=None, solver="krylov", friction=None, speed=None) -> ContactResult:
     """Rolling contact at load N with creepages: steady state, or transient from rest.
 
     Parameters
@@ -484,9 +549,12 @@ def contact_rolling(A, B, N, G, nu, mu, gx=0.0, gy=0.0, gw=0.0, nx=40, ny=40, st
         ``(xmin, xmax, ymin, ymax)``, m; default the Hertz ellipse times ``MARGIN``.
     dense, solver
         As :class:`TransientContact`.
+    friction, speed
+        Local friction law (``mu_static`` = ``mu``) and the rolling speed V (m/s) it needs, as
+        :class:`TransientContact`; default Coulomb ``mu``.
     """
     N = v.positive("N", N)
-    s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver)
+    s = _solver(A, B, N, G, nu, mu, nx, ny, window, dense, solver, friction, speed)
     if steady:
         return s.steady(load=N, gx=gx, gy=gy, gw=gw)
     n_steps = 2 * s.grid.nx if n_steps is None else v.integer("n_steps", n_steps, lo=1)
