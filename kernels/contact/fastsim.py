@@ -46,7 +46,20 @@ Steady (:func:`fastsim`): :math:`u^{up}_{ij} = u_{i-1,j}` of the same call, :mat
 the strips are marched in order i = 0, 1, ... (vectorised over j). Transient
 (:func:`fastsim_transient`): :math:`u^{up}_{ij} = u^{prev}_{i-1,j}`, the previous step's field shifted by
 one element (the contact moves dx per step), :math:`u^{up}_{0j} = 0`; no order dependence, so it is one
-vectorised update. The pressure is normalised so that :math:`\sum p_n \Delta A = N` exactly; forces are
+vectorised update.
+
+Falling friction (``friction=`` a :class:`kernels.contact.friction_law.FrictionLaw`, issue 28): the bound
+of an element is :math:`\mu(s)\,p_n` at its slip velocity :math:`s = V|S|/\ell`. An element slides when
+its trial traction exceeds the static bound, :math:`|p^*| > \mu_s p_n`; then :math:`p = k p^*` with
+:math:`S = (k - 1)(L_1 p^*_1, L_2 p^*_2)`, so :math:`k \in (0, 1)` solves the scalar equation
+
+.. math:: k\,|p^*| = p_n\,\mu\big(V (1 - k)\,|(L_1 p^*_1, L_2 p^*_2)| / \ell\big),
+
+bracketed by k = 0 (< 0) and k = 1 (> 0), solved per element by Chandrupatla's method
+(``scipy.optimize.elementwise.find_root``). Its root is unique when
+:math:`p_n |d\mu/ds| V |L p^*| / \ell < |p^*|`, i.e. roughly :math:`|d\mu/ds| < \ell/(V L p_n)`; a
+steeper law has several and the solver returns one of them. Coulomb (``friction=None`` or a constant
+law) takes the code path above unchanged. The pressure is normalised so that :math:`\sum p_n \Delta A = N` exactly; forces are
 :math:`F = \sum p\,\Delta x_j\Delta y`, :math:`M_z = \sum (x p_2 - y p_1)\Delta x_j \Delta y`.
 """
 
@@ -58,6 +71,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate as v
+from .friction_law import as_law
 from .kalker import kalker_coefficient
 
 FLEXIBILITIES = ("three", "weighted")
@@ -155,6 +169,16 @@ def _check_common(a, b, N, G, nu, mu, gx, gy, gw, flexibility):
             v.real("gy", gy), v.real("gw", gw), v.choice("flexibility", flexibility, FLEXIBILITIES))
 
 
+def _law(friction, mu, speed):
+    """(law or None for Coulomb, speed) of the ``friction=``/``speed=`` arguments, validated."""
+    law = as_law(friction, mu)
+    speed = None if speed is None else v.positive("speed", speed)
+    if law is not None and speed is None:
+        raise ValueError(f"speed = None is not allowed with friction kind {law.kind!r}: must be the rolling "
+                         "speed V > 0 (m/s; slip velocity = V |S| / dx)")
+    return law, speed
+
+
 def _grid(a, b, nx, ny, grid, dx, xmax, ymax):
     """Element centres x (nx, ny), strip centres y (ny,), lengths dxj (ny,), strip half-lengths aj."""
     dy = 2.0 * ymax / ny
@@ -203,6 +227,29 @@ def _project(ut1, ut2, L1, L2, bound):
     return k * pt1, k * pt2, slip
 
 
+def _slide(t1, t2, L1, L2, pn, ell, law, speed):
+    r"""Traction factor k (k p* is the traction) under the falling law (module docstring), elementwise.
+
+    ``t1, t2`` trial tractions (Pa), ``pn`` pressure (Pa), ``ell`` rolled distance in the step (m); k = 1
+    where :math:`|p^*| \le \mu_s p_n` (adhesion), else the root of
+    :math:`k|p^*| - p_n\mu(V(1-k)|Lp^*|/\ell)`.
+    """
+    from scipy.optimize import elementwise  # noqa: PLC0415  (scipy >= 1.15)
+
+    mag = np.hypot(t1, t2)
+    k = np.ones_like(mag)
+    slide = mag > law.mu_static * pn
+    k[slide & (pn <= 0.0)] = 0.0  # outside the ellipse: no traction (the Coulomb path's bound 0)
+    slide &= pn > 0.0
+    if not slide.any():
+        return k
+    m, p, c = mag[slide], pn[slide], speed * np.hypot(L1 * t1[slide], L2 * t2[slide]) / ell[slide]
+    res = elementwise.find_root(lambda x, m, p, c: x * m - p * law.mu(c * (1.0 - x)), (0.0, 1.0), args=(m, p, c),
+                                tolerances=dict(xatol=0.0, xrtol=4 * np.finfo(float).eps))
+    k[slide] = res.x
+    return k
+
+
 def _result(L, flexibility, grid, p1, p2, u1, u2, ut1, ut2, slip, inside, pn, ell, x, y, dxj, dy, dA):
     slip = slip & inside
     S1 = np.where(slip, u1 - ut1, 0.0)  # exactly 0 in adhesion (not round-off) and outside the ellipse
@@ -219,7 +266,8 @@ def _result(L, flexibility, grid, p1, p2, u1, u2, ut1, ut2, slip, inside, pn, el
 
 def fastsim(a: float, b: float, N: float, G: float, nu: float, mu: float, gx: float = 0.0,
             gy: float = 0.0, gw: float = 0.0, nx: int = 20, ny: int = 20, flexibility: str = "three", *,
-            dx: float | None = None, coeffs: tuple | None = None) -> FastsimResult:
+            dx: float | None = None, coeffs: tuple | None = None, friction=None,
+            speed: float | None = None) -> FastsimResult:
     r"""Steady-state FASTSIM for one Hertz contact (algorithm and conventions: module docstring).
 
     Parameters
@@ -248,12 +296,17 @@ def fastsim(a: float, b: float, N: float, G: float, nu: float, mu: float, gx: fl
         ``nx = ceil(2a/dx)``, instead of Kalker's strip grid.
     coeffs : (C11, C22, C23), optional
         Precomputed Kalker coefficients (skips the table look-up; per-call overhead).
+    friction : kernels.contact.friction_law.FrictionLaw, optional
+        Local friction law (``mu_static`` = ``mu``); default Coulomb ``mu`` (module docstring).
+    speed : float, optional
+        Rolling speed V, m/s; required with a falling law.
 
     Returns
     -------
     FastsimResult
     """
     a, b, N, G, nu, mu, gx, gy, gw, flexibility = _check_common(a, b, N, G, nu, mu, gx, gy, gw, flexibility)
+    law, speed = _law(friction, mu, speed)
     ny = v.integer("ny", ny, lo=2)
     if dx is None:
         nx = v.integer("nx", nx, lo=2)
@@ -274,14 +327,17 @@ def fastsim(a: float, b: float, N: float, G: float, nu: float, mu: float, gx: fl
         for i in range(nx):  # sequential march from the leading edge; vectorised over the strips
             t1 = q1 - dp1[i]
             t2 = q2 - dp2[i]
-            k = np.fmin(1.0, bound[i] / np.hypot(t1, t2))  # fmin drops the NaN of 0/0: k = 1
+            if law is None:
+                k = np.fmin(1.0, bound[i] / np.hypot(t1, t2))  # fmin drops the NaN of 0/0: k = 1
+            else:
+                k = _slide(t1, t2, L1, L2, pn[i], ell[i], law, speed)
             q1 = p1[i] = k * t1
             q2 = p2[i] = k * t2
     # trial tractions and slip mask again, vectorised (the same numbers as inside the loop)
     pt1, pt2 = -dp1, -dp2
     pt1[1:] += p1[:-1]
     pt2[1:] += p2[:-1]
-    slip = np.hypot(pt1, pt2) > bound
+    slip = np.hypot(pt1, pt2) > (bound if law is None else law.mu_static * pn)
     u1, u2, ut1, ut2 = L1 * p1, L2 * p2, L1 * pt1, L2 * pt2
     return _result(L, flexibility, grid, p1, p2, u1, u2, ut1, ut2, slip, inside, pn, ell, x, y, dxj, dy, dA)
 
@@ -294,7 +350,7 @@ def transient_grid_shape(dx: float, xmax: float, ny: int) -> tuple[int, int, int
 def fastsim_transient(a: float, b: float, N: float, G: float, nu: float, mu: float, gx: float, gy: float,
                       gw: float, dx: float, u_prev=None, *, ny: int = 20, flexibility: str = "three",
                       xmax: float | None = None, ymax: float | None = None,
-                      coeffs: tuple | None = None) -> FastsimResult:
+                      coeffs: tuple | None = None, friction=None, speed: float | None = None) -> FastsimResult:
     r"""One rolling step dx of transient FASTSIM; the previous step's displacement field is the memory.
 
     Element (i, j) starts from the previous step's displacement of element (i - 1, j), where its material
@@ -317,6 +373,8 @@ def fastsim_transient(a: float, b: float, N: float, G: float, nu: float, mu: flo
         (choose them >= the largest a, b); nx = ceil(2 xmax / dx).
     coeffs : (C11, C22, C23), optional
         Precomputed Kalker coefficients.
+    friction, speed :
+        Local friction law and rolling speed, as :func:`fastsim`.
 
     Returns
     -------
@@ -324,6 +382,7 @@ def fastsim_transient(a: float, b: float, N: float, G: float, nu: float, mu: flo
         ``.u`` is the state for the next step.
     """
     a, b, N, G, nu, mu, gx, gy, gw, flexibility = _check_common(a, b, N, G, nu, mu, gx, gy, gw, flexibility)
+    law, speed = _law(friction, mu, speed)
     dx = v.positive("dx", dx)
     ny = v.integer("ny", ny, lo=2)
     xmax = a if xmax is None else v.positive("xmax", xmax)
@@ -346,6 +405,12 @@ def fastsim_transient(a: float, b: float, N: float, G: float, nu: float, mu: flo
     up[:, 1:] = u_prev[:, :-1]  # shift by one element: the material has moved dx towards the trailing edge
     ut1 = up[0] - dw1
     ut2 = up[1] - dw2
-    p1, p2, slip = _project(ut1, ut2, L1, L2, mu * pn)
+    if law is None:
+        p1, p2, slip = _project(ut1, ut2, L1, L2, mu * pn)
+    else:
+        pt1, pt2 = ut1 / L1, ut2 / L2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = _slide(pt1, pt2, L1, L2, pn, ell, law, speed)
+        p1, p2, slip = k * pt1, k * pt2, np.hypot(pt1, pt2) > law.mu_static * pn
     return _result(L, flexibility, "uniform", p1, p2, L1 * p1, L2 * p2, ut1, ut2, slip, inside, pn, ell, x, y,
                    dxj, dy, dA)
