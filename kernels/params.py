@@ -29,6 +29,11 @@ RUN_UNTIL = ("decided", "duration")
 MODELS = tuple(registry.CONTACT_MODELS)
 #: rail models (:data:`kernels.registry.RAIL_MODELS`)
 RAIL_MODELS = tuple(registry.RAIL_MODELS)
+#: local friction laws (:class:`kernels.contact.friction_law.FrictionLaw`)
+FRICTION_LAWS = ("coulomb", "linear", "rational", "exponential")
+#: contact models that take a falling friction law so far (issue 28, first slice): SPOINT through its global
+#: curve derived from CONTACT with the law, CONTACT with the law per element
+FRICTION_LAW_MODELS = ("spoint", "contact", "contact-implicit")
 
 
 def _field(default, units: str, long_name: str):
@@ -140,7 +145,7 @@ class Case:
     gw : float
         Spin creepage, 1/m.
     mu : float
-        Coulomb friction coefficient, -. Seed case 5: 0.4.
+        Friction coefficient at zero slip (Coulomb's, or the static one of a falling law), -. Seed case 5: 0.4.
     duration : float
         The cap of the simulated time, s: a case runs until its state is decided (decaying, limit cycle,
         irregular; :mod:`kernels.squeal.state`) and then for its analysis window, at most ``duration``
@@ -176,6 +181,17 @@ class Case:
         Wheel and rail material (identical bodies).
     geometry : ContactGeometry
         Radii at the contact.
+    friction_law : str
+        Local friction law of the contact elements, one of ``FRICTION_LAWS``: ``"coulomb"`` (default,
+        constant ``mu``) or a falling law mu(s) = mu_k + (mu - mu_k) f(s/v) of the slip
+        velocity s (:class:`kernels.contact.friction_law.FrictionLaw`); models ``FRICTION_LAW_MODELS``.
+    mu_kinetic : float
+        mu_k = mu(s -> infinity), -; default (None) ``mu``. ``"coulomb"`` has no kinetic level: it is set
+        to ``mu`` there (with ``friction_velocity`` set to 1.0), so Coulomb cases have one identity.
+    friction_velocity : float
+        v, slip velocity at which the falling part is halved, m/s (default 1.0).
+    friction_memory : float
+        Friction memory distance, m; only 0 (no memory) so far.
     """
 
     speed: float = _field(50.0 * KMH, "m/s", "rolling speed V")
@@ -196,6 +212,10 @@ class Case:
     seed_impulse: float = _field(DEFAULT_SEED_IMPULSE, "N s", "initial lateral impulse on the contact")
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
+    friction_law: str = _field("coulomb", "1", "local friction law")
+    mu_kinetic: float | None = _field(None, "1", "kinetic friction coefficient (at large slip velocity)")
+    friction_velocity: float = _field(1.0, "m/s", "slip velocity halving the falling friction")
+    friction_memory: float = _field(0.0, "m", "friction memory distance")
 
     def __post_init__(self):
         # physical ranges: a value outside them is a unit slip or a typo, and would otherwise fail (or
@@ -227,6 +247,24 @@ class Case:
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
             raise ValueError(f"Case.geometry = {self.geometry!r} is not allowed: must be a ContactGeometry")
+        v.choice("Case.friction_law", self.friction_law, FRICTION_LAWS)
+        if self.friction_law == "coulomb":
+            # no kinetic level, no velocity: one identity for every Coulomb case (sweeps may cross the axes)
+            object.__setattr__(self, "mu_kinetic", float(self.mu))
+            object.__setattr__(self, "friction_velocity", 1.0)
+        elif self.mu_kinetic is None:
+            object.__setattr__(self, "mu_kinetic", float(self.mu))
+        v.real("Case.mu_kinetic", self.mu_kinetic, lo=0.0, lo_open=True, hi=2.0)
+        v.real("Case.friction_velocity", self.friction_velocity, lo=0.0, lo_open=True, hi=150.0)
+        v.real("Case.friction_memory", self.friction_memory, lo=0.0)
+        if self.friction_memory != 0:
+            raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed: must be 0 "
+                             "(friction memory is not built yet, issue 28)")
+        if self.friction_law != "coulomb" and self.mu_kinetic != self.mu and self.model not in FRICTION_LAW_MODELS:
+            raise ValueError(f"Case.friction_law = {self.friction_law!r} is not allowed with model "
+                             f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "
+                             "far (issue 28)")
+        object.__setattr__(self, "mu_kinetic", float(self.mu_kinetic))
         _floats(self)
         if self.duration < 2 * self.dt:
             raise ValueError(f"Case.duration = {self.duration!r} is not allowed: must cover at least two "
@@ -272,11 +310,23 @@ class Case:
                 self.rail_contact_offset if resolves else 0.0)
 
     @property
+    def local_friction(self):
+        """The case's local friction law, a :class:`kernels.contact.friction_law.FrictionLaw`."""
+        from .contact.friction_law import FrictionLaw
+
+        return FrictionLaw(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
+                           self.friction_memory)
+
+    @property
     def friction_key(self) -> tuple:
-        """(mu, A, B, preload, G, nu, speed, dx): the inputs of the case's global friction curve
-        (:mod:`kernels.contact.global_friction`); cases with equal keys share one curve."""
+        """(mu, A, B, preload, G, nu, speed, dx), and the local law's key
+        (:attr:`kernels.contact.friction_law.FrictionLaw.key`) appended when it is not constant: the inputs
+        of the case's global friction curve (:mod:`kernels.contact.global_friction`); cases with equal keys
+        share one curve, and Coulomb cases keep the key they had before falling friction."""
         g, m = self.geometry, self.material
-        return (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
+        key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
+        law = self.local_friction
+        return key if law.is_constant else key + (law.key,)
 
 
 # -- case identity: the flat record the store and the specs use, and the case key -----------------------

@@ -25,7 +25,9 @@ from scipy.interpolate import PchipInterpolator
 
 from .. import _validate as v
 
-SOURCES = ("coulomb", "kalker-simplified", "contact", "table")
+#: ``"contact-law"``: derived from CONTACT with a local friction law (issue 28); the only source whose
+#: curve may fall (a falling law makes the global curve fall past its peak)
+SOURCES = ("coulomb", "kalker-simplified", "contact", "table", "contact-law")
 
 
 def hermite_eval(s_nodes, mu_nodes, d_nodes, s):
@@ -68,24 +70,30 @@ def simplified_theory_ratio(u):
 
 @dataclass(frozen=True, eq=False)
 class FrictionCurve:
-    """Tabulated, monotone friction curve mu(s) of slip-velocity magnitude (see module docstring).
+    """Tabulated friction curve mu(s) of slip-velocity magnitude (see module docstring), monotone
+    except for ``source="contact-law"``.
 
     Parameters
     ----------
     s : array (n,)
         Slip-velocity nodes, m/s; strictly increasing, ``s[0] = 0``, n >= 2.
     mu : array (n,)
-        Traction coefficient at the nodes, -; finite, >= 0, non-decreasing, ``mu[0] = 0``.
+        Traction coefficient at the nodes, -; finite, >= 0, ``mu[0] = 0``, non-decreasing unless
+        ``source="contact-law"`` (a falling local law).
     coulomb_mu : float
         The Coulomb friction coefficient the curve represents (its saturation level), -.
     source : str
-        ``"coulomb" | "kalker-simplified" | "contact" | "table"``.
+        ``"coulomb" | "kalker-simplified" | "contact" | "table" | "contact-law"``.
+    law : tuple
+        ``"contact-law"``: the :attr:`kernels.contact.friction_law.FrictionLaw.key` of the local law the
+        curve was derived with; empty otherwise.
     """
 
     s: np.ndarray
     mu: np.ndarray
     coulomb_mu: float
     source: str = "table"
+    law: tuple = ()
     _pchip: PchipInterpolator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -103,13 +111,17 @@ class FrictionCurve:
             i = int(np.argmax(ds <= 0))
             raise ValueError(f"FrictionCurve.s = {s[i + 1]!r} at index {i + 1} is not allowed: must be strictly "
                              f"increasing (previous {s[i]!r})")
+        v.choice("FrictionCurve.source", self.source, SOURCES)
+        if (self.source == "contact-law") != bool(self.law):
+            raise ValueError(f"FrictionCurve.law = {self.law!r} is not allowed with source = {self.source!r}: "
+                             "a FrictionLaw.key with source 'contact-law', empty otherwise")
         dm = np.diff(mu)
-        if np.any(dm < 0):
+        if self.source != "contact-law" and np.any(dm < 0):
             i = int(np.argmax(dm < 0))
             raise ValueError(f"FrictionCurve.mu = {mu[i + 1]!r} at index {i + 1} is not allowed: must be "
                              f"non-decreasing (previous {mu[i]!r})")
         cmu = v.real("FrictionCurve.coulomb_mu", self.coulomb_mu, lo=0.0)
-        v.choice("FrictionCurve.source", self.source, SOURCES)
+        object.__setattr__(self, "law", tuple(self.law))
         s.flags.writeable = False
         mu.flags.writeable = False
         object.__setattr__(self, "s", s)
@@ -138,7 +150,8 @@ class FrictionCurve:
 
     @property
     def mu_max(self) -> float:
-        """Largest traction coefficient on the curve (= the plateau value)."""
+        """The plateau value: the traction coefficient of the last node (the largest one of a monotone
+        curve; of a falling ``"contact-law"`` curve its full-slip tail)."""
         return float(self.mu[-1])
 
     def pchip_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -148,8 +161,11 @@ class FrictionCurve:
     # -- storage ----------------------------------------------------------------------------------
     def to_dict(self) -> dict:
         """Plain-Python form (lists, floats, str) for storing with results."""
-        return {"s": [float(x) for x in self.s], "mu": [float(x) for x in self.mu],
-                "coulomb_mu": float(self.coulomb_mu), "source": str(self.source)}
+        out = {"s": [float(x) for x in self.s], "mu": [float(x) for x in self.mu],
+               "coulomb_mu": float(self.coulomb_mu), "source": str(self.source)}
+        if self.law:
+            out["law"] = list(self.law)
+        return out
 
     @classmethod
     def from_dict(cls, d: dict) -> "FrictionCurve":
@@ -157,21 +173,23 @@ class FrictionCurve:
         for key in ("s", "mu", "coulomb_mu", "source"):
             if key not in d:
                 raise ValueError(f"FrictionCurve.{key} is missing from the dictionary")
-        return cls(np.asarray(d["s"], float), np.asarray(d["mu"], float), d["coulomb_mu"], d["source"])
+        return cls(np.asarray(d["s"], float), np.asarray(d["mu"], float), d["coulomb_mu"], d["source"],
+                   tuple(d.get("law", ())))
 
     def __eq__(self, other):
         if not isinstance(other, FrictionCurve):
             return NotImplemented
         return (np.array_equal(self.s, other.s) and np.array_equal(self.mu, other.mu)
-                and self.coulomb_mu == other.coulomb_mu and self.source == other.source)
+                and self.coulomb_mu == other.coulomb_mu and self.source == other.source
+                and self.law == other.law)
 
     __hash__ = None
 
     # -- constructors -----------------------------------------------------------------------------
     @classmethod
-    def from_table(cls, s, mu, *, coulomb_mu: float, source: str = "table") -> "FrictionCurve":
-        """Curve through the given nodes (validated: finite, starts at (0, 0), monotone)."""
-        return cls(np.asarray(s, float), np.asarray(mu, float), coulomb_mu, source)
+    def from_table(cls, s, mu, *, coulomb_mu: float, source: str = "table", law: tuple = ()) -> "FrictionCurve":
+        """Curve through the given nodes (validated: finite, starts at (0, 0), monotone unless a law's)."""
+        return cls(np.asarray(s, float), np.asarray(mu, float), coulomb_mu, source, law)
 
     @classmethod
     def coulomb(cls, mu: float, s_reg: float = 1e-3, n: int = 9) -> "FrictionCurve":

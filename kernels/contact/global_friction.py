@@ -3,9 +3,16 @@ r"""SPOINT's global friction curve, derived from CONTACT (paper §3.3.1): one ke
 No dynamics, the default contact rolling at speed V, the lateral creepage ramped slowly,
 :math:`\gamma_2 = \gamma_{lim}\,t/t_{end}` (:math:`\gamma_{lim} = -0.05`, :math:`t_{end} = 2` s); the
 curve is :math:`\mu(s) = |F_2|/F_3` at :math:`s = |\gamma_2| V`, one per Coulomb coefficient. A curve is
-identified by :attr:`kernels.params.Case.friction_key` (mu, A, B, preload, G, nu, speed, dx), held in
-memory per process and on disk (:mod:`kernels.cache`), so a sweep derives each curve once and hands it
-on to the kernels (``simulate_batch(..., friction=...)``).
+identified by :attr:`kernels.params.Case.friction_key` (mu, A, B, preload, G, nu, speed, dx, and the
+local law's key when it is not Coulomb), held in memory per process and on disk (:mod:`kernels.cache`),
+so a sweep derives each curve once and hands it on to the kernels (``simulate_batch(..., friction=...)``).
+
+With a local falling law (issue 28) CONTACT solves each steady state with the law per element
+(:class:`kernels.contact.contact.TransientContact`, ``friction=``); the curve then rises, peaks and falls
+towards the law's kinetic level (``source="contact-law"``, not made monotone). The paper's ramp ends at
+:math:`|\gamma_{lim}| V` (0.69 m/s at the default case), often before the law has fallen, so the curve
+gets tail nodes at twice, four times ... that slip velocity up to :math:`10 v` (the law's velocity)
+or :math:`|\gamma_2| = 1`; SPOINT holds the last node's value beyond.
 """
 
 from __future__ import annotations
@@ -17,13 +24,28 @@ import numpy as np
 from .. import _validate as v
 from .contact import TransientContact, hertz_window
 from .friction import FrictionCurve
+from .friction_law import FrictionLaw, as_law
 
 
-def _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points):
-    s = TransientContact(A, B, G, nu, mu, dx, dx, hertz_window(A, B, N, G, nu))
+def _tail(law, V, gy_lim):
+    """Extra creepages beyond ``gy_lim`` for a falling law: doubling up to s = 10 v or |gy| = 1."""
+    out = []
+    gy = gy_lim
+    while abs(gy) * V < 10.0 * law.velocity and abs(2 * gy) <= 1.0:
+        gy *= 2.0
+        out.append(gy)
+    return out
+
+
+def _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points, law=None):
+    s = TransientContact(A, B, G, nu, mu, dx, dx, hertz_window(A, B, N, G, nu), friction=law,
+                         speed=None if law is None else V)
     # quadratic spacing: dense where the curve bends (|gy| up to ~3 mu N/(G c^2 C22)), sparse in full slip
     q = np.linspace(0.0, 1.0, n_points) ** 2
     gys = gy_lim * q
+    if law is not None:
+        gys = np.append(gys, _tail(law, V, gy_lim))
+        n_points = gys.size
     mus = np.zeros(n_points)
     for k, gy in enumerate(gys[1:], start=1):
         r = s.steady(load=N, gy=gy)
@@ -32,7 +54,7 @@ def _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points):
 
 
 def friction_curve_from_contact(mu, A, B, N, G, nu, V, *, gy_lim=-0.05, t_end=2.0, dx=0.5e-3,
-                                n_points=48) -> FrictionCurve:
+                                n_points=48, friction: FrictionLaw | None = None) -> FrictionCurve:
     r"""Global friction curve :math:`\mu(s) = |F_2|/F_3` at :math:`s = |\gamma_2| V` from CONTACT.
 
     The paper's procedure (§3.3): no dynamics, :math:`\gamma_2 = \gamma_{lim} t / t_{end}` ramped over
@@ -57,12 +79,15 @@ def friction_curve_from_contact(mu, A, B, N, G, nu, V, *, gy_lim=-0.05, t_end=2.
     dx : float
         Element size, m.
     n_points : int
-        Number of curve nodes (>= 3).
+        Number of curve nodes (>= 3) up to ``gy_lim`` (a falling law adds its tail nodes, module docstring).
+    friction : kernels.contact.friction_law.FrictionLaw, optional
+        Local friction law of CONTACT's elements (``mu_static`` = ``mu``); default Coulomb ``mu``.
 
     Returns
     -------
     FrictionCurve
-        ``source="contact"``, ``coulomb_mu=mu``.
+        ``source="contact"`` (Coulomb) or ``"contact-law"`` (with ``law`` = the law's key), ``coulomb_mu=mu``
+        (the friction coefficient at zero slip).
     """
     args = (v.positive("mu", mu), v.positive("A", A), v.positive("B", B), v.positive("N", N),
             v.positive("G", G), v.real("nu", nu, lo=0.0, hi=0.5, hi_open=True), v.positive("V", V),
@@ -70,7 +95,10 @@ def friction_curve_from_contact(mu, A, B, N, G, nu, V, *, gy_lim=-0.05, t_end=2.
             v.integer("n_points", n_points, lo=3, hi=1000))
     if gy_lim == 0.0:
         raise ValueError("gy_lim = 0.0 is not allowed: must be nonzero")
-    return _cached(*args)
+    law = as_law(friction, mu)
+    if law is None:
+        return _cached(*args)
+    return _cached_law(*args, law)
 
 
 @lru_cache(maxsize=64)
@@ -85,17 +113,34 @@ def _cached(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points):
     return FrictionCurve.from_table(s, np.maximum.accumulate(m), coulomb_mu=mu, source="contact")
 
 
+@lru_cache(maxsize=64)
+def _cached_law(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points, law):
+    from ..cache import npz_cached
+
+    data = npz_cached("friction_curve_law", (mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points, law.key),
+                      lambda: dict(zip(("s", "mu"), _curve_points(mu, A, B, N, G, nu, V, gy_lim, dx, n_points,
+                                                                  law))),
+                      _curve_points)
+    # not made monotone: a falling law's curve falls past its peak
+    return FrictionCurve.from_table(data["s"], data["mu"], coulomb_mu=mu, source="contact-law", law=law.key)
+
+
 def friction_curve_for(case) -> FrictionCurve:
     """The global friction curve SPOINT uses for ``case`` (a :class:`kernels.params.Case`), cached."""
-    mu, A, B, N, G, nu, V, dx = case.friction_key
-    return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx)
+    mu, A, B, N, G, nu, V, dx = case.friction_key[:8]
+    return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx, friction=case.local_friction)
 
 
 def check_friction(case, friction: FrictionCurve):
-    """Refuse a friction curve derived for another Coulomb coefficient than the case's."""
+    """Refuse a friction curve derived for another Coulomb coefficient or local law than the case's."""
     if not np.isclose(friction.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
         raise ValueError(f"friction curve is for Coulomb mu = {friction.coulomb_mu:g} but Case.mu = "
                          f"{case.mu:g}: derive the curve for the case's mu (friction_curve_for(case))")
+    law = case.local_friction
+    want = () if law.is_constant else law.key
+    if tuple(friction.law) != want:
+        raise ValueError(f"friction curve is for the local law {friction.law or 'coulomb'} but the case's is "
+                         f"{want or 'coulomb'}: derive the curve for the case (friction_curve_for(case))")
 
 
 __all__ = ["friction_curve_from_contact", "friction_curve_for", "check_friction"]

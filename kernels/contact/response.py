@@ -170,7 +170,8 @@ class _ContactStepper:
         g, m = case.geometry, case.material
         win = hertz_window(g.A, g.B, case.preload, m.G, m.nu)
         self.case, self.gamma0 = case, gamma0
-        self.solver = TransientContact(g.A, g.B, m.G, m.nu, case.mu, case.dx, case.dx, win)
+        self.solver = TransientContact(g.A, g.B, m.G, m.nu, case.mu, case.dx, case.dx, win,
+                                       friction=case.local_friction, speed=case.speed)
         r = self.solver.steady(load=case.preload, gx=case.gx, gy=gamma0, gw=case.gw)
         self.delta0 = r.approach
         self.F0 = np.array([r.F1, r.F2, r.F3])

@@ -198,7 +198,8 @@ class ContactStepper(_LaggedStepper):
         super().__init__(case)
         g, m = case.geometry, case.material
         window = hertz_window(g.A, g.B, case.preload, m.G, m.nu)
-        self.solver = TransientContact(g.A, g.B, m.G, m.nu, case.mu, case.dx, CONTACT_DY_FACTOR * case.dx, window)
+        self.solver = TransientContact(g.A, g.B, m.G, m.nu, case.mu, case.dx, CONTACT_DY_FACTOR * case.dx, window,
+                                       friction=case.local_friction, speed=case.speed)
         self.delta0 = None
 
     def start(self) -> np.ndarray:

@@ -1,0 +1,84 @@
+"""Falling friction in the Case and in SPOINT's global curve (issue 28, step 4)."""
+
+import numpy as np
+import pytest
+
+from kernels import default_case, simulate, simulate_batch
+from kernels.contact import global_friction
+from kernels.contact.friction import FrictionCurve
+from kernels.contact.global_friction import check_friction, friction_curve_for
+from kernels.squeal.metrics import lateral_force_level
+
+LAW = dict(friction_law="exponential", mu_kinetic=0.3, friction_velocity=1.0)
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("CURVE_SQUEAL_CACHE", str(tmp_path))
+    global_friction._cached.cache_clear()
+    global_friction._cached_law.cache_clear()
+    yield tmp_path
+    global_friction._cached.cache_clear()
+    global_friction._cached_law.cache_clear()
+
+
+def test_case_fields_and_keys():
+    c = default_case()
+    assert (c.friction_law, c.mu_kinetic, c.friction_velocity, c.friction_memory) == ("coulomb", 0.4, 1.0, 0.0)
+    assert len(c.friction_key) == 8  # the Coulomb key of before (caches, SPOINT-T calibrations)
+    # Coulomb has no kinetic level or velocity: one identity for every Coulomb case
+    assert default_case(mu=0.3, mu_kinetic=0.2, friction_velocity=3.0) == default_case(mu=0.3)
+    assert c.replace(mu=0.5).mu_kinetic == 0.5
+    f = default_case(**LAW)
+    assert f.local_friction.mu(0.0) == 0.4 and f.local_friction.mu(1.0) == pytest.approx(0.35)
+    assert f.friction_key[:8] == c.friction_key and f.friction_key[8] == ("exponential", 0.4, 0.3, 1.0, 0.0)
+    assert default_case(**dict(LAW, friction_law="rational")).friction_key != f.friction_key
+    # a falling kind at mu_kinetic = mu is Coulomb, with Coulomb's key
+    assert default_case(friction_law="linear").friction_key == c.friction_key
+
+
+@pytest.mark.parametrize("kw, field", [
+    (dict(friction_law="stribeck"), "Case.friction_law"),
+    (dict(LAW, mu_kinetic=0.0), "Case.mu_kinetic"),
+    (dict(LAW, friction_velocity=-1.0), "Case.friction_velocity"),
+    (dict(LAW, friction_memory=1e-3), "Case.friction_memory"),
+    (dict(LAW, model="fastsim"), "Case.friction_law"),
+    (dict(LAW, model="spoint-t"), "Case.friction_law"),
+])
+def test_bad_case_fields(kw, field):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        default_case(**kw)
+
+
+def test_global_curve_from_contact_with_the_law(cache):
+    case = default_case(**LAW)
+    law = case.local_friction
+    curve = friction_curve_for(case)
+    assert curve.source == "contact-law" and curve.law == law.key and curve.coulomb_mu == 0.4
+    coulomb = friction_curve_for(default_case())
+    k = int(np.argmax(curve.mu))
+    # rises like Coulomb's (a stick area, s ~ 0 there, has mu_s), peaks below mu_s, then falls
+    assert 0.37 < curve.mu[k] < 0.4
+    assert np.all(np.diff(curve.mu[k:]) < 0)
+    assert np.all(curve.mu[1:] <= coulomb.value(curve.s[1:]) + 1e-9)
+    # in full slip the curve is the local law at the rigid slip (up to the elastic slip, as CONTACT's test)
+    tail = curve.s >= 1.0
+    assert np.allclose(curve.mu[tail], law.mu(curve.s[tail]), rtol=2e-3, atol=0)
+    assert curve.s[-1] >= 10 * law.velocity
+    # curves of other laws are refused
+    check_friction(case, curve)
+    with pytest.raises(ValueError, match="local law"):
+        check_friction(case, coulomb)
+    with pytest.raises(ValueError, match="local law"):
+        check_friction(default_case(), curve)
+    assert FrictionCurve.from_dict(curve.to_dict()) == curve
+
+
+def test_spoint_batch_equals_numpy_with_a_falling_law():
+    case = default_case(duration=0.1, run_until="duration", **LAW)
+    h = simulate(case)
+    b = simulate_batch([case])
+    assert b["L_F2"][0] == pytest.approx(lateral_force_level(h.F2), abs=1e-6)
+    # the falling curve feeds energy in: the level is above Coulomb's at the same time
+    c0 = simulate(case.replace(friction_law="coulomb"))
+    assert lateral_force_level(h.F2) > lateral_force_level(c0.F2)
