@@ -186,8 +186,9 @@ class Case:
         constant ``mu``) or a falling law mu(s) = mu_k + (mu - mu_k) f(s/v) of the slip
         velocity s (:class:`kernels.contact.friction_law.FrictionLaw`); models ``FRICTION_LAW_MODELS``.
     mu_kinetic : float
-        mu_k = mu(s -> infinity), -; default (None) ``mu``. ``"coulomb"`` has no kinetic level: it is set
-        to ``mu`` there (with ``friction_velocity`` set to 1.0), so Coulomb cases have one identity.
+        mu_k = mu(s -> infinity), -; the default NaN means "not given" and is replaced by ``mu`` (no fall),
+        so a constructed Case always holds a number. ``"coulomb"`` has no kinetic level: it is set to ``mu``
+        there (with ``friction_velocity`` set to 1.0), so Coulomb cases have one identity.
     friction_velocity : float
         v, slip velocity at which the falling part is halved, m/s (default 1.0).
     friction_memory : float
@@ -213,7 +214,7 @@ class Case:
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
     friction_law: str = _field("coulomb", "1", "local friction law")
-    mu_kinetic: float | None = _field(None, "1", "kinetic friction coefficient (at large slip velocity)")
+    mu_kinetic: float = _field(math.nan, "1", "kinetic friction coefficient (at large slip velocity)")
     friction_velocity: float = _field(1.0, "m/s", "slip velocity halving the falling friction")
     friction_memory: float = _field(0.0, "m", "friction memory distance")
 
@@ -252,7 +253,7 @@ class Case:
             # no kinetic level, no velocity: one identity for every Coulomb case (sweeps may cross the axes)
             object.__setattr__(self, "mu_kinetic", float(self.mu))
             object.__setattr__(self, "friction_velocity", 1.0)
-        elif self.mu_kinetic is None:
+        elif isinstance(self.mu_kinetic, float) and math.isnan(self.mu_kinetic):
             object.__setattr__(self, "mu_kinetic", float(self.mu))
         v.real("Case.mu_kinetic", self.mu_kinetic, lo=0.0, lo_open=True, hi=2.0)
         v.real("Case.friction_velocity", self.friction_velocity, lo=0.0, lo_open=True, hi=150.0)

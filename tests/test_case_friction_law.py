@@ -82,3 +82,31 @@ def test_spoint_batch_equals_numpy_with_a_falling_law():
     # the falling curve feeds energy in: the level is above Coulomb's at the same time
     c0 = simulate(case.replace(friction_law="coulomb"))
     assert lateral_force_level(h.F2) > lateral_force_level(c0.F2)
+
+
+def test_sweep_axes_and_record_round_trip():
+    from kernels.params import case_from_record, case_key, case_record
+    from sweeps import parse_spec
+
+    spec = parse_spec("""
+[sweep]
+name = "falling"
+
+[axes]
+friction_law = ["coulomb", "exponential"]
+mu_kinetic = [0.3, 0.35]
+
+[fixed]
+friction_velocity = 0.5
+
+[run]
+duration = 0.1
+""")
+    cases = spec.cases()
+    # the two Coulomb cases are one case (no kinetic level): a sweep may cross the axes
+    assert len({case_key(c) for c in cases}) == 3
+    falling = [c for c in cases if c.friction_law == "exponential"]
+    assert sorted(c.mu_kinetic for c in falling) == [0.3, 0.35]
+    assert all(c.friction_velocity == 0.5 for c in falling)
+    for c in cases:
+        assert case_from_record(case_record(c)) == c
