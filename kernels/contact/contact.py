@@ -333,6 +333,7 @@ class TransientContact:
         self.stick = np.zeros((g.nx, g.ny), bool)
         self.approach = 0.0
         self._normal_key = None
+        self._mu_field = None  # a falling law's converged mu per element: the next solve's start
         self._new_state()
 
     def _new_state(self):
@@ -406,7 +407,9 @@ class TransientContact:
         r"""TANG with a falling friction law: the outer fixed-point iteration over the slip velocity.
 
         As Vollebregt's CONTACT does it (``m_stang.f90``, "outer loop for velocity-dependent friction"):
-        start from :math:`s = 0` (:math:`\mu = \mu_s`, the Coulomb solution), solve TANG with the fixed
+        start from the previous solve's :math:`\mu_i` (the first from :math:`s = 0`, :math:`\mu = \mu_s`,
+        the Coulomb solution; CONTACT's ``inislp = 0`` likewise starts from the previous case), solve TANG
+        with the fixed
         bound :math:`g_i = \mu_i p_i`, take the new slip velocities :math:`s_i = V|S_i|/\Delta x`, and
         update :math:`\mu_i \leftarrow \mu_i + \omega(\mu(s_i) - \mu_i)` until
         :math:`\max_i |\mu(s_i) - \mu_i| \le` ``tang_tol`` :math:`\mu_s` (so the bound is consistent with
@@ -423,7 +426,7 @@ class TransientContact:
         """
         law, p = self.law, self.p.ravel()[idx]
         rate = self.speed / self.grid.dx  # slip per step (m) -> slip velocity (m/s)
-        mu_e = np.full(idx.size, law.mu_static)
+        mu_e = np.full(idx.size, law.mu_static) if self._mu_field is None else self._mu_field[idx]
         omega, last, its = 1.0, np.inf, 0
         for _ in range(MAX_FRICTION_ITERATIONS):
             sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady)
@@ -431,6 +434,9 @@ class TransientContact:
             mu_new = law.mu(rate * np.hypot(*sol.S))
             change = float(np.max(np.abs(mu_new - mu_e), initial=0.0))
             if change <= self.tang_tol * law.mu_static:
+                field = np.full(self.grid.nx * self.grid.ny, law.mu_static)
+                field[idx] = mu_new
+                self._mu_field = field
                 return type(sol)(sol.tau, sol.S, sol.stick, its)
             if change > last:
                 omega *= 0.5

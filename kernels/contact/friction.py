@@ -151,7 +151,9 @@ class FrictionCurve:
     @property
     def mu_max(self) -> float:
         """The plateau value: the traction coefficient of the last node (the largest one of a monotone
-        curve; of a falling ``"contact-law"`` curve its full-slip tail)."""
+        curve; of a falling ``"contact-law"`` curve its full-slip tail). The point models' full-slip flags
+        compare mu(s) with it, so on a falling curve they flag every s past the rising branch's crossing
+        of 0.999 of the tail, which is before the peak (issue 28: not yet the saturation point)."""
         return float(self.mu[-1])
 
     def pchip_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
