@@ -110,3 +110,18 @@ duration = 0.1
     assert all(c.friction_velocity == 0.5 for c in falling)
     for c in cases:
         assert case_from_record(case_record(c)) == c
+
+
+@pytest.mark.parametrize("model", ["contact", "contact-implicit"])
+def test_contact_time_loop_takes_the_law(model):
+    """The CONTACT steppers carry the case's law: a constant one is Coulomb bitwise, a falling one lowers
+    the full-slip creep force at the static start to about mu(s0) F3 (s0 = |gy| V = 0.139 m/s)."""
+    case = default_case(model=model, duration=40 * default_case().dt, run_until="duration")
+    ref = simulate(case)
+    same = simulate(case.replace(friction_law="linear"))  # mu_kinetic = mu: constant
+    assert np.array_equal(same.F2, ref.F2) and np.array_equal(same.F3, ref.F3)
+    falling = case.replace(**LAW)
+    h = simulate(falling)
+    mu_s0 = falling.local_friction.mu(abs(case.gy) * case.speed)
+    assert h.F2[0] / h.F3[0] == pytest.approx(mu_s0, rel=0.02)
+    assert h.F2[0] < 0.99 * ref.F2[0]  # mu(s0) = 0.391 against Coulomb's 0.3999
