@@ -221,7 +221,7 @@ class Case:
     gx: float = _field(0.0, "1", "longitudinal creepage")
     gy: float = _field(-0.01, "1", "lateral creepage")
     gw: float = _field(0.0, "1/m", "spin creepage")
-    mu: float = _field(0.4, "1", "Coulomb friction coefficient")
+    mu: float = _field(0.4, "1", "friction coefficient at zero slip (Coulomb's for a constant law)")
     duration: float = _field(3.0, "s", "cap of the simulated time")
     run_until: str = _field("decided", "1", "how a run ends: once its state is decided, or at its duration")
     model: str = _field("spoint", "1", "contact model")
