@@ -1,6 +1,6 @@
 """Report figures of a results dataset; every function returns the data it drew and writes it as CSV.
 
-Each figure function takes the results :class:`xarray.Dataset` (schema of ``services/store.py``:
+Each figure function takes the results :class:`xarray.Dataset` (schema of ``services/store/schema.py``:
 dimension ``case``, parameters as per-case coordinates, metrics and ``status`` as variables), writes one
 PNG to ``path`` and the data drawn to the CSV next to it (same name, ``.csv``), and returns plain numpy
 data describing what is in the picture, so tests assert on the cells, boundaries and curves rather than

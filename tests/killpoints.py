@@ -2,7 +2,7 @@
 before its N-th object write, for every N of the action's writes.
 
 Every object write of a store goes through zarr's local ``_put`` (chunks and array metadata) or
-:func:`services.store._put_atomic` (the commit, restored metadata); both are counted. The child is a
+:func:`services.store.urls._put_atomic` (the commit, restored metadata); both are counted. The child is a
 ``fork`` of a fresh driver process (``python -m killpoints ...`` from ``tests/``): no interpreter start
 per kill point, so a whole matrix of kill points runs in seconds; zarr resets its I/O thread after a fork
 (``zarr.core.sync.reset_resources_after_fork``) and the driver uses dask's synchronous scheduler.
@@ -96,7 +96,7 @@ def in_child(fn, n_kill: int = 0) -> tuple:
                     return f(*a, **k)
                 return wrapper
             local._put = counted(local._put)
-            st._put_atomic = counted(st._put_atomic)
+            st.urls._put_atomic = counted(st.urls._put_atomic)
             rc = fn()
             out = json.dumps({"writes": count[0], "rc": rc}).encode()
         except BaseException as e:  # noqa: BLE001  (reported to the driver)

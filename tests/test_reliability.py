@@ -3,7 +3,7 @@ metadata, and what every reader and the resume make of them.
 
 The kills are real ``SIGKILL``s of a child process, placed by counting the child's object writes
 (zarr's local store writes every chunk and metadata file through one function; the commit through
-``services.store._put_atomic``): "kill before write N" for N across the whole creation or extension.
+``services.store.urls._put_atomic``): "kill before write N" for N across the whole creation or extension.
 No kernels run here (known values are written), so every stored number can be checked exactly.
 """
 
@@ -49,7 +49,7 @@ CHILD = textwrap.dedent("""
         return wrapper
 
     local._put = counted(local._put)
-    st._put_atomic = counted(st._put_atomic)
+    st.urls._put_atomic = counted(st.urls._put_atomic)
     spec = parse_spec(open(spec_path).read(), spec_path)
     if action == "create":
         st.create(url, spec.cases(), spec)

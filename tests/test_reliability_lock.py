@@ -180,11 +180,11 @@ CHILD = textwrap.dedent("""
     import kernels, kernels.batch.simulate as kb
     from services import cli, store as st
     kernels.simulate_batch = kb.simulate_batch = _fake_kernel()
-    real = st._put_atomic
+    real = st.urls._put_atomic
 
     def commit(*a, **k):  # the first commit of this process: the creation's, or the extension's
         os.kill(os.getpid(), signal.SIGKILL)
-    st._put_atomic = commit
+    st.urls._put_atomic = commit
     sys.exit(cli.main(sys.argv[1:]))
 """)
 

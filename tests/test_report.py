@@ -29,7 +29,7 @@ N_TAIL = 400
 
 def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=(), failed=(),
                       tails=True, seed=0, durations=None) -> xr.Dataset:
-    """A small results dataset with the store's schema (services/store.py), metrics made up.
+    """A small results dataset with the store's schema (services/store/schema.py), metrics made up.
 
     L_F2 rises with |gy| and mu; squeal where L_F2 > 40 dB (tonality is set high there), so the
     boundary runs through the grid; quiet cases get a noise frequency of 150 Hz. ``pending`` /
