@@ -3,8 +3,9 @@ before its N-th object write, for every N of the action's writes.
 
 Every object write of a store goes through zarr's local ``_put`` (chunks and array metadata) or
 :func:`services.store.urls._put_atomic` (the commit, restored metadata); both are counted. The child is a
-``fork`` of a fresh driver process (``python -m killpoints ...`` from ``tests/``): no interpreter start
-per kill point, so a whole matrix of kill points runs in seconds; zarr resets its I/O thread after a fork
+``fork`` of a fresh driver process (``python killpoints.py ...`` with the repository and ``tests/`` on
+``PYTHONPATH``, as ``test_integrity_killpoints.py`` runs it): no interpreter start per kill point, so a
+whole matrix of kill points runs in seconds; zarr resets its I/O thread after a fork
 (``zarr.core.sync.reset_resources_after_fork``) and the driver uses dask's synchronous scheduler.
 
 Run as a script it prints one JSON line: ``{"writes": W, "points": [{"n": N, "problems": [...]}, ...]}``
@@ -26,13 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-if str(HERE.parent) not in sys.path:
-    sys.path.insert(0, str(HERE.parent))
-
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-from test_store import SPEC as _STORE_TEST_SPEC  # noqa: E402  the same small sweep as the store tests
+from test_store import SPEC as _STORE_TEST_SPEC  # the same small sweep as the store tests
 
 STORE_SPEC = _STORE_TEST_SPEC.replace('name = "store-test"', 'name = "kill-test"')
 STORE_BIGGER = STORE_SPEC.replace("mu = [0.3, 0.4, 0.5]", "mu = [0.3, 0.4, 0.5, 0.6]")
@@ -338,5 +333,4 @@ def _sweep_checks(ds, url, before) -> list:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(HERE))
     print("KILLPOINTS " + json.dumps(run(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 1)))

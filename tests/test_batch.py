@@ -84,8 +84,7 @@ def test_case_alone_equals_case_inside_a_batch_of_1000():
 
 
 def _worker_run(cases, threads=None):
-    import sys
-    sys.path.insert(0, __import__("os").path.dirname(__file__))
+    # pickled by reference: the worker imports test_batch from the sys.path that spawn hands it
     import test_batch as tb
     from kernels.batch.simulate import simulate_batch as sb
     return sb(cases, dynamics=tb.dyn_of, friction=tb.curve_of, tail=1000, threads=threads)

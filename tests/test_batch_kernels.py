@@ -197,9 +197,8 @@ def _cuda_available() -> bool:
 
 
 _CUDA_RUN = """
-import json, sys
+import json
 import numpy as np
-sys.path.insert(0, {tests!r})
 from conftest import kalker_curve, one_mode_dynamics
 from kernels import default_case
 from kernels.batch.simulate import simulate_batch
@@ -223,8 +222,10 @@ def test_cuda_path_equals_cpu():
 
     if not _cuda_available():
         pytest.skip("no CUDA device for Taichi on this machine")
-    env = {**os.environ, "CURVE_SQUEAL_TI_ARCH": "cuda", "TI_SKIP_VERSION_CHECK": "ON"}
-    script = _CUDA_RUN.format(tests=os.path.dirname(__file__), models=TAICHI_MODELS)
+    tests = os.path.dirname(os.path.abspath(__file__))  # conftest's body models, for the fresh process
+    env = {**os.environ, "CURVE_SQUEAL_TI_ARCH": "cuda", "TI_SKIP_VERSION_CHECK": "ON",
+           "PYTHONPATH": os.pathsep.join([tests, os.path.dirname(tests), os.environ.get("PYTHONPATH", "")])}
+    script = _CUDA_RUN.format(models=TAICHI_MODELS)
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=1800)
     assert r.returncode == 0, r.stderr[-2000:]
     gpu = json.loads(r.stdout.strip().splitlines()[-1])

@@ -1,5 +1,5 @@
 """Contact transfer functions (kernels.contact.response): limits, CONTACT against its own step responses and
-Vollebregt's CONTACT, dissipation, and the stored reference (docs/contact_response.csv)."""
+Vollebregt's CONTACT, dissipation, and the stored reference (references/contact_response.csv)."""
 
 import math
 
@@ -12,6 +12,7 @@ from kernels.contact.contact import TransientContact
 from kernels.contact.spoint_t_calibration import calibration_for
 from kernels.contact.response import (analysis_grid, contact_response, frequency_response_from_step,
                                       step_response)
+from references.plot_contact_response import read_csv
 
 CASE = default_case()
 G, NU = CASE.material.G, CASE.material.nu
@@ -25,10 +26,6 @@ def _db_deg(H, ref):
 
 @pytest.fixture(scope="module")
 def stored():
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
-    from plot_contact_response import read_csv
     return read_csv()
 
 

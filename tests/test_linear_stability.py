@@ -271,16 +271,15 @@ def test_lagged_coupling_moves_the_instability_to_the_4_0_mode():
 @pytest.mark.parametrize("model", ["contact-implicit", "contact"])
 def test_contact_verdicts_and_modes_agree_with_the_stored_contact_runs(model):
     """CONTACT linearised through its identified impulse response, on the 3 x 3 grid (waveguide rail),
-    against the stored CONTACT time-domain runs of docs/contact_references.json (0.5 s): wherever the run
+    against the stored CONTACT time-domain runs of references/contact_references.json (0.5 s): wherever the run
     squeals, the loop is unstable and the run's dominant frequency is the linear one or its second
     harmonic (within the window's resolution, 27.8 Hz per harmonic); wherever the run decayed far below
     the seed (L_F2 < -40 dB), every root decays. Implicit CONTACT squeals at the (2, 0) mode, 445 Hz
     (889 Hz harmonic), lagged CONTACT at the (4, 0) mode, 2160 Hz (2167 / 4333 Hz), as the lagged point
     model does (test above)."""
-    import json
-    from pathlib import Path
+    from references import contact_references
 
-    rows = json.loads((Path(__file__).parents[1] / "docs" / "contact_references.json").read_text())["rows"]
+    rows = contact_references._load()["rows"]
     for mu, gy in GRID:
         case = default_case(mu=mu, gy=gy)
         ref = rows[f"wfe/{model}/mu={mu}/gy={gy}/dx=0.0005"]

@@ -1,5 +1,5 @@
 """SPOINT-T (kernels.contact.spoint_t): its step against SPOINT's, its linearisation against its calibration
-model, its transfer function against CONTACT's (docs/contact_response.csv), dissipation in the squeal loop."""
+model, its transfer function against CONTACT's (references/contact_response.csv), dissipation in the squeal loop."""
 
 import math
 
@@ -16,6 +16,9 @@ from kernels.contact.response import contact_response
 from kernels.dynamics.case import Dynamics
 from kernels.contact.spoint import spoint_constants
 from kernels.contact.global_friction import friction_curve_for
+from references.contact_references import reference_case
+from references.plot_contact_response import read_csv
+from references.squeal_point_models import run_one
 
 CASE = default_case()
 HZ = hertz(CASE.geometry.A, CASE.geometry.B, CASE.preload, CASE.material.G, CASE.material.nu)
@@ -35,10 +38,6 @@ def cal():
 
 @pytest.fixture(scope="module")
 def stored():
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
-    from plot_contact_response import read_csv
     return read_csv()
 
 
@@ -207,14 +206,9 @@ def test_squeal_loop_starts_in_equilibrium_and_dissipates(cal):
     assert np.ptp(th.F2) > 1.0
 
 
-# -- the time integration, not the contact, picks the 2.16 kHz mode (docs/squeal_point_models.py) -----------
+# -- the time integration, not the contact, picks the 2.16 kHz mode (references/squeal_point_models.py) -------
 
 def _squeal_run(mu, gy, dx, implicit):
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
-    from contact_references import reference_case
-    from squeal_point_models import run_one
     return run_one(reference_case("wfe", mu, gy, dx), "spoint", implicit)
 
 

@@ -1,8 +1,8 @@
 """The point models against CONTACT in the full squeal model (paper §4.2, Fig. 2; issue 15), on both rails
 (the waveguide default and the beam).
 
-CONTACT's squeal runs cost 1-10 min each, so they are stored results of ``docs/contact_references.py``
-(``docs/contact_references.json``); the point models run here (Taichi batch kernels) and are compared with
+CONTACT's squeal runs cost 1-10 min each, so they are stored results of ``references/contact_references.py``
+(``references/contact_references.json``); the point models run here (Taichi batch kernels) and are compared with
 them, and a staleness test reruns the first 500 steps of stored CONTACT rows with today's code.
 
 The reference is CONTACT coupled implicitly (``"contact-implicit"``: the dynamics' instantaneous term g(0)
@@ -13,31 +13,25 @@ dx = 0.25 mm that oscillation is gone and lagged CONTACT, implicit CONTACT, SPOI
 """
 
 import functools
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from kernels import default_case, simulate_batch
-
-ROOT = Path(__file__).resolve().parents[1]
+from references import contact_references
 
 
 @functools.cache
 def _refs():
-    """The reference script as a module (its case list, key and run_case) and its stored rows."""
-    spec = importlib.util.spec_from_file_location("contact_references", ROOT / "docs" / "contact_references.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod, mod._load()["rows"]
+    """The reference generator (its case list, key and run_case) and its stored rows."""
+    return contact_references, contact_references._load()["rows"]
 
 
 def _row(rail, model, mu, gy, dx=0.5e-3):
     mod, rows = _refs()
     k = mod.key(rail, model, mu, gy, dx)
     if k not in rows:
-        pytest.fail(f"no stored reference {k!r}: run `python docs/contact_references.py grid dx`")
+        pytest.fail(f"no stored reference {k!r}: run `python -m references.contact_references grid dx`")
     row = rows[k]
     assert row.get("error") is None, (k, row["error"])
     return row
@@ -250,11 +244,11 @@ def _decided_params():
 
 
 def test_decided_references_are_stored():
-    """The waveguide grid's implicit CONTACT runs to the decided state are stored (docs/contact_references.py
+    """The waveguide grid's implicit CONTACT runs to the decided state are stored (references/contact_references.py
     limit), each with the state, growth rate and envelope it reached."""
     rows = _decided_rows("wfe")
     missing = [k for k in GRID if k not in rows]
-    assert not missing, f"no decided CONTACT rows for {missing}: run `python docs/contact_references.py limit`"
+    assert not missing, f"no decided CONTACT rows for {missing}: run `python -m references.contact_references limit`"
     for r in rows.values():
         assert r["run_until"] == "decided" and r["simulated_time"] <= r["duration"] and len(r["envelope_db"]) > 1
 
@@ -265,7 +259,8 @@ def test_point_model_agrees_with_implicit_contact_at_the_decided_state(model, ra
     both reach a limit cycle, L_F2 within 1 dB, the same wheel mode and the growth rate within 5 %."""
     ref = _decided_rows(rail).get((mu, gy))
     if ref is None:
-        pytest.fail(f"no decided CONTACT row for {rail} mu={mu} gy={gy}: run `docs/contact_references.py limit`")
+        pytest.fail(f"no decided CONTACT row for {rail} mu={mu} gy={gy}: run "
+                    "`python -m references.contact_references limit`")
     res = _point_decided(model, rail)
     i = GRID.index((mu, gy))
     assert res["status"][i] == 1, res["reason"][i]

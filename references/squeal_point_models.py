@@ -4,14 +4,15 @@ The paper couples CONTACT and FASTSIM to the dynamics one step late (g(0) neglec
 ``kernels/squeal/steppers.py``); SPOINT is implicit (g(0) included). This script runs both point models
 both ways (``kernels.simulate(case, model, lag_dynamics=...)``), 0.5 s per case, and at dx = 0.25 mm for
 the two cases of issue 15, and
-writes ``docs/squeal_point_models.json`` (metrics over the last 36 ms). About 3 min on one core (plus the
+writes ``references/squeal_point_models.json`` (metrics over the last 36 ms). About 3 min on one core (plus the
 dx = 0.25 mm friction curves the first time). Run from the repository root:
 
-    OMP_NUM_THREADS=1 PYTHONPATH=. python docs/squeal_point_models.py
+    OMP_NUM_THREADS=1 python -m references.squeal_point_models
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import time
@@ -41,10 +42,11 @@ def run_one(case, model, implicit):
             "cpu_s": time.process_time() - t0}
 
 
-def main():
+def main(argv=None):
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)  # --help, before a 3 min run
     from threadpoolctl import threadpool_limits
 
-    from contact_references import reference_case  # the paper protocol: 0.5 s, 100 N for one step
+    from references.contact_references import reference_case  # the paper protocol: 0.5 s, 100 N for one step
 
     rows = []
     with threadpool_limits(1):

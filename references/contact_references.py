@@ -19,11 +19,11 @@ seed impulse), metrics over the 1000 samples after the decision.
 
 Metrics over the same 36 ms window at every dx (1000 samples at 0.5 mm, 2000 at 0.25 mm); each row also
 keeps F2 at every 25th of its first 500 steps (``prefix``), which the tests' staleness check reruns.
-Rows are written to ``docs/contact_references.json`` as each case finishes (a rerun skips the stored
+Rows are written to ``references/contact_references.json`` as each case finishes (a rerun skips the stored
 ones; ``--redo`` recomputes them). One BLAS thread per process, ``--jobs`` processes. Cost on the
 shared 2-core development machine: see each row's ``cpu_s``. Run from the repository root:
 
-    OMP_NUM_THREADS=1 PYTHONPATH=. nice -n 10 python docs/contact_references.py grid dx limit --jobs 2
+    OMP_NUM_THREADS=1 nice -n 10 python -m references.contact_references grid dx limit --jobs 2
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """Contact transfer functions of CONTACT, SPOINT, transient FASTSIM and SPOINT-T at the default contact.
 
-Writes ``docs/contact_response.csv`` (one row per model, drive and frequency: the versioned reference that
-``tests/test_contact_response.py`` and ``tests/test_spoint_t.py`` check) and ``docs/contact_response.png``.
+Writes ``references/contact_response.csv`` (one row per model, drive and frequency: the versioned reference that
+``tests/test_contact_response.py`` and ``tests/test_spoint_t.py`` check) and the figure ``docs/contact_response.png``.
 CONTACT dominates the cost: about 15 min on one core. Run from the repository root:
 
-    OMP_NUM_THREADS=1 PYTHONPATH=. python docs/plot_contact_response.py [--no-plot] [--only-plot]
+    OMP_NUM_THREADS=1 python -m references.plot_contact_response [--no-plot] [--only-plot]
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 CSV = HERE / "contact_response.csv"
-PNG = HERE / "contact_response.png"
+PNG = HERE.parent / "docs" / "contact_response.png"  # the figure lies with the other figures
 
 #: drive frequencies, Hz (moved to the nearest leakage-free ones)
 FREQUENCIES = (50, 100, 200, 350, 500, 700, 1000, 1400, 2000, 2800, 4000, 5000, 6000)
@@ -66,7 +66,7 @@ def write_csv(rows, path=CSV):
     keys = list(rows[0])
     with open(path, "w", newline="") as fh:
         fh.write(f"# kernels.contact.response.contact_response at default_case(); {platform.machine()}, "
-                 f"numpy {np.__version__}; written by docs/plot_contact_response.py\n")
+                 f"numpy {np.__version__}; written by references/plot_contact_response.py\n")
         w = csv.DictWriter(fh, keys)
         w.writeheader()
         for r in rows:
