@@ -1,8 +1,12 @@
-"""The architecture the layout promises: kernels never import services/sweeps, no import circles, one
-squeal loop, registries that name what exists, and disk-cache keys that follow the code they depend on."""
+"""The architecture the layout promises: kernels never import services/sweeps/references, no import circles,
+one squeal loop, registries that name what exists, disk-cache keys that follow the code they depend on, the
+store split by job into small modules, tests that import normally, and a root that holds only the project's
+own files."""
 
 import ast
 import importlib
+import re
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -10,7 +14,7 @@ import pytest
 from kernels import cache, registry
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("kernels", "services", "sweeps")
+PACKAGES = ("kernels", "services", "sweeps", "references")
 
 
 def _modules():
@@ -41,7 +45,7 @@ def _import_graph() -> dict:
     return graph
 
 
-def test_kernels_import_neither_services_nor_sweeps():
+def test_kernels_import_neither_services_sweeps_nor_references():
     bad = {m: sorted(d for d in deps if d.split(".")[0] != "kernels")
            for m, deps in _import_graph().items() if m.split(".")[0] == "kernels"}
     assert not {m: d for m, d in bad.items() if d}
@@ -136,3 +140,63 @@ def test_green_function_cache_keys_cover_their_modules(code):
     closure = cache.module_closure(fn.__module__)
     for needed in ("kernels.dynamics.expfit", "kernels.dynamics.moving_green", "kernels.dynamics.greens"):
         assert needed in closure
+
+
+# -- the store, one module per job ---------------------------------------------------------------------------
+
+#: the modules of services/store/, each importing only those before it (the face, __init__, re-exports them)
+STORE_LAYERS = ("urls", "schema", "integrity", "views", "commit")
+STORE_MAX_LINES = 700
+
+
+def test_store_is_split_by_job_into_small_modules():
+    store = ROOT / "services" / "store"
+    assert not (ROOT / "services" / "store.py").exists()
+    modules = sorted(p.stem for p in store.glob("*.py") if p.name != "__init__.py")
+    assert modules == sorted(STORE_LAYERS)
+    lines = {p.name: len(p.read_text().splitlines()) for p in store.glob("*.py")}
+    assert all(n <= STORE_MAX_LINES for n in lines.values()), lines
+
+
+def test_store_modules_import_in_one_order_and_no_other_service():
+    """Each store module imports only the store modules before it and nothing else of services/ (lock, runner
+    ... import the store, never the reverse): no circle can pass through the package face."""
+    graph = _import_graph()
+    for i, name in enumerate(STORE_LAYERS):
+        deps = {d for d in graph[f"services.store.{name}"] if d.startswith("services")}
+        allowed = {f"services.store.{m}" for m in STORE_LAYERS[:i]}
+        assert deps <= allowed, (name, sorted(deps - allowed))
+
+
+def test_object_writes_have_one_patch_point():
+    """The store's own object writes (commit, restored metadata) call ``urls._put_atomic`` through the module,
+    so the tests that count and kill at object writes reach every caller by patching that one name."""
+    for path in sorted((ROOT / "services" / "store").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                assert "_put_atomic" not in {a.name for a in node.names}, path.name
+
+
+# -- tests and the repository root ---------------------------------------------------------------------------
+
+def test_no_test_edits_the_import_path():
+    """Tests import the project (and references/) normally; a fresh process gets PYTHONPATH instead."""
+    edit = re.compile(r"\bsys\.path\.(insert|append)\(")
+    hits = [f"{p.relative_to(ROOT)}:{i}" for p in sorted((ROOT / "tests").rglob("*.py"))
+            for i, line in enumerate(p.read_text().splitlines(), 1) if edit.search(line)]
+    assert not hits
+
+
+#: the files a Python project keeps at its root; data, scripts and outputs belong in a package or folder
+ROOT_FILES = re.compile(r"(README|LICEN[CS]E|COPYING|CHANGELOG|CONTRIBUTING|CITATION)(\.\w+)?|pyproject\.toml"
+                        r"|\.git(ignore|attributes)|MANIFEST\.in|\.editorconfig|\.pre-commit-config\.yaml")
+
+
+def test_no_stray_files_at_the_repository_root():
+    try:
+        out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, timeout=30, check=True)
+    except (OSError, subprocess.SubprocessError):
+        pytest.skip("not a git checkout: the tracked files are unknown")
+    top = sorted(f for f in out.stdout.splitlines() if "/" not in f)
+    assert "pyproject.toml" in top
+    assert [f for f in top if not ROOT_FILES.fullmatch(f)] == []
