@@ -403,9 +403,26 @@ def case_from_record(rec: dict) -> Case:
     return Case(**kw)
 
 
+#: options added to Case after stores existed: (fields, whether a case leaves the option unused); an unused
+#: option's fields stay out of the case key, so that a case without it keeps the key it had before the
+#: option existed (and cases that differ only in an unused option's settings share one key)
+UNUSED_OPTIONS = (
+    (("friction_law", "mu_kinetic", "friction_velocity", "friction_memory"), lambda c: c.local_friction.is_constant),
+    (("pad_modulus", "pad_loss_factor"),
+     lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
+    (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
+)
+
+
 def case_key(case: Case) -> str:
-    """A stable 16-hex-digit hash of all parameters of ``case`` (the store's ``case_key``)."""
-    text = json.dumps(case_record(case), sort_keys=True, default=repr)
+    """A stable 16-hex-digit hash of the parameters of ``case`` (the store's ``case_key``): all of them but
+    the fields of the options it leaves unused (:data:`UNUSED_OPTIONS`)."""
+    rec = case_record(case)
+    for fields_, unused in UNUSED_OPTIONS:
+        if unused(case):
+            for f in fields_:
+                del rec[f]
+    text = json.dumps(rec, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

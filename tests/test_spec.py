@@ -229,3 +229,17 @@ def test_a_speed_with_its_unit_is_the_same_case_whichever_way_it_is_written():
             parse_spec(BASE + f"\n[fixed]\n{bad}\n", "s.toml")
     with pytest.raises(ValueError, match=r"\[reference\] speed = '40 km/h' .* not a value of the axis \(\['30 km/h'\]\)"):
         parse_spec(BASE.replace("gy = {", 'speed = ["30 km/h"]\ngy = {') + '\n[[reference]]\nspeed = "40 km/h"\n')
+
+
+def test_case_keys_survive_new_options():
+    """A store's cases are found again by their keys: an option added to Case later (friction laws, pads,
+    wheel dampers) and left unused does not enter the key, so the default case keeps the key it had before
+    those options existed (2e2746441a280e2f, computed by the code of 2026-12-21), and cases that differ
+    only in an unused option's settings are one case."""
+    c = default_case()
+    assert case_key(c) == "2e2746441a280e2f"
+    assert case_key(c.replace(wheel_damper_family="axial", wheel_damper_n_min=3)) == case_key(c)
+    assert case_key(c.replace(friction_law="exponential")) == case_key(c)  # mu_kinetic = mu: no fall
+    for changed in (dict(wheel_damper_zeta=0.002), dict(pad_modulus=19.2e6), dict(pad_loss_factor=0.3),
+                    dict(friction_law="exponential", mu_kinetic=0.3)):
+        assert case_key(c.replace(**changed)) != case_key(c)

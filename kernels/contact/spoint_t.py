@@ -2,7 +2,7 @@ r"""SPOINT-T: single-point contact whose tangential dynamics are calibrated from
 
 SPOINT (:mod:`kernels.contact.spoint`, paper §3.3) lets the creep force lag the slip through one constant
 tangential compliance, the seed's :math:`K = K_3/1.2`. Measured against CONTACT alone
-(:mod:`kernels.contact.response`, ``docs/contact_response.csv``), that compliance is too small and does not
+(:mod:`kernels.contact.response`, ``references/contact_response.csv``), that compliance is too small and does not
 depend on the slip state, while CONTACT's is larger (1.26 K at zero creepage) and grows as the stick
 zone shrinks (6.1 K at a utilisation of 0.996); and a normal-load change reaches the lateral force partly at
 once in CONTACT (through the slip zone, whose traction is :math:`\mu p`), only through the lag in SPOINT.
