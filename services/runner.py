@@ -248,8 +248,9 @@ def run_sweep(spec, store: str | None = None, *, scheduler: str | None = None,
                 _repair(url, so, client, tm)
                 added = st.upgrade(url, so)
                 if added:
-                    _note(f"{url}: made by an older curve-squeal; result variables {', '.join(added)} added "
-                          "(NaN for the cases computed before, which are kept as they are)")
+                    _note(f"{url}: made by an older curve-squeal; variables {', '.join(added)} added (results: "
+                          "NaN for the cases computed before, which are kept as they are; parameters: the "
+                          "defaults those cases ran with)")
                 ds = st.open_dataset(url, so)
                 if info.spec_hash != spec.hash:
                     st.check_extend(ds, spec, url)

@@ -518,3 +518,40 @@ def test_a_dask_worker_gives_taichi_its_own_thread_count():
             Client(lc) as client:
         assert client.submit(runner._worker_threads, None).result() == 3
         assert client.submit(runner._worker_threads, 1).result() == 1
+
+
+def test_a_store_from_before_a_case_field_is_upgraded_and_extended(monkeypatch, tmp_path):
+    """A store made before the pad, damper and friction-law fields existed (their arrays removed, as an older
+    version made it): the --extend adds them as coordinates holding the defaults its cases ran with, keeps
+    its cases (same keys: unused options stay out of the key), and the new cases store their own values."""
+    import json
+    import shutil
+    _patch(monkeypatch, _fake_kernel())
+    head = SPEC.split("[[reference]]\nmodel = \"contact\"")[0]
+    sub = parse_spec(head + "[run]\nduration = 0.05\nchunk = 2\n", "old.toml")
+    url = str(tmp_path / "old.zarr")
+    assert runner.run_sweep(sub, url, progress=None).done == 6
+    new = ("pad_modulus", "pad_loss_factor", "wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family",
+           "friction_law", "mu_kinetic", "friction_velocity", "friction_memory")
+    keys = st.values(st.open_dataset(url), "case_key").tolist()
+    for name in new:
+        shutil.rmtree(Path(url) / name)
+    for meta in Path(url).glob("*/zarr.json"):  # the older store's coordinate lists
+        d = json.loads(meta.read_text())
+        if "coordinates" in d.get("attributes", {}):
+            d["attributes"]["coordinates"] = " ".join(c for c in d["attributes"]["coordinates"].split() if c not in new)
+            meta.write_text(json.dumps(d))
+    st._commit(url)
+    assert "wheel_damper_zeta" not in st.open_dataset(url).variables
+    damped = parse_spec(head + "[[measure]]\nname = \"damper\"\nwheel_damper_zeta = 0.01\n"
+                        "[run]\nduration = 0.05\nchunk = 2\n", "old.toml")
+    summary = runner.run_sweep(damped, url, progress=None, extend=True)
+    assert summary.ran == 4 and summary.pending == 0  # the measure on the 2 x 2 grid, not the old six again
+    ds = st.open_dataset(url)
+    assert st.values(ds, "case_key").tolist()[:6] == keys and "wheel_damper_zeta" in ds.coords
+    z = st.values(ds, "wheel_damper_zeta")
+    assert (z[:6] == 0.0).all() and (z[6:] == 0.01).all()
+    assert (st.values(ds, "wheel_damper_family") == "all").all() and (st.values(ds, "pad_modulus") == 4.8e6).all()
+    assert ds.wheel_damper_zeta.attrs["units"] == "1" and "added_at" in ds.wheel_damper_zeta.attrs
+    assert st.verify(url).ok
+    assert runner.run_sweep(damped, url, progress=None).ran == 0

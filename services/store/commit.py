@@ -326,8 +326,8 @@ def _recreate(group, name, v) -> None:
 
 
 def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
-    """Add the per-case result variables of today's schema that an older store lacks (e.g. a metric added
-    after the store was made), committed; return their names.
+    """Add the per-case variables of today's schema that an older store lacks (a metric added after the store
+    was made; a Case parameter, :func:`_add_parameters`), committed; return their names.
 
     Each added variable is NaN for every case and carries ``added_at`` (POSIX s) and ``added_by`` (code
     version): the cases written before it was added keep NaN there (their code did not compute it; they are
@@ -335,16 +335,20 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
     their values. The caller holds the writer lock.
     """
     import zarr  # noqa: PLC0415
+    from kernels.params import parameter_attrs  # noqa: PLC0415
     from kernels.squeal.metrics import METRIC_ATTRS, METRICS  # noqa: PLC0415
     ds = open_dataset(url, storage_options, load=False)
     missing = [m for m in METRICS if m not in ds.variables]
     missing_2d = [m for m in MODE_ARRAYS if m not in ds.variables]
-    if not missing and not missing_2d:
+    missing_par = [p for p in parameter_attrs() if p not in ds.variables]
+    if not missing and not missing_2d and not missing_par:
         return []
     n, chunk = int(ds.sizes["case"]), int(ds.attrs.get("chunk_size") or max(int(ds.sizes["case"]), 1))
     stamp = {"added_at": time.time(), "added_by": _code_version()}
     with quiet():
         group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
+        if missing_par:
+            _add_parameters(group, ds, missing_par, n, chunk, stamp)
         for name in missing:
             units, long_name = METRICS[name]
             arr = group.create_array(name, shape=(n,), chunks=(max(min(chunk, n), 1),), dtype="float64",
@@ -365,7 +369,30 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
                                    fill_value=np.nan, compressors=_codecs(), dimension_names=("case", "wheel_mode"),
                                    attributes={"units": units, "long_name": long_name, **stamp})
     _commit(url, storage_options)
-    return missing + missing_2d
+    return missing_par + missing + missing_2d
+
+
+def _add_parameters(group, ds, names, n, chunk, stamp) -> None:
+    """The Case parameters ``names`` an older store lacks (fields added to Case since), as coordinates: each
+    case's value is its field's default (:func:`kernels.params.case_from_record`), what that case ran with."""
+    from kernels.params import case_from_record, case_record, parameter_attrs  # noqa: PLC0415
+    attrs = parameter_attrs()
+    have = [p for p in attrs if p in ds.variables]
+    cols = {p: values(ds, p) for p in have}
+    recs = [case_record(case_from_record({p: cols[p][i] for p in have})) for i in range(n)]
+    for name in names:
+        vals = [r[name] for r in recs]
+        text = isinstance(vals[0], str)
+        arr = group.create_array(name, shape=(n,), chunks=(max(min(chunk, n), 1),), dtype=str if text else "float64",
+                                 fill_value="" if text else np.nan, compressors=_codecs(), dimension_names=("case",),
+                                 attributes={"units": attrs[name][0], "long_name": attrs[name][1], **stamp})
+        if n:
+            arr[:] = np.array(vals, dtype=object) if text else np.array(vals, float)
+    for key in group.array_keys():  # xarray reads a per-case variable's coordinates from its attribute
+        a = group[key]
+        coords = a.attrs.get("coordinates")
+        if coords is not None:
+            a.attrs["coordinates"] = " ".join(list(dict.fromkeys(str(coords).split() + list(names))))
 
 
 def write_chunk(url: str, region: slice, results: dict, *, index=None,
