@@ -23,7 +23,7 @@ duration = 0.1
 
 
 def test_shipped_specs_parse_and_expand():
-    assert {"demo", "paper", "nightly"} <= set(shipped_specs())
+    assert {"demo", "paper", "nightly", "mitigation", "friction_management"} <= set(shipped_specs())
     demo = load_spec("demo")
     cases = demo.cases()
     spoint = [c for c in cases if c.model == "spoint"]
