@@ -1139,9 +1139,9 @@ def friction_curves(ds: xr.Dataset, path) -> list[CurveDrawn]:
     of the cases that use it (speed in km/h, step, load ...). Colour by μ, line style by speed.
 
     Returns the curves drawn (:class:`kernels.contact.friction.FrictionCurve` of
-    :func:`services.store.friction_curves`, with those parameters).
+    :func:`services.friction_laws.stored_curves`, with those parameters).
     """
-    from .store import friction_curves as stored  # noqa: PLC0415
+    from .friction_laws import stored_curves as stored  # noqa: PLC0415  (restores a curve's local law)
     curves = stored(ds)
     if not curves:
         return []

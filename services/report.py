@@ -24,6 +24,7 @@ from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 from . import figures as fg
 from . import outdir
 from .mitigations import mitigation_figure, mitigation_rows
+from .friction_laws import local_law_figure
 from . import store as st
 
 #: the seed's "case 5" (paper Figs. 3-4): gy = -0.01, mu = 0.4; default choice for time histories
@@ -346,6 +347,11 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
     manifest["friction_curves"] = len(curves)
     if curves:
         figure("friction", "friction_curves")
+    laws = local_law_figure(small, figdir / "friction_laws.png")
+    manifest["friction_laws"] = [{"law": list(g.law.key), "cases": list(g.cases), "global_curve": g.curve is not None}
+                                 for g in laws]
+    if laws:
+        figure("friction_laws", "friction_laws")
     all_cases_csv(small, status, out / "cases.csv")
     extra.add("cases.csv")
     squealing = _squealing(small, status)
@@ -378,6 +384,7 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         friction=[{"label": d.label, "mu": _fmt(d.curve.coulomb_mu), "source": d.curve.source,
                    "speed": _fmt(fg.display("speed", d.params["speed"])) if "speed" in d.params else "—",
                    "n": len(d.curve.s)} for d in curves],
+        friction_laws=[{"label": g.label, "global": g.curve is not None} for g in laws],
         provenance=_provenance(small, store_url), spec_text=str(small.attrs.get("spec_text", "")),
         squealing=squealing, mitigations=[{k: (_fmt(v) if isinstance(v, float) else v) for k, v in r.items()}
                                           for r in mitigations], floors={k: _fmt(v) for k, v in fg.FLOORS.items()},

@@ -71,3 +71,33 @@ def test_two_case_sweep_runs_into_a_store(store):
     mus = ds.friction_mu.values
     assert np.max(mus[k[0]]) < 0.4 and mus[k[0]][-1] == pytest.approx(0.2, abs=2e-3)
     assert mus[k[1]][-1] > 0.55
+
+
+def test_report_draws_each_local_law_beside_its_global_curve(store, tmp_path):
+    """The report of the falling/rising store has the local-law figure and its CSV: per law, the global
+    curve at its stored nodes next to the law there. In full slip (the last node, s = 11 m/s) every element
+    slips at about s, so the global curve meets the law; a falling law's global curve never exceeds mu_s."""
+    import json
+
+    import pandas as pd
+
+    from services.report import write_report
+
+    index = write_report(store, tmp_path / "report")
+    html = index.read_text()
+    assert 'id="friction-laws"' in html and "figures/friction_laws.csv" in html
+    assert (tmp_path / "report" / "figures" / "friction_laws.png").stat().st_size > 0
+    man = json.loads((tmp_path / "report" / "report.json").read_text())
+    assert [g["law"][:3] for g in man["friction_laws"]] == [["exponential", 0.4, 0.2], ["exponential", 0.4, 0.6]]
+    assert all(g["global_curve"] for g in man["friction_laws"])
+    rows = pd.read_csv(tmp_path / "report" / "figures" / "friction_laws.csv")
+    ds = st.open_dataset(store)
+    for k, muk in enumerate((0.2, 0.6)):
+        g = rows[rows.group == k]
+        np.testing.assert_array_equal(g["global mu(s)"], ds.friction_mu.values[ds.friction_curve.values[k]])
+        local = muk + (0.4 - muk) * 2.0 ** (-g["s [m/s]"].to_numpy() / 1.0)  # the law, written out
+        np.testing.assert_allclose(g["local mu(s)"], local, rtol=1e-12)
+        last = g.iloc[-1]
+        assert last["global mu(s)"] == pytest.approx(last["local mu(s)"], abs=5e-3)
+    falling = rows[rows.group == 0]
+    assert falling["global mu(s)"].max() < 0.4
