@@ -18,6 +18,11 @@ largest error in traction coefficient and the residuals. A curve that carries no
 parameter (a flat curve fitted with a falling kind: :math:`v` is free once :math:`\mu_k = \mu_s`) still
 fits; its :math:`v` is then arbitrary.
 
+Grid: the fit is as good as CONTACT's grid (``Contact.dx``). Measured (2 shared cores, load ~6,
+2026-12-22): a curve of the exponential law 0.4 -> 0.2, v = 1 m/s made at the default 0.5 mm grid (10 points,
+0.01-8 m/s) is fitted back exactly at 0.5 mm (rms 4e-11, 39 s); at 1 mm mu_s = 0.3990, mu_k = 0.1999,
+v = 1.005 m/s, rms 1.1e-3 (3 s); at 2 mm 0.394, 0.199, 1.05 m/s, rms 5.1e-3 (2 s).
+
 CSV format of :func:`read_traction_curve`: a header ``slip_velocity,traction`` (m/s, -) or
 ``creepage,traction`` (-, -), one point per row, ``#`` lines are comments; the abscissa nonnegative and
 strictly increasing, the traction in [0, 2).
