@@ -111,12 +111,21 @@ def panel_keys(ds: xr.Dataset, axes=("mu", "gy")) -> list[str]:
     """The parameters that split maps over ``axes`` into panels.
 
     ``PANEL_PARAMETERS`` when present, plus every other per-case parameter that takes more than one
-    value, except the map axes.
+    value among cases of equal axes and keys so far, except the map axes: a parameter that follows them
+    (a Coulomb case's ``mu_kinetic``, which is its ``mu``) splits nothing.
     """
     keys = [n for n in PANEL_PARAMETERS if n in ds.variables and n not in axes]
+    by = [_values(ds, n).astype(str) for n in list(axes) + keys if n in ds.variables]
     for name in case_coords(ds):
-        if name not in keys and name not in axes and len(np.unique(_values(ds, name))) > 1:
+        if name in keys or name in axes:
+            continue
+        v = _values(ds, name).astype(str)
+        seen: dict = {}
+        for i, row in enumerate(zip(*by) if by else ((),) * len(v)):
+            seen.setdefault(row, set()).add(v[i])
+        if any(len(vals) > 1 for vals in seen.values()):
             keys.append(name)
+            by.append(v)
     return keys
 
 
@@ -1139,9 +1148,9 @@ def friction_curves(ds: xr.Dataset, path) -> list[CurveDrawn]:
     of the cases that use it (speed in km/h, step, load ...). Colour by μ, line style by speed.
 
     Returns the curves drawn (:class:`kernels.contact.friction.FrictionCurve` of
-    :func:`services.friction_laws.stored_curves`, with those parameters).
+    :func:`services.store.friction_curves`, with those parameters).
     """
-    from .friction_laws import stored_curves as stored  # noqa: PLC0415  (restores a curve's local law)
+    from .store import friction_curves as stored  # noqa: PLC0415
     curves = stored(ds)
     if not curves:
         return []

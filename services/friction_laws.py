@@ -38,53 +38,6 @@ class LawGroup:
                 f"({len(self.cases)} case{'s' if len(self.cases) != 1 else ''}: {', '.join(self.models)})")
 
 
-def _case_law(ds, c: int):
-    """The local law of store case ``c``, a FrictionLaw."""
-    from kernels.contact.friction_law import FrictionLaw  # noqa: PLC0415
-
-    kind = str(st.values(ds, "friction_law")[c])
-    mus, muk, vel = (float(np.asarray(st.values(ds, f), float)[c]) for f in LAW_FIELDS[1:])
-    if kind == "coulomb" or not np.isfinite(muk):
-        return FrictionLaw.coulomb(mus)
-    return FrictionLaw(kind, mus, muk, vel)
-
-
-def stored_curves(ds) -> list:
-    """The stored SPOINT global curves (:func:`services.store.friction_curves`), with the local law of a
-    ``"contact-law"`` curve restored from the cases that use it.
-
-    The store keeps a curve's nodes, Coulomb level and source but not its law, which
-    :class:`kernels.contact.friction.FrictionCurve` requires of a ``"contact-law"`` curve; the cases using
-    curve k (``friction_curve == k``) share one friction key (:attr:`kernels.params.Case.friction_key`),
-    so their law is the curve's.
-    """
-    from kernels.contact.friction import FrictionCurve  # noqa: PLC0415
-
-    if "friction_s" not in ds:
-        return []
-    src = [str(x) for x in st.values(ds, "friction_source")]
-    if "contact-law" not in src:
-        return st.friction_curves(ds)
-    if "friction_curve" not in ds.variables or any(f not in ds.variables for f in LAW_FIELDS):
-        raise st.StoreDamaged("the store has friction curves derived with a local law (friction_source = "
-                              "'contact-law') but no friction_curve / friction_law case variables to tell which")
-    idx = np.asarray(st.values(ds, "friction_curve"), int)
-    S, M = np.asarray(ds["friction_s"].values, float), np.asarray(ds["friction_mu"].values, float)
-    cmu = np.asarray(ds["friction_coulomb_mu"].values, float)
-    out = []
-    for k in range(S.shape[0]):
-        ok = np.isfinite(S[k]) & np.isfinite(M[k])
-        law = ()
-        if src[k] == "contact-law":
-            users = np.flatnonzero(idx == k)
-            if not users.size:
-                raise st.StoreDamaged(f"friction curve {k} of the store is derived with a local law "
-                                      "(friction_source = 'contact-law') but no case uses it (friction_curve)")
-            law = _case_law(ds, int(users[0])).key
-        out.append(FrictionCurve.from_table(S[k][ok], M[k][ok], coulomb_mu=float(cmu[k]), source=src[k], law=law))
-    return out
-
-
 def law_groups(ds) -> list[LawGroup]:
     """The store's cases grouped by their local law, non-Coulomb laws only, in order of first case."""
     if any(f not in ds.variables for f in LAW_FIELDS):
@@ -92,10 +45,16 @@ def law_groups(ds) -> list[LawGroup]:
     kind = [str(k) for k in st.values(ds, "friction_law")]
     model = [str(m) for m in st.values(ds, "model")] if "model" in ds.variables else ["?"] * len(kind)
     idx = np.asarray(st.values(ds, "friction_curve"), int) if "friction_curve" in ds.variables else None
-    curves = stored_curves(ds)
+    curves = st.friction_curves(ds)
+    cols = list(zip(*(st.values(ds, f).tolist() for f in LAW_FIELDS)))
     groups: dict = {}
+    laws: dict = {}
     for c in range(len(kind)):
-        law = _case_law(ds, c)
+        if kind[c] == "coulomb":
+            continue
+        if cols[c] not in laws:  # one Case rebuilt per distinct law, not per case
+            laws[cols[c]] = st.case_of(ds, c).local_friction
+        law = laws[cols[c]]
         if law.is_constant:
             continue
         g = groups.setdefault(law.key, {"law": law, "cases": [], "models": [], "curve": None})
@@ -143,4 +102,4 @@ def local_law_figure(ds, path) -> list[LawGroup]:
     return groups
 
 
-__all__ = ["LawGroup", "law_groups", "local_law_figure", "stored_curves"]
+__all__ = ["LawGroup", "law_groups", "local_law_figure"]

@@ -177,19 +177,31 @@ def calibrations(ds) -> list:
 
 
 def friction_curves(ds) -> list:
-    """The stored SPOINT friction curves as :class:`kernels.contact.friction.FrictionCurve` (along ``curve``)."""
+    """The stored SPOINT friction curves as :class:`kernels.contact.friction.FrictionCurve` (along ``curve``).
+
+    A curve derived with a local law (``friction_source = "contact-law"``) gets its law back from the cases
+    that use it (``friction_curve == k``): they share one friction key (:attr:`kernels.params.Case.friction_key`),
+    so their law is the curve's; the store keeps a curve's nodes, Coulomb level and source only."""
     from kernels.contact.friction import FrictionCurve  # noqa: PLC0415
     if "friction_s" not in ds:
         return []
     S, M = np.asarray(ds["friction_s"].values, float), np.asarray(ds["friction_mu"].values, float)
     cmu = np.asarray(ds["friction_coulomb_mu"].values, float)
     src = values(ds, "friction_source")
+    users = np.asarray(values(ds, "friction_curve"), int) if "friction_curve" in ds.variables else None
     out = []
     for k in range(S.shape[0]):
         ok = np.isfinite(S[k]) & np.isfinite(M[k])
+        law = ()
+        if str(src[k]) == "contact-law":
+            first = np.flatnonzero(users == k) if users is not None else np.zeros(0, int)
+            if not first.size:
+                raise StoreDamaged(f"friction curve {k} of the store is derived with a local law (friction_source "
+                                   "= 'contact-law') but no case uses it (friction_curve): its law is unknown")
+            law = case_of(ds, int(first[0])).local_friction.key
         try:
             out.append(FrictionCurve.from_table(S[k][ok], M[k][ok], coulomb_mu=float(cmu[k]),
-                                                source=str(src[k])))
+                                                source=str(src[k]), law=law))
         except ValueError as e:  # lost nodes: name the curve and its files, not "FrictionCurve.s"
             raise StoreDamaged(f"friction curve {k} of the store (friction_s/friction_mu, files "
                                f"friction_s/c/0/0, friction_mu/c/0/0) cannot be rebuilt: {e}; `squeal verify` "
