@@ -14,7 +14,8 @@
 # git). SRC is not modified. Needs gfortran (apt-get install -y gfortran when missing, as root) and pip.
 # Writes BUILD/bin/contact_linux64 (the executable), BUILD/mkl (pip's MKL, static), BUILD/build.log.
 # Verification: runs his shipped examples (VERIFY below) and compares the printed forces with his
-# shipped .ref_out files; exits non-zero when they differ.
+# shipped .ref_out files, then this project's transient references (benchmarks/vollebregt_forces.py);
+# exits non-zero when any differ. Timing: benchmarks/bench_vollebregt.py.
 # Tested with CONTACT revision 2707 (2025-07-23), gfortran 12.2, mkl-static 2026.2.0, Debian 12, x86-64.
 set -euo pipefail
 
@@ -50,19 +51,22 @@ cp -r "$SRC/examples" "$BUILD/examples"
 cd "$BUILD/src"
 echo "CONTACT $(grep -o 'Revision: [0-9]*' VERSION | head -1)"
 
-# The gfortran fixes, each with its reason:
-# 1. MKL >= 2024 no longer takes the default real-domain strides of an out-of-place r2c/c2r transform
-#    with CCE storage from the 2*mx leading dimension: set the input strides of the forward and the
-#    output strides of the backward transforms explicitly (his commented-out lines, same values).
+# The fixes (one for this MKL, the others for gfortran), each with its reason:
+# 1. DFTI strides: his descriptors set only the CCE-side strides and leave the real-side ones to MKL's
+#    defaults (the lines are commented out in his source); with this MKL (2026.2) the FFT-preconditioned
+#    CG then diverges (measured: NORM's "(r,z)= -0.38E+108" warnings, FN 2.8e13 N and NaN forces, every
+#    verification below fails): set the real-side strides explicitly, his commented-out lines (same values).
 sed -i -e 's/^\( *\)! *\(status = DftiSetValue(dfti_desc, DFTI_INPUT_STRIDES, *strides_spac)\)/\1\2/' \
        -e 's/^\( *\)! *\(status = DftiSetValue(dfti_back, DFTI_OUTPUT_STRIDES, *strides_spac)\)/\1\2/' \
        m_aijpj.f90
-grep -c "^ *status = DftiSetValue(dfti_.*, DFTI_\(IN\|OUT\)PUT_STRIDES, *strides_spac)" m_aijpj.f90
+n=$(grep -c "^ *status = DftiSetValue(dfti_.*, DFTI_\(IN\|OUT\)PUT_STRIDES, *strides_spac)" m_aijpj.f90)
+[ "$n" = 4 ] || { echo "fix 1: expected 4 stride lines in m_aijpj.f90, found $n (another CONTACT revision?)"; exit 1; }
 
 # 2. make_inc.linux is written for ifort: the same options in gfortran's spelling (-fpp -> -cpp,
 #    -module -> -J, -traceback -> -fbacktrace, OpenMP off), the gfortran MKL interface layer
 #    (libmkl_gf_lp64 instead of libmkl_intel_lp64) with the sequential layer, and free-form lines
-#    longer than 132 characters, which ifort accepts.
+#    longer than 132 characters, which ifort accepts; __x86_64__, which ifort's fpp defines and gfortran's
+#    -cpp does not (it only picks the "linux64" banner in VERSION).
 cat > make_inc.gfortran <<'EOF'
 P        = obj/$(PLATF)_$(TARGET)/
 F90      = gfortran
@@ -120,5 +124,10 @@ for ex in $VERIFY; do
     OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$BUILD/bin/contact_linux64" 2 "$ex" > /dev/null 2>&1 || true
     python3 "$HERE/benchmarks/vollebregt_forces.py" "$ex.out" "$ex.ref_out" || status=1
 done
+# his shipped examples barely use module 3's transient TangCG, the issue's benchmark: this project's
+# transient references (made by a build without MKL) through this executable, forces to 2e-6 of mu FN
+echo "== verification: the project's transient references (tests/data/contact_vollebregt.json)"
+(cd "$HERE" && OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python3 benchmarks/vollebregt_forces.py --project \
+    "$BUILD/bin/contact_linux64") || status=1
 echo "== $(date -u +%FT%TZ) done, verification status $status"
 exit $status

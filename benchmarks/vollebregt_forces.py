@@ -1,12 +1,18 @@
 """Compare the total forces Vollebregt's CONTACT prints in two ``.out`` files (a build against his shipped ``.ref_out``).
 
     python benchmarks/vollebregt_forces.py RUN.out REF.ref_out
+    python benchmarks/vollebregt_forces.py --project EXE
+
 
 Every case's block "TOTAL FORCES, TORSIONAL MOMENT, ELASTIC ENERGY, FRICTIONAL POWER" holds two rows of
 printed numbers (FN, FX, FY, MZ, elastic energy, frictional power; FN/G, FX/(FSTAT FN), FY/(FSTAT FN),
 approach, PMAX), 4 significant digits. Two builds (his ifort/Windows reference, this gfortran/MKL one)
 may round the last printed digit differently, so a number agrees when it differs by at most one unit of
 its last printed digit. Exit status 1 when the number of cases or any number differs beyond that.
+``--project EXE``: runs this project's transient reference cases (``tests/data/contact_vollebregt.json``,
+made by a build without MKL, i.e. without the FFT preconditioner) through the executable EXE and compares
+the forces summed from its traction files with the stored ones: the FFT-preconditioned TangCG and NORM
+must give the same forces to the references' accuracy (2e-6 of mu FN, F3 to 1e-6 relative).
 Used by ``benchmarks/build_vollebregt.sh``.
 """
 
@@ -58,7 +64,46 @@ def compare(run: str, ref: str) -> tuple[int, float]:
     return len(a), worst
 
 
+def project_cases(exe: str) -> float:
+    """Largest |F1|, |F2| difference of ``exe`` from the project's transient references, of mu F3."""
+    import json
+    import os
+
+    data_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data")
+    sys.path.insert(0, data_dir)
+    from make_contact_vollebregt import MU, _case, _run
+
+    data = json.load(open(os.path.join(data_dir, "contact_vollebregt.json")))
+    worst = 0.0
+    for name, c in data["cases"].items():
+        if c["kind"] != "transient":
+            continue
+        app = c["approach"]
+        text = "".join(_case(k == 0, 2, fn=None if app else c["load"], pen=app[k] if app else None,
+                             ceta=c["gy"][k], cphi=c["gw"]) for k in range(len(c["steps"])))
+        steps = _run(os.path.abspath(exe), text)
+        if len(steps) != len(c["steps"]):
+            raise ValueError(f"{name}: {len(steps)} steps, the reference has {len(c['steps'])}")
+        for k, (r, ref) in enumerate(zip(steps, c["steps"])):
+            scale = MU * ref["F3"]
+            d = max(abs(r["F1"] - ref["F1"]), abs(r["F2"] - ref["F2"])) / scale
+            if d > 2e-6 or abs(r["F3"] / ref["F3"] - 1) > 1e-6:
+                raise ValueError(f"{name} step {k + 1}: F = {r['F1']}, {r['F2']}, {r['F3']} against "
+                                 f"{ref['F1']}, {ref['F2']}, {ref['F3']}")
+            worst = max(worst, d)
+        print(f"ok {name}: {len(steps)} steps")
+    return worst
+
+
 def main(argv):
+    if argv[0] == "--project":
+        try:
+            worst = project_cases(argv[1])
+        except ValueError as e:
+            print(f"MISMATCH against tests/data/contact_vollebregt.json: {e}")
+            return 1
+        print(f"ok: the project's transient references, largest force difference {worst:.1e} of mu F3")
+        return 0
     run, ref = argv
     try:
         n, worst = compare(run, ref)
