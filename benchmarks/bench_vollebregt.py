@@ -46,6 +46,7 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, HERE)  # this tree's kernels, not an installed copy's
 A, B, G, NU, MU = 1 / 0.78, 1 / 0.6, 207e9 / 2.6, 0.3, 0.4
 WINDOW = (-6e-3, 6e-3, -5.5e-3, 5.5e-3)
 #: issue 26's rows: (label, nx, ny, load N, eta, steps)
@@ -140,9 +141,13 @@ def worker(nx, ny, load, gy, n, tol, forces_path):
         kw = {} if tol is None else {"tang_tol": tol}
         s = TransientContact(A, B, G, NU, MU, 12e-3 / nx, 11e-3 / ny, WINDOW, **kw)
         F = []
-        for step in sequence(nx, ny, load, gy, n):
+        for k, step in enumerate(sequence(nx, ny, load, gy, n)):
+            if k == 1:
+                t0 = time.process_time()
             r = s.step(**step)
             F.append((r.F1, r.F2, r.F3))
+    # the in-process CPU time of steps 2..n (bench_contact.py's count), for the parent
+    print(json.dumps({"steps_2_n_cpu": time.process_time() - t0 if n > 1 else 0.0}), flush=True)
     if forces_path != "-":
         np.save(forces_path, np.array(F))
 
@@ -152,8 +157,9 @@ def run_ours(row, n, tol, forces_path="-"):
     cmd = [sys.executable, os.path.abspath(__file__), "--ours", str(nx), str(ny), repr(load), repr(gy), str(n),
            repr(tol), forces_path]
     c0 = _children_cpu()
-    subprocess.run(cmd, cwd=HERE, check=True, env=ENV)
-    return _children_cpu() - c0
+    p = subprocess.run(cmd, cwd=HERE, check=True, env=ENV, capture_output=True, text=True)
+    cpu = _children_cpu() - c0
+    return cpu, json.loads(p.stdout.strip().splitlines()[-1])["steps_2_n_cpu"]
 
 
 def his_forces(exe, row, eps):
@@ -170,40 +176,45 @@ def his_forces(exe, row, eps):
 
 
 def profile(row):
-    """Our time per step: NORM, TANG, rest (own timers, CPU) and cProfile's top 12 functions."""
+    """Our time per step of steps 2..n: NORM, TANG and the rest (own timers, CPU), then cProfile's top
+    12 functions by own time in a second run (cProfile's overhead inflates the many small calls)."""
     from threadpoolctl import threadpool_limits
 
     from kernels.contact.contact import TransientContact
 
     _, nx, ny, load, gy, n = row
-    with threadpool_limits(1):
-        s = TransientContact(A, B, G, NU, MU, 12e-3 / nx, 11e-3 / ny, WINDOW)
-        seq = sequence(nx, ny, load, gy, n)
-        s.step(**seq[0])
-        acc = {"NORM": 0.0, "TANG": 0.0}
-        for name, attr in (("NORM", "solve_normal"), ("TANG", "_tangential")):
-            inner = getattr(s, attr)
+    seq = sequence(nx, ny, load, gy, n)
+    for use_cprofile in (False, True):
+        with threadpool_limits(1):
+            s = TransientContact(A, B, G, NU, MU, 12e-3 / nx, 11e-3 / ny, WINDOW)
+            s.step(**seq[0])
+            acc = {"NORM": 0.0, "TANG": 0.0}
+            for name, attr in (("NORM", "solve_normal"), ("TANG", "_tangential")):
+                inner = getattr(s, attr)
 
-            def timed(*a, _inner=inner, _name=name, **k):
-                t0 = time.process_time()
-                out = _inner(*a, **k)
-                acc[_name] += time.process_time() - t0
-                return out
+                def timed(*a, _inner=inner, _name=name, **k):
+                    t0 = time.process_time()
+                    out = _inner(*a, **k)
+                    acc[_name] += time.process_time() - t0
+                    return out
 
-            setattr(s, attr, timed)
-        pr = cProfile.Profile()
-        t0 = time.process_time()
-        pr.enable()
-        for step in seq[1:]:
-            s.step(**step)
-        pr.disable()
-        total = time.process_time() - t0
-    m = n - 1
-    print(f"{row[0]}: {1e3 * total / m:.2f} ms/step under cProfile; NORM {1e3 * acc['NORM'] / m:.2f}, "
-          f"TANG {1e3 * acc['TANG'] / m:.2f}, rest {1e3 * (total - acc['NORM'] - acc['TANG']) / m:.2f} ms/step")
+                setattr(s, attr, timed)
+            pr = cProfile.Profile()
+            t0 = time.process_time()
+            if use_cprofile:
+                pr.enable()
+            for step in seq[1:]:
+                s.step(**step)
+            pr.disable()
+            total = time.process_time() - t0
+        m = n - 1
+        if not use_cprofile:
+            print(f"{row[0]}: {1e3 * total / m:.2f} ms/step; NORM {1e3 * acc['NORM'] / m:.2f}, TANG "
+                  f"{1e3 * acc['TANG'] / m:.2f}, rest {1e3 * (total - acc['NORM'] - acc['TANG']) / m:.2f} ms/step")
     buf = io.StringIO()
     pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(12)
-    print("\n".join(line for line in buf.getvalue().splitlines()[6:] if line.strip()))
+    print(f"  cProfile ({1e3 * total / m:.2f} ms/step with its overhead), by own time:")
+    print("\n".join(line.replace(HERE + "/", "") for line in buf.getvalue().splitlines()[6:] if line.strip()))
 
 
 def main():
@@ -235,7 +246,7 @@ def main():
     results = []
     for row in rows:
         n = row[5]
-        T = {name: {1: [], n: []} for name, _ in codes}
+        T = {name: {1: [], n: [], "in-process": []} for name, _ in codes}
         timers = []
         for rep in range(args.repeats):
             order = codes if rep % 2 == 0 else codes[::-1]
@@ -246,7 +257,9 @@ def main():
                         if k == n:
                             timers.append(his_timers(out))
                     else:
-                        cpu = run_ours(row, k, tol)
+                        cpu, inproc = run_ours(row, k, tol)
+                        if k == n:
+                            T[name]["in-process"].append(inproc)
                     T[name][k].append(cpu)
             loads.append(os.getloadavg()[0])
         # forces, untimed
@@ -257,6 +270,8 @@ def main():
             marg = 1e3 * (np.median(T[name][n]) - np.median(T[name][1])) / (n - 1)
             margs = [1e3 * (a - b) / (n - 1) for a, b in zip(T[name][n], T[name][1])]
             entry = {"whole_ms": whole, "marginal_ms": marg, "marginal_pairs_ms": margs}
+            if T[name]["in-process"]:
+                entry["in_process_ms"] = 1e3 * float(np.median(T[name]["in-process"])) / (n - 1)
             if not name.startswith("Vollebregt"):
                 with tempfile.TemporaryDirectory() as tmp:
                     p = os.path.join(tmp, "F.npy")
@@ -274,7 +289,7 @@ def main():
     load = os.getloadavg()
     print(f"ms of CPU per step (child processes' user + system); median over {args.repeats} alternated "
           f"repeats; whole: the whole process over its n steps; marginal: (T(n) - T(1)) / (n - 1); ratio: "
-          f"ours / his, marginal; dF: largest |F1|, |F2| difference from his forces over all steps, of mu F3 "
+          f"ours / his, marginal; in-proc: ours, the CPU time of steps 2..n inside the process (median); dF: largest |F1|, |F2| difference from his forces over all steps, of mu F3 "
           f"(his: 6 printed digits per element); his EPS {args.eps:g}")
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, load average "
           f"during the runs {min(loads):.1f}-{max(loads):.1f} (now {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}); "
@@ -285,12 +300,13 @@ def main():
 def _print_row(res):
     his = res["codes"]["Vollebregt MKL"]
     print(f"\n{res['row']}")
-    print(f"  {'code':<20} {'marginal':>9} {'whole':>8} {'ratio':>6} {'dF/muF3':>8} {'dF3/F3':>8}  pairs")
+    print(f"  {'code':<20} {'marginal':>9} {'whole':>8} {'ratio':>6} {'in-proc':>8} {'dF/muF3':>8} {'dF3/F3':>8}  pairs")
     for name, e in res["codes"].items():
         ratio = e["marginal_ms"] / his["marginal_ms"]
         dF = f"{e['dF12_muF3']:8.1e} {e['dF3_rel']:8.1e}" if "dF12_muF3" in e else f"{'':8} {'':8}"
         pairs = " ".join(f"{m:.2f}" for m in e["marginal_pairs_ms"])
-        print(f"  {name:<20} {e['marginal_ms']:9.2f} {e['whole_ms']:8.2f} {ratio:6.2f} {dF}  {pairs}")
+        inproc = f"{e['in_process_ms']:8.2f}" if "in_process_ms" in e else f"{'':8}"
+        print(f"  {name:<20} {e['marginal_ms']:9.2f} {e['whole_ms']:8.2f} {ratio:6.2f} {inproc} {dF}  {pairs}")
     t = his.get("his_timers_ms_per_step", {})
     if t:
         print("  his own timers, ms/step over all steps: " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
