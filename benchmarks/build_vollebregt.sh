@@ -16,7 +16,11 @@
 # Verification: runs his shipped examples (VERIFY below) and compares the printed forces with his
 # shipped .ref_out files, then this project's transient references (benchmarks/vollebregt_forces.py);
 # exits non-zero when any differ. Timing: benchmarks/bench_vollebregt.py.
-# Tested with CONTACT revision 2707 (2025-07-23), gfortran 12.2, mkl-static 2026.2.0, Debian 12, x86-64.
+# Flags: his make_inc.linux's for the executable (FFOPTS_ALL's -O3, no CPU-specific target; FFOPTS_DEVELOP's
+# -g -traceback as -g -fbacktrace);
+# GF_EXTRA (environment) adds gfortran options, e.g. GF_EXTRA=-march=native (not his, not used here).
+# JOBS=2: make -j2 on an idle machine (default -j1, niced).
+# Tested with CONTACT revision 2707 (2025-07-23), gfortran 12.2, mkl-static 2026.2.0 with mkl-include 2026.2.2, Debian 12, x86-64.
 set -euo pipefail
 
 SRC=$(realpath "${1:?usage: $0 SRC [BUILD]}")
