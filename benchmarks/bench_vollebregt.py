@@ -71,29 +71,17 @@ def sequence(nx, ny, load, gy, n):
 
 
 def _case(first, nx, ny, step, eps, matfil):
-    """One case of Vollebregt's CONTACT (module 3, transient rolling T = 2, contact-fixed coordinates;
-    mm, N, as ``tests/data/make_contact_vollebregt.py``): CETA = gy + shift2 / dx, the rolling step dq = dx."""
-    dx, dy = (WINDOW[1] - WINDOW[0]) / nx, (WINDOW[3] - WINDOW[2]) / ny
-    fn = "load" in step
-    lines = [" 3 MODULE",
-             f"  {2 if first else 0}02{1 if fn else 0}00     P-B-T-N-F-S",
-             "  022020     L-D-C-M-Z-E" if first else "  100000     L-D-C-M-Z-E",
-             f" 00{0 if first else 1}{0 if first else 3}{matfil}141   X-H-G-I-A-O-W-R"]
-    if first:
-        lines.append(f"   999  200   30    1   {eps:g}    MAXGS, MAXIN, MAXNR, MAXOUT, EPS")
-    value = step["load"] if fn else step["approach"] * 1e3
-    ceta = step["gy"] + step["shift2"] / dx
-    lines.append(f"  {float(value)!r}  0.0  {float(ceta)!r}  0.0   FN/PEN, CKSI, CETA, CPHI")
-    if first:
-        g = G * 1e-6
-        lines += [f"   {MU}  {MU}    FSTAT, FKIN",
-                  f"   0.000  {dx * 1e3!r}   13888.9     CHI, DQ, VELOC",
-                  f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
-                  "    1      IPOTCN",
-                  f"   {nx} {ny} {WINDOW[0] * 1e3!r} {WINDOW[2] * 1e3!r} {dx * 1e3!r} {dy * 1e3!r}   MX, MY, XL, YL, DX, DY",
-                  "    1    1      IBASE, IPLAN",
-                  f"  {A * 1e-3!r}  0.0  {B * 1e-3!r}  0.0  0.0  0.0     B(1:6)"]
-    return "\n".join(lines) + "\n"
+    """One step of Vollebregt's CONTACT (transient rolling, TangCG, each step from the last) written by the
+    references' own writer (``tests/data/make_contact_vollebregt.py``): CETA = gy + shift2 / dx, dq = dx."""
+    data = os.path.join(HERE, "tests", "data")
+    if data not in sys.path:
+        sys.path.insert(0, data)
+    from make_contact_vollebregt import _case as write
+
+    dx = (WINDOW[1] - WINDOW[0]) / nx
+    fn, pen = (step["load"], None) if "load" in step else (None, step["approach"])
+    return write(first, 2, fn=fn, pen=pen, ceta=step["gy"] + step["shift2"] / dx, eps=eps, matfil=matfil,
+                 output=1, warm=True, grid=(nx, ny))
 
 
 def _children_cpu():

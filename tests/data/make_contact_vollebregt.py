@@ -36,12 +36,14 @@ NX, NY, DX = 24, 22, 0.5e-3
 
 
 def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1e-6, convexgs=False,
-          matfil=1, output=3, warm=False):
+          matfil=1, output=3, warm=False, grid=None):
     """One CONTACT case (SI in, CONTACT's mm, N, rad/mm out), flags as in CONTACT's examples.
 
     MATFIL = 1 writes the tractions to a ``.mat`` file; ``convexgs``: solver ConvexGS (G = 2, CONTACT's
     default relaxation 0.9 / 1.0) instead of the default TangCG for transient rolling; ``warm``: a step
-    after the first starts from the previous solution (I = 3) instead of a rough estimate (I = 0).
+    after the first starts from the previous solution (I = 3) instead of a rough estimate (I = 0);
+    ``grid``: (nx, ny) elements over :data:`WINDOW` instead of the references' 24 x 22
+    (``benchmarks/bench_vollebregt.py``), the rolling step dq then the element length.
     """
     gdigit = (2 if convexgs else 0) if first else 1
     idigit = 3 if warm and not first else 0
@@ -57,11 +59,18 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
     lines.append(f"  {float(value)!r}  {float(cksi)!r}  {float(ceta)!r}  {float(cphi) * 1e-3!r}   FN/PEN, CKSI, CETA, CPHI")
     if first:
         g = G * 1e-6
+        if grid is None:
+            dq, size = f"{DX * 1e3}", f"{NX} {NY} {WINDOW[0] * 1e3} {WINDOW[2] * 1e3} {DX * 1e3} {DX * 1e3}"
+        else:
+            nx, ny = grid
+            dx, dy = (WINDOW[1] - WINDOW[0]) / nx, (WINDOW[3] - WINDOW[2]) / ny
+            dq = f"{dx * 1e3!r}"
+            size = f"{nx} {ny} {WINDOW[0] * 1e3!r} {WINDOW[2] * 1e3!r} {dx * 1e3!r} {dy * 1e3!r}"
         lines += [f"   {MU}  {MU}    FSTAT, FKIN",
-                  f"   0.000  {DX * 1e3}   13888.9     CHI, DQ, VELOC",
+                  f"   0.000  {dq}   13888.9     CHI, DQ, VELOC",
                   f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
                   "    1      IPOTCN",
-                  f"   {NX} {NY} {WINDOW[0] * 1e3} {WINDOW[2] * 1e3} {DX * 1e3} {DX * 1e3}   MX, MY, XL, YL, DX, DY",
+                  f"   {size}   MX, MY, XL, YL, DX, DY",
                   "    1    1      IBASE, IPLAN",
                   f"  {A * 1e-3!r}  0.0  {B * 1e-3!r}  0.0  0.0  0.0     B(1:6)"]
     return "\n".join(lines) + "\n"
