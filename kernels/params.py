@@ -18,13 +18,14 @@ from dataclasses import dataclass, field
 
 from . import _validate as v
 from . import registry
-from .dynamics.wheel_damper import DAMPER_FAMILIES
 
 KMH = 1.0 / 3.6  # m/s per km/h
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
 DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
 #: the seed's rail pad (kernels.dynamics.rail_beam.RailPad): Young's modulus, Pa, and loss factor
 SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR = 4.8e6, 0.25
+#: which wheel modes a damper acts on (:mod:`kernels.dynamics.wheel_damper`)
+DAMPER_FAMILIES = ("all", "axial", "radial")
 #: how a case's run ends (kernels.squeal.state)
 RUN_UNTIL = ("decided", "duration")
 

@@ -30,10 +30,9 @@ import dataclasses
 import numpy as np
 
 from .. import _validate as v
+from ..params import DAMPER_FAMILIES
 from .wheel_modal import ModalWheel
 
-#: which modes a damper acts on (module docstring)
-DAMPER_FAMILIES = ("all", "axial", "radial")
 _FAMILY_KINDS = {"all": ("axial", "radial", "circumferential"), "axial": ("axial",),
                  "radial": ("radial", "circumferential")}
 
