@@ -116,16 +116,16 @@ def panel_keys(ds: xr.Dataset, axes=("mu", "gy")) -> list[str]:
     """
     keys = [n for n in PANEL_PARAMETERS if n in ds.variables and n not in axes]
     by = [_values(ds, n).astype(str) for n in list(axes) + keys if n in ds.variables]
+    groups = len(set(zip(*by))) if by else 1
     for name in case_coords(ds):
         if name in keys or name in axes:
             continue
         v = _values(ds, name).astype(str)
-        seen: dict = {}
-        for i, row in enumerate(zip(*by) if by else ((),) * len(v)):
-            seen.setdefault(row, set()).add(v[i])
-        if any(len(vals) > 1 for vals in seen.values()):
+        split = len(set(zip(*by, v)))  # more distinct rows with it than without: it varies within a group
+        if split > groups:
             keys.append(name)
             by.append(v)
+            groups = split
     return keys
 
 

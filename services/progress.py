@@ -54,10 +54,9 @@ GREEN_SECONDS = {"wfe": (8.0, 30.0), "beam": (1.0, 2.0)}
 def green_sets_text(keys) -> str:
     """Log text of the Green's function sets of ``keys`` (:attr:`kernels.params.Case.dynamics_key`):
     each set in units people use, and the expected time of a set that must be computed."""
-    from kernels.params import KMH  # noqa: PLC0415  (lazy: kernels imports Taichi)
+    from kernels.params import KMH, SEED_PAD_LOSS_FACTOR, SEED_PAD_MODULUS  # noqa: PLC0415  (lazy: Taichi)
     keys = sorted(set(keys))
     sets = []
-    from kernels.params import SEED_PAD_LOSS_FACTOR, SEED_PAD_MODULUS  # noqa: PLC0415
     for rail, dx, speed, offset, rail_offset, (pad_e, pad_eta), damper in keys:
         extra = "".join(f", {n} {v * 1e3:g} mm" for n, v in (("wheel offset", offset),
                                                              ("rail offset", rail_offset)) if v)
@@ -141,6 +140,8 @@ class Progress:
         self.batch = tuple(batch)
         self.workers = max(int(workers or os.cpu_count() or 1), 1)
         self.priors = dict(prior_step_seconds() if priors is None else priors)
+        # a model without a prior gets the dearest one, so the ETA errs long
+        self._dearest = max(self.priors.values(), default=max(prior_step_seconds().values()))
         self._start = dict(PRIOR_START_SECONDS)
         if any(m in self.batch for m in (_model_steps(c)[0] for c in work)) and not taichi_cache_warm():
             # a cold offline cache: the first batch compiles the kernel (issue 30: 30-100 s, not 2)
@@ -176,7 +177,7 @@ class Progress:
         with self._lock:
             if self._costs[model]:
                 return statistics.median(self._costs[model]), True
-            return self.priors.get(model, max(self.priors.values(), default=max(prior_step_seconds().values()))), False  # errs long
+            return self.priors.get(model, self._dearest), False
 
     def _prior_models(self) -> list[str]:
         return sorted(m for m, n in self._left_cases.items() if n > 0 and not self.cost(m)[1])
