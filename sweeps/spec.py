@@ -221,12 +221,10 @@ class Spec:
     def measure_pairs(self) -> list[tuple[str, str, str]]:
         """``(measure name, case_key of the grid case, case_key of the same grid point with the measure)``
         for every ``[[measure]]`` and grid point: what the report compares, point by point."""
-        out = []
-        for ref in self.references:
-            if ref.name:
-                out += [(ref.name, case_key(_build(self, p)[0]), case_key(_build(self, p, ref)[0]))
-                        for p in _grid(self)]
-        return out
+        points = list(_grid(self))
+        base = [case_key(_build(self, p)[0]) for p in points]  # once, not once per measure
+        return [(ref.name, b, case_key(_build(self, p, ref)[0]))
+                for ref in self.references if ref.name for p, b in zip(points, base)]
 
 
 def shipped_specs() -> list[str]:
