@@ -533,9 +533,9 @@ def mode_bins(var: str = "dominant_frequency"):
     return bins
 
 
-#: tab20 colour of each state (kernels.squeal.state codes 0..4): grey undecided, blue decaying, orange
-#: growing, red limit cycle, purple irregular
-_STATE_COLOURS = (15, 0, 2, 6, 8)
+#: tab20 colour of each state (kernels.squeal.state codes 0..5): grey undecided, blue decaying, orange
+#: growing, red limit cycle, purple irregular, green stationary
+_STATE_COLOURS = (15, 0, 2, 6, 8, 4)
 
 
 def state_bins():
@@ -545,7 +545,7 @@ def state_bins():
     from kernels.squeal.state import STATE_NAMES  # noqa: PLC0415
 
     long = {"growing": "growing at the cap (not decided: not quiet)", "limit_cycle": "limit cycle",
-            "undecided": "undecided (flat at the cap without growth)"}
+            "undecided": "undecided at the cap", "stationary": "stationary (steady, never grew)"}
 
     def bins(ds: xr.Dataset, cases) -> Bins:
         v = _values(ds, "state").astype(float)
@@ -554,7 +554,7 @@ def state_bins():
         names = [STATE_NAMES[k] for k in present]
         return Bins(code=code, labels=tuple(long.get(n, n) for n in names),
                     short=tuple({"limit_cycle": "LC", "decaying": "D", "growing": "G", "irregular": "I",
-                                 "undecided": "?"}[n] for n in names),
+                                 "undecided": "?", "stationary": "S"}[n] for n in names),
                     colour=tuple(_STATE_COLOURS[k] for k in present))
     return bins
 

@@ -121,7 +121,7 @@ def _reasons(ds: xr.Dataset, status: np.ndarray) -> list[tuple[str, int]]:
 
 
 #: state codes of the lead's ``state`` metric, when a store has it without flag attributes
-_STATES = ("undecided", "decaying", "growing", "limit_cycle", "irregular")
+_STATES = ("undecided", "decaying", "growing", "limit_cycle", "irregular", "stationary")
 
 
 def _meanings(ds: xr.Dataset, name: str) -> dict:

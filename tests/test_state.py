@@ -111,6 +111,52 @@ def test_rough_plateau_is_irregular():
     assert (m.k_decided + 1) // M >= st.IRREGULAR_WINDOWS
 
 
+@pytest.mark.parametrize("sigma", [0.0, -0.5])
+def test_steady_ringing_is_stationary(sigma):
+    """An oscillation at a constant level, or one decaying slower than FLAT_RATE (a lightly damped mode), that
+    never grew: stationary once STATIONARY_WINDOWS decision windows in a row were flat and smooth, counted from
+    window 2 STATE_WINDOWS on; its rate that of the line (sigma within a tenth of FLAT_RATE: a window's rms
+    of a sinusoid wobbles with its partial period, measured -0.055 1/s for sigma = 0). Run to the cap instead
+    (the paper's fixed-time protocol) it is classified there from one line: undecided, as before."""
+    t = np.arange(int(3.0 / DT)) * DT
+    x = 3.0 * np.exp(sigma * t) * np.cos(2 * np.pi * 444.4 * t)
+    m = _monitor(x)
+    assert m.state == st.STATIONARY
+    assert (m.k_decided + 1) // m.M == 2 * st.STATE_WINDOWS + st.STATIONARY_WINDOWS - 1
+    assert _growth(m).rate == pytest.approx(sigma, abs=0.1 * st.FLAT_RATE)
+    fixed = _monitor(x[:int(1.0 / DT)], decide=False)
+    assert fixed.state == st.UNDECIDED
+
+
+def test_a_flat_stretch_before_growth_is_not_stationary():
+    """A steady ring that a growing mode outgrows before STATIONARY_WINDOWS flat windows have passed: the line
+    tilts, the count restarts and the case reaches its limit cycle."""
+    t = np.arange(int(3.0 / DT)) * DT
+    x = 1.0 * np.cos(2 * np.pi * 2162.0 * t) + saturating(t, 20.0, 1e-3, 100.0) * np.cos(2 * np.pi * 444.4 * t)
+    m = _monitor(x)
+    assert m.state == st.LIMIT_CYCLE
+    assert _growth(m).rate == pytest.approx(20.0, rel=0.02)
+
+
+def test_a_neutral_case_is_stationary_in_the_loop_and_the_batch():
+    """Case 5 with a wheel damper tuned to leave the (2, 0) mode at the edge of stability (zeta 0.00676: linear
+    growth +0.30 1/s): after the seed's other modes have decayed it rings at a constant -14.5 dB, neither
+    growing nor decaying. Both the numpy loop and the batch kernel call it stationary at the same step, with
+    the linear rate within 0.05 1/s (measured 0.287 against 0.299), and not squealing."""
+    from kernels import linear_stability, simulate
+
+    case = default_case(duration=1.5, wheel_damper_zeta=0.00676)
+    lin = linear_stability(case, "spoint")
+    assert 0.0 < lin.growth_rate < 0.5 and lin.wheel_mode.n == 2
+    m = simulate(case, "spoint").metrics()
+    b = simulate_batch([case], "spoint")
+    assert m["state"] == st.STATIONARY and b["state"][0] == st.STATIONARY
+    assert b["window_start"][0] == m["window_start"] and m["simulated_time"] < 1.0
+    assert m["growth_rate"] == pytest.approx(lin.growth_rate, abs=0.05)
+    assert b["growth_rate"][0] == pytest.approx(m["growth_rate"], rel=1e-9)
+    assert not m["squeal"] and not b["squeal"][0] and m["L_F2"] < 0
+
+
 def test_fit_line_closed_form():
     a = 0.3 * np.arange(8) + 2.0
     b, r = st.fit_line(a)

@@ -183,26 +183,32 @@ def _drift_ring(ring: ti.template(), W: ti.template(), K: ti.template(), l, j):
 
 
 @ti.func
-def decide_lane(b, spread, drift, a_j, a_min, a_max, rough, n_windows, M, dt, at_cap):
-    """:func:`kernels.squeal.state.classify`, the same rules and arithmetic: (state, rough)."""
+def decide_lane(b, spread, drift, a_j, a_min, a_max, rough, calm, n_windows, M, dt, at_cap):
+    """:func:`kernels.squeal.state.classify`, the same rules and arithmetic: (state, rough, calm)."""
     rate = b / (ti.cast(M, ti.f64) * dt)
     flat = ti.abs(rate) <= st.FLAT_RATE
     smooth = spread * st.DB <= st.FLAT_SPREAD_DB
+    grown = (a_j - a_min) * st.DB >= st.GROWN_DB
     state = st.UNDECIDED
     r = 0
+    c = 0
     if rate < -st.FLAT_RATE and (at_cap or (n_windows >= 2 * st.STATE_WINDOWS
                                             and (a_max - a_j) * st.DB >= st.DECAY_DROP_DB
                                             and (smooth or a_j * st.DB <= st.QUIET_FLOOR_DB))):
         state = st.DECAYING
-    elif flat and (a_j - a_min) * st.DB >= st.GROWN_DB and smooth:
+    elif flat and grown and smooth:
         state = st.LIMIT_CYCLE
-    elif (a_j - a_min) * st.DB >= st.GROWN_DB and not smooth and ti.abs(drift) * st.DB <= st.IRREGULAR_BAND_DB:
+    elif grown and not smooth and ti.abs(drift) * st.DB <= st.IRREGULAR_BAND_DB:
         r = rough + 1
         if at_cap or r >= st.IRREGULAR_WINDOWS:
             state = st.IRREGULAR
+    elif flat and smooth and not grown and n_windows >= 2 * st.STATE_WINDOWS:
+        c = calm + 1
+        if c >= st.STATIONARY_WINDOWS:
+            state = st.STATIONARY
     elif at_cap and rate > st.FLAT_RATE:
         state = st.GROWING
-    return state, r
+    return state, r, c
 
 
 def batch_kernel(model):
@@ -282,6 +288,7 @@ def batch_kernel(model):
             kdec = ti.Vector([-1] * W)
             lstate = ti.Vector([st.UNDECIDED] * W)
             rough = ti.Vector([0] * W)
+            calm = ti.Vector([0] * W)
             e_cnt = ti.Vector([0] * W)
             e_j = ti.Vector([0] * W)
             e_s1 = ti.Vector([0.0] * W)
@@ -350,10 +357,12 @@ def batch_kernel(model):
                                 jl = e_j[l] - 1
                                 slope, spread = _fit_ring(ring, W, 2 * st.STATE_WINDOWS, l, jl, nf)
                                 drift = _drift_ring(ring, W, st.STATE_WINDOWS, l, jl)
-                                s_new, r_new = decide_lane(slope, spread, drift,
-                                                           ring[(jl % (2 * st.STATE_WINDOWS)) * W + l],
-                                                           amin[l], amax[l], rough[l], e_j[l], Mv[l], dt[l], cap)
+                                s_new, r_new, c_new = decide_lane(slope, spread, drift,
+                                                                  ring[(jl % (2 * st.STATE_WINDOWS)) * W + l],
+                                                                  amin[l], amax[l], rough[l], calm[l], e_j[l],
+                                                                  Mv[l], dt[l], cap)
                                 rough[l] = r_new
+                                calm[l] = c_new
                             if s_new != st.UNDECIDED or cap:
                                 lstate[l] = s_new
                                 kdec[l] = k

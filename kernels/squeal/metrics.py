@@ -51,7 +51,7 @@ METRICS = {
     "P_wheel_damping": ("W", "mean power dissipated by the wheel's modal damping in the window"),
     # kernels.squeal.state: the run's envelope, from the numpy loop and the batch kernels alike
     "state": ("1", "state the case reached: 0 undecided, 1 decaying, 2 growing (at the cap), 3 limit cycle, "
-                   "4 irregular"),
+                   "4 irregular, 5 stationary (steady without having grown)"),
     "growth_rate": ("1/s", "growth rate of the F2 envelope in its exponential phase (negative: decaying; 0 for a "
                            "run of fewer than two envelope windows)"),
     "growth_frequency": ("Hz", "frequency of F2 in the exponential phase of its envelope (0: none measured)"),

@@ -37,11 +37,17 @@ through the last ``STATE_WINDOWS`` values :math:`a_j` (rate :math:`r`, 1/s, and 
 * **irregular** (4): grown, not smooth, and no longer rising or falling on average (the means of the last
   two ``STATE_WINDOWS`` windows within ``IRREGULAR_BAND_DB``; a rough envelope's line is too noisy to be
   flat) for ``IRREGULAR_WINDOWS`` windows in a row;
+* **stationary** (5): flat and smooth without having grown ``GROWN_DB`` above its lowest window, from window
+  ``2 STATE_WINDOWS`` on, for ``STATIONARY_WINDOWS`` windows in a row: an oscillation at a constant level
+  that never grew out of the seed's, either a limit cycle saturated at a small amplitude (measured: implicit
+  CONTACT at μ = 0.6, γ2 = −0.01, linearly unstable at 5.5 1/s, flat at −9.7 dB, 0.3 N rms, from 0.5 s to
+  the 3 s cap) or lightly damped modes ringing slower than ``FLAT_RATE``, which the envelope cannot tell
+  apart. Both are steady; the level decides the verdict as for a limit cycle;
 * at the cap (the case's ``duration`` less its analysis window) an undecided case is classified from its
   last line: **growing** (2) where :math:`r >` ``FLAT_RATE`` (the cap was too short: never called quiet),
   decaying where :math:`r < -` ``FLAT_RATE``, limit cycle or irregular by the residual where it is flat
-  after growing; flat without having grown it stays **undecided** (0; e.g. lightly damped modes ringing at
-  a constant level), which no verdict calls quiet either.
+  after growing; flat without having grown for fewer than ``STATIONARY_WINDOWS`` windows it stays
+  **undecided** (0), which no verdict calls quiet either.
 
 After the decision at step :math:`k_d` the case runs ``n_window`` steps more, the analysis window of every
 metric (:mod:`kernels.squeal.metrics`), and stops (``Case.run_until = "decided"``); with
@@ -79,6 +85,11 @@ IRREGULAR_WINDOWS = 3 * STATE_WINDOWS
 #: largest change between the means of the last two spans of STATE_WINDOWS windows of a saturated rough
 #: envelope, dB (+-3 dB random window levels: 0.85 dB rms; growth at 11.7 1/s: 10 dB)
 IRREGULAR_BAND_DB = 3.0
+#: consecutive flat, smooth, ungrown decision windows that make a case stationary (0.48 s): long enough that a
+#: mode growing at the slowest rate measured on the 3 x 3 grid (11.7 1/s) under ringing modes up to 48 dB
+#: above it surfaces within the span and tilts the line (the count restarts), short enough to spare a
+#: CONTACT case flat from 0.5 s the 2.5 s to its cap (1849 s of CPU)
+STATIONARY_WINDOWS = 40
 #: the exponential phase starts this far above the envelope's trough (the lightly damped modes the seed
 #: set ringing are 10 dB below the growing one there) and ends this far below the saturated level (where a
 #: smooth saturation, amplitude A of A_s, has slowed the growth by (A/A_s)^p: 1 % for p = 4), dB
@@ -93,9 +104,9 @@ VAR_FLOOR = 1e-30
 #: dB per neper of amplitude
 DB = 20.0 / math.log(10.0)
 
-UNDECIDED, DECAYING, GROWING, LIMIT_CYCLE, IRREGULAR = 0, 1, 2, 3, 4
+UNDECIDED, DECAYING, GROWING, LIMIT_CYCLE, IRREGULAR, STATIONARY = 0, 1, 2, 3, 4, 5
 #: state code -> name (CF flag_meanings)
-STATE_NAMES = ("undecided", "decaying", "growing", "limit_cycle", "irregular")
+STATE_NAMES = ("undecided", "decaying", "growing", "limit_cycle", "irregular", "stationary")
 #: the store's attributes of the ``state`` variable
 STATE_FLAGS = {"flag_values": list(range(len(STATE_NAMES))), "flag_meanings": " ".join(STATE_NAMES)}
 
@@ -128,29 +139,33 @@ def fit_line(a) -> tuple[float, float]:
 
 
 def classify(b: float, spread: float, drift: float, a_j: float, a_min: float, a_max: float, rough: int,
-             n_windows: int, M: int, dt: float, at_cap: bool) -> tuple[int, int]:
-    """The decision at the end of window ``n_windows - 1`` (module docstring): ``(state, rough)`` from the
-    last line's slope ``b`` (nepers per window) and residual ``spread`` (nepers), the change ``drift``
+             calm: int, n_windows: int, M: int, dt: float, at_cap: bool) -> tuple[int, int, int]:
+    """The decision at the end of window ``n_windows - 1`` (module docstring): ``(state, rough, calm)`` from
+    the last line's slope ``b`` (nepers per window) and residual ``spread`` (nepers), the change ``drift``
     between the means of the last two spans of windows (nepers; inf before there are two), the window's level
-    ``a_j``, the lowest and largest levels so far and the count of rough saturated windows before it.
-    ``at_cap``: the last chance. The batch kernels implement the same rules (:mod:`kernels.batch.common`)."""
+    ``a_j``, the lowest and largest levels so far and the counts of rough saturated (``rough``) and of flat
+    ungrown (``calm``) windows before it. ``at_cap``: the last chance. The batch kernels implement the same
+    rules (:mod:`kernels.batch.common`)."""
     rate = b / (M * dt)
     flat = abs(rate) <= FLAT_RATE
     smooth = spread * DB <= FLAT_SPREAD_DB
     if rate < -FLAT_RATE and (at_cap or (n_windows >= 2 * STATE_WINDOWS and (a_max - a_j) * DB >= DECAY_DROP_DB
                                          and (smooth or a_j * DB <= QUIET_FLOOR_DB))):
-        return DECAYING, 0
+        return DECAYING, 0, 0
     grown = (a_j - a_min) * DB >= GROWN_DB
     if flat and grown and smooth:
-        return LIMIT_CYCLE, 0
+        return LIMIT_CYCLE, 0, 0
     if grown and not smooth and abs(drift) * DB <= IRREGULAR_BAND_DB:
         rough += 1
         if at_cap or rough >= IRREGULAR_WINDOWS:
-            return IRREGULAR, rough
-        return UNDECIDED, rough
+            return IRREGULAR, rough, 0
+        return UNDECIDED, rough, 0
+    if flat and smooth and not grown and n_windows >= 2 * STATE_WINDOWS:
+        calm += 1
+        return (STATIONARY if calm >= STATIONARY_WINDOWS else UNDECIDED), 0, calm
     if at_cap and rate > FLAT_RATE:
-        return GROWING, 0
-    return UNDECIDED, 0
+        return GROWING, 0, 0
+    return UNDECIDED, 0, 0
 
 
 class StateMonitor:
@@ -178,7 +193,7 @@ class StateMonitor:
         self.a, self.w = [], []
         self._s1 = self._s2 = self._p = self._c = self._prev = self._prev2 = 0.0
         self._cnt = 0
-        self._rough = 0
+        self._rough = self._calm = 0
         self._amin, self._amax = math.inf, -math.inf
 
     def _drift(self) -> float:
@@ -217,15 +232,17 @@ class StateMonitor:
             self._cnt = 0
             if self.state == UNDECIDED and self.decide and len(self.a) >= STATE_WINDOWS and k < self.k_cap:
                 b, spread = fit_line(self.a[-STATE_WINDOWS:])
-                self.state, self._rough = classify(b, spread, self._drift(), a, self._amin, self._amax,
-                                                   self._rough, len(self.a), self.M, self.dt, False)
+                self.state, self._rough, self._calm = classify(b, spread, self._drift(), a, self._amin, self._amax,
+                                                               self._rough, self._calm, len(self.a), self.M,
+                                                               self.dt, False)
                 decided_now = self.state != UNDECIDED
         if self.state == UNDECIDED and k == self.k_cap:
             n = min(STATE_WINDOWS, len(self.a))
             if n >= 2:
                 b, spread = fit_line(self.a[-n:])
-                self.state, self._rough = classify(b, spread, self._drift(), self.a[-1], self._amin, self._amax,
-                                                   self._rough, len(self.a), self.M, self.dt, True)
+                self.state, self._rough, self._calm = classify(b, spread, self._drift(), self.a[-1], self._amin,
+                                                               self._amax, self._rough, self._calm, len(self.a),
+                                                               self.M, self.dt, True)
             decided_now = True
         if decided_now:
             self.k_decided = k
@@ -248,7 +265,7 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     """Growth rate and frequency from the envelope ``a`` (ln rms per window) and ``w`` (rad/s per window) of a
     case whose state ``state`` was decided after ``n_decided`` complete windows (module docstring).
 
-    A decaying or undecided case, and one whose exponential phase has fewer than three windows, gets the line
+    A decaying, stationary or undecided case, and one whose exponential phase has fewer than three windows, gets the line
     through its last ``STATE_WINDOWS`` windows above ``QUIET_FLOOR_DB`` (with fewer than two there, the rate
     at which the seed's window falls to that floor in one window: it decays at least that fast); a run of
     fewer than two windows has none: 0.0 and 0.0 (the store reads NaN as a lost result)."""
@@ -268,7 +285,7 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     if len(audible) < 2:  # silent from the second window on: it decays at least this fast
         return Growth(float((QUIET_FLOOR_DB / DB - a[0]) / T), float(w[0]) / (2 * np.pi), 0, 0)
     last = audible
-    if state in (UNDECIDED, DECAYING):
+    if state in (UNDECIDED, DECAYING, STATIONARY):
         return line(last)
     # saturated level: the decision line's mean; growing: no saturation, the phase runs to the end
     sat = float(np.mean(a[-STATE_WINDOWS:])) if state in (LIMIT_CYCLE, IRREGULAR) else np.inf

@@ -327,7 +327,8 @@ def _recreate(group, name, v) -> None:
 
 def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
     """Add the per-case variables of today's schema that an older store lacks (a metric added after the store
-    was made; a Case parameter, :func:`_add_parameters`), committed; return their names.
+    was made; a Case parameter, :func:`_add_parameters`) and name the codes added to a flag variable since
+    (``state``'s stationary), committed; return their names.
 
     Each added variable is NaN for every case and carries ``added_at`` (POSIX s) and ``added_by`` (code
     version): the cases written before it was added keep NaN there (their code did not compute it; they are
@@ -341,7 +342,11 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
     missing = [m for m in METRICS if m not in ds.variables]
     missing_2d = [m for m in MODE_ARRAYS if m not in ds.variables]
     missing_par = [p for p in parameter_attrs() if p not in ds.variables]
-    if not missing and not missing_2d and not missing_par:
+    # a code added to a flag variable (a new state): the values stay valid (codes are only appended), the
+    # attributes must name the new code
+    stale = [m for m, extra in METRIC_ATTRS.items() if m in ds.variables
+             and any(_plain(ds[m].attrs.get(k)) != _plain(v) for k, v in extra.items())]
+    if not missing and not missing_2d and not missing_par and not stale:
         return []
     n, chunk = int(ds.sizes["case"]), int(ds.attrs.get("chunk_size") or max(int(ds.sizes["case"]), 1))
     stamp = {"added_at": time.time(), "added_by": _code_version()}
@@ -349,6 +354,8 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
         group = zarr.open_group(_zarr_store(url, storage_options), mode="r+", use_consolidated=False)
         if missing_par:
             _add_parameters(group, ds, missing_par, n, chunk, stamp)
+        for name in stale:
+            group[name].attrs.update({"long_name": METRICS[name][1], **METRIC_ATTRS[name]})
         for name in missing:
             units, long_name = METRICS[name]
             arr = group.create_array(name, shape=(n,), chunks=(max(min(chunk, n), 1),), dtype="float64",
@@ -369,7 +376,12 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
                                    fill_value=np.nan, compressors=_codecs(), dimension_names=("case", "wheel_mode"),
                                    attributes={"units": units, "long_name": long_name, **stamp})
     _commit(url, storage_options)
-    return missing_par + missing + missing_2d
+    return missing_par + missing + missing_2d + [f"{m} (flag meanings updated)" for m in stale]
+
+
+def _plain(v):
+    """An attribute as JSON reads it back (tuples and arrays as lists), for comparing."""
+    return np.asarray(v).tolist() if isinstance(v, (list, tuple, np.ndarray)) else v
 
 
 def _add_parameters(group, ds, names, n, chunk, stamp) -> None:
