@@ -555,3 +555,29 @@ def test_a_store_from_before_a_case_field_is_upgraded_and_extended(monkeypatch, 
     assert ds.wheel_damper_zeta.attrs["units"] == "1" and "added_at" in ds.wheel_damper_zeta.attrs
     assert st.verify(url).ok
     assert runner.run_sweep(damped, url, progress=None).ran == 0
+
+
+def test_a_store_from_before_a_state_code_gets_its_flag_meanings(monkeypatch, tmp_path):
+    """A store made before the stationary state existed (its ``state`` naming codes 0..4): on resume its
+    attributes name every code of today's (kernels.squeal.state.STATE_NAMES), its values are untouched, it
+    verifies, and nothing is recomputed."""
+    import json
+    from kernels.squeal.state import STATE_FLAGS, STATE_NAMES
+    _patch(monkeypatch, _fake_kernel())
+    head = SPEC.split("[[reference]]\nmodel = \"contact\"")[0]
+    sub = parse_spec(head + "[run]\nduration = 0.05\nchunk = 2\n", "old.toml")
+    url = str(tmp_path / "old.zarr")
+    assert runner.run_sweep(sub, url, progress=None).done == 6
+    before = st.open_dataset(url).state.values.copy()
+    meta = Path(url) / "state" / "zarr.json"
+    d = json.loads(meta.read_text())
+    d["attributes"].update(flag_values=[0, 1, 2, 3, 4], flag_meanings=" ".join(STATE_NAMES[:5]))
+    meta.write_text(json.dumps(d))
+    st._commit(url)
+    assert "stationary" not in st.open_dataset(url).state.attrs["flag_meanings"]
+    assert runner.run_sweep(sub, url, progress=None).ran == 0
+    ds = st.open_dataset(url)
+    assert ds.state.attrs["flag_meanings"] == STATE_FLAGS["flag_meanings"]
+    assert list(ds.state.attrs["flag_values"]) == STATE_FLAGS["flag_values"] == list(range(len(STATE_NAMES)))
+    np.testing.assert_array_equal(ds.state.values, before)
+    assert st.verify(url).ok

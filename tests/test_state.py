@@ -32,12 +32,26 @@ def _growth(m):
 
 
 def test_window_frequency_is_exact_for_a_growing_sinusoid():
-    """The lag-one estimate of a window's frequency: exact for A e^{sigma t} cos(omega t) up to the window's
-    partial period (here within 0.05 %)."""
+    """The zero-crossing estimate of a window's frequency: exact for A e^{sigma t} cos(omega t) up to the
+    linear interpolation of each crossing (measured 1e-6 at 444 Hz, 2.3e-5 at 2.2 kHz)."""
     t = np.arange(40000) * DT
     for f, sigma in ((444.4, 15.0), (889.0, -8.0), (2162.0, 0.0)):
         m = _monitor(np.exp(sigma * t) * np.cos(2 * np.pi * f * t + 0.3), decide=False)
-        np.testing.assert_allclose(np.array(m.w[2:20]) / (2 * np.pi), f, rtol=5e-4)
+        np.testing.assert_allclose(np.array(m.w[2:20]) / (2 * np.pi), f, rtol=5e-5)
+
+
+def test_window_frequency_is_the_dominant_component_not_a_power_mean():
+    """The 445 Hz mode with fainter ringing modes at 1.2 and 3.7 kHz (slopes A w summing to less than its
+    own): every window reads 445 Hz within 1.5 % (the beat moves the crossings), their median within 0.3 %;
+    the power-weighted lag-one estimate that the envelope used before reads 506 Hz on the same signal
+    (issue 25: 469-533 Hz for the 445 Hz mode on the 3 x 3 grid)."""
+    t = np.arange(40000) * DT
+    x = np.cos(2 * np.pi * 445 * t) + 0.05 * np.cos(2 * np.pi * 3702 * t + 1) + 0.15 * np.cos(2 * np.pi * 1207 * t + 2)
+    w = np.array(_monitor(x, decide=False).w[2:40]) / (2 * np.pi)
+    np.testing.assert_allclose(w, 445.0, rtol=0.015)
+    assert np.median(w) == pytest.approx(445.0, rel=3e-3)
+    lag_one = np.arccos(np.sum(x[1:-1] * (x[2:] + x[:-2])) / (2 * np.sum(x[1:-1] ** 2))) / DT / (2 * np.pi)
+    assert lag_one > 500.0
 
 
 def test_decaying_sinusoid():
@@ -257,8 +271,8 @@ def _growth_params():
 def test_time_loop_growth_rate_equals_the_linear_analysis(rail, mu, gy):
     """Issue 25's target: wherever a case grows on the 3 x 3 grid, the growth rate the batch kernel reads
     from its envelope (:func:`kernels.squeal.state.growth`, broadband window rms) is within 5 % of
-    :func:`kernels.linear_stability`'s least stable root and at its wheel mode (the growth frequency nearer
-    to the root's frequency than to the (3, 0) and (4, 0) modes'); where the loop decays, so does the linear
+    :func:`kernels.linear_stability`'s least stable root and at its frequency within 1 % (the envelope's
+    zero-crossing frequency, measured 444.0-445.1 Hz for the 445 Hz root); where the loop decays, so does the linear
     root. Measured: within 1.8-3.2 % where the envelope grows 40 dB or more before it saturates (the rms is
     biased low by the slower second unstable root, the (3, 0) mode at 1.2 kHz)."""
     from kernels import linear_stability
@@ -273,4 +287,4 @@ def test_time_loop_growth_rate_equals_the_linear_analysis(rail, mu, gy):
     assert lin.growth_rate > 0, (state, lin.growth_rate)
     assert rate == pytest.approx(lin.growth_rate, rel=0.05), (rate, lin.growth_rate)
     f = float(out["growth_frequency"][i])
-    assert all(abs(f - lin.frequency) < abs(f - m) for m in (1207.0, 2162.0)), (f, lin.frequency)
+    assert f == pytest.approx(lin.frequency, rel=0.01), (f, lin.frequency)

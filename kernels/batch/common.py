@@ -293,10 +293,10 @@ def batch_kernel(model):
             e_j = ti.Vector([0] * W)
             e_s1 = ti.Vector([0.0] * W)
             e_s2 = ti.Vector([0.0] * W)
-            e_p = ti.Vector([0.0] * W)
-            e_c = ti.Vector([0.0] * W)
             e_prev = ti.Vector([0.0] * W)
-            e_prev2 = ti.Vector([0.0] * W)
+            e_nc = ti.Vector([0] * W)
+            e_tc0 = ti.Vector([0.0] * W)
+            e_tc1 = ti.Vector([0.0] * W)
             amin = ti.Vector([ti.math.inf] * W)
             amax = ti.Vector([-ti.math.inf] * W)
             ring = ti.Vector.zero(ti.f64, 2 * st.STATE_WINDOWS * W)  # the last 2 K levels per lane
@@ -317,9 +317,13 @@ def batch_kernel(model):
                         x = d2[l]
                         e_s1[l] += x
                         e_s2[l] += x * x
-                        e_p[l] += e_prev[l] * e_prev[l]
-                        e_c[l] += e_prev[l] * (x + e_prev2[l])
-                        e_prev2[l] = e_prev[l]
+                        y0 = e_prev[l]
+                        if k > 0 and (y0 < 0.0) != (x < 0.0):
+                            tc = ti.cast(k - 1, ti.f64) + y0 / (y0 - x)
+                            if e_nc[l] == 0:
+                                e_tc0[l] = tc
+                            e_tc1[l] = tc
+                            e_nc[l] += 1
                         e_prev[l] = x
                         e_cnt[l] += 1
                         window_end = 0
@@ -327,21 +331,19 @@ def batch_kernel(model):
                             Mf = ti.cast(Mv[l], ti.f64)
                             mean = e_s1[l] / Mf
                             a = 0.5 * ti.log(ti.max(e_s2[l] / Mf - mean * mean, st.VAR_FLOOR))
-                            den = 2.0 * e_p[l]
-                            cw = 1.0
-                            if den > 0.0:
-                                cw = ti.min(1.0, ti.max(-1.0, e_c[l] / den))
+                            w = 0.0  # kernels.squeal.state.crossing_frequency
+                            if e_nc[l] >= 2 and e_tc1[l] > e_tc0[l]:
+                                w = ti.math.pi * ti.cast(e_nc[l] - 1, ti.f64) / ((e_tc1[l] - e_tc0[l]) * dt[l])
                             j = e_j[l]
                             if real[l] == 1 and j < env_a.shape[1]:
                                 env_a[case[l], j] = a
-                                env_w[case[l], j] = ti.acos(cw) / dt[l]
+                                env_w[case[l], j] = w
                             ring[(j % (2 * st.STATE_WINDOWS)) * W + l] = a
                             amin[l] = ti.min(amin[l], a)
                             amax[l] = ti.max(amax[l], a)
                             e_s1[l] = 0.0
                             e_s2[l] = 0.0
-                            e_p[l] = 0.0
-                            e_c[l] = 0.0
+                            e_nc[l] = 0
                             e_cnt[l] = 0
                             e_j[l] = j + 1
                             window_end = 1

@@ -11,16 +11,20 @@ The envelope
 
     .. math::
         a_j = \tfrac12 \ln\big(\overline{x^2} - \bar x^2\big), \qquad
-        \cos(\omega_j \Delta t) = \frac{\sum x_{k-1} (x_k + x_{k-2})}{2 \sum x_{k-1}^2},
+        \omega_j = \frac{\pi\,(n_j - 1)}{(t_{j,\mathrm{last}} - t_{j,\mathrm{first}})\,\Delta t},
 
     the log of the rms about the window mean (N; :math:`20 a_j/\ln 10` is the window's L_F2) and the
-    window's mean angular frequency: :math:`x_{k+1} + x_{k-1} = 2\cos(\omega\Delta t)\, x_k` holds
-    exactly for a sinusoid, so the estimate is exact for any window of one, and for a growing or decaying
-    one :math:`x_k = A e^{\sigma k}\cos(\omega k + \varphi)` off by :math:`O(\sinh\sigma)` of the partial
-    period (measured 0.05 % at 444 Hz, 15 1/s; the one-sided lag-one correlation was 2.6 % off). For a
-    mixture it is the power-weighted mean of :math:`\cos\omega`.
-    Both are sums over the steps, accumulated step by step in the same order by the numpy loop and the
-    batch kernels.
+    window's angular frequency from its :math:`n_j` zero crossings, each at the step
+    :math:`t = k - 1 + x_{k-1}/(x_{k-1} - x_k)` linearly interpolated between samples of opposite sign (0
+    where a window has fewer than two). Successive zero crossings of a sinusoid about the static state,
+    growing or decaying alike, are half a period apart, so the estimate is exact up to the interpolation
+    (:math:`(\omega\Delta t)^2/12` of a step at each end: 6e-5 at 2.2 kHz); for a mixture it is the
+    frequency of the largest component wherever that one's amplitude exceeds the others' sum (their
+    crossings are its crossings, moved). The growth phase it is read in oscillates about the static state;
+    a saturated window whose mean has moved further than its amplitude has no crossings. A power-weighted
+    estimate (the lag-one correlation, used before) is pulled up by the faint high modes the seed leaves
+    ringing: it read 469-533 Hz for the 445 Hz mode growing on the 3 x 3 grid.
+    Both are accumulated step by step in the same order by the numpy loop and the batch kernels.
 
 The decision, at the end of every window from the ``STATE_WINDOWS``-th on, from the least-squares line
 through the last ``STATE_WINDOWS`` values :math:`a_j` (rate :math:`r`, 1/s, and rms residual, dB):
@@ -116,6 +120,13 @@ def envelope_steps(dt: float) -> int:
     return max(2, int(round(ENVELOPE_WINDOW / dt)))
 
 
+def crossing_frequency(n: int, t_first: float, t_last: float, dt: float) -> float:
+    r"""A window's angular frequency from its ``n`` level crossings, the first and last at steps ``t_first``
+    and ``t_last`` (module docstring): :math:`\pi (n - 1) / ((t_{last} - t_{first}) \Delta t)`, rad/s; 0.0
+    with fewer than two."""
+    return math.pi * (n - 1) / ((t_last - t_first) * dt) if n >= 2 and t_last > t_first else 0.0
+
+
 def fit_line(a) -> tuple[float, float]:
     r"""Least-squares line through ``a`` (equally spaced windows): (slope per window, rms residual), both in
     the units of ``a``; the closed form the kernels use, :math:`b = \sum (j - \bar j) a_j / \sum (j - \bar j)^2`."""
@@ -191,7 +202,8 @@ class StateMonitor:
         self.k_decided = -1
         self.state = UNDECIDED
         self.a, self.w = [], []
-        self._s1 = self._s2 = self._p = self._c = self._prev = self._prev2 = 0.0
+        self._s1 = self._s2 = self._prev = 0.0
+        self._nc, self._tc0, self._tc1 = 0, 0.0, 0.0  # crossings of the window: count, first, last (steps)
         self._cnt = 0
         self._rough = self._calm = 0
         self._amin, self._amax = math.inf, -math.inf
@@ -213,22 +225,26 @@ class StateMonitor:
         x = float(x)
         self._s1 += x
         self._s2 += x * x
-        self._p += self._prev * self._prev
-        self._c += self._prev * (x + self._prev2)
-        self._prev2 = self._prev
+        y0 = self._prev
+        if k > 0 and (y0 < 0.0) != (x < 0.0):
+            tc = (k - 1) + y0 / (y0 - x)
+            if self._nc == 0:
+                self._tc0 = tc
+            self._tc1 = tc
+            self._nc += 1
         self._prev = x
         self._cnt += 1
         decided_now = False
         if self._cnt == self.M:
             M = float(self.M)
-            var = max(self._s2 / M - (self._s1 / M) ** 2, VAR_FLOOR)
+            mean = self._s1 / M
+            var = max(self._s2 / M - mean * mean, VAR_FLOOR)
             a = 0.5 * math.log(var)
-            den = 2.0 * self._p
-            cw = min(1.0, max(-1.0, self._c / den)) if den > 0.0 else 1.0
             self.a.append(a)
-            self.w.append(math.acos(cw) / self.dt)
+            self.w.append(crossing_frequency(self._nc, self._tc0, self._tc1, self.dt))
             self._amin, self._amax = min(self._amin, a), max(self._amax, a)
-            self._s1 = self._s2 = self._p = self._c = 0.0
+            self._s1 = self._s2 = 0.0
+            self._nc = 0
             self._cnt = 0
             if self.state == UNDECIDED and self.decide and len(self.a) >= STATE_WINDOWS and k < self.k_cap:
                 b, spread = fit_line(self.a[-STATE_WINDOWS:])
@@ -275,7 +291,7 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
 
     def line(idx):
         b = np.polyfit(idx.astype(float), a[idx], 1)[0]
-        return Growth(float(b / T), float(np.median(w[idx])) / (2 * np.pi), int(idx[0]), int(idx[-1]))
+        return Growth(float(b / T), _frequency(w[idx]), int(idx[0]), int(idx[-1]))
 
     if len(a) < 2:
         return Growth(0.0, 0.0)
@@ -283,7 +299,7 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     # from the seed's window to the next
     audible = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
     if len(audible) < 2:  # silent from the second window on: it decays at least this fast
-        return Growth(float((QUIET_FLOOR_DB / DB - a[0]) / T), float(w[0]) / (2 * np.pi), 0, 0)
+        return Growth(float((QUIET_FLOOR_DB / DB - a[0]) / T), _frequency(w[:1]), 0, 0)
     last = audible
     if state in (UNDECIDED, DECAYING, STATIONARY):
         return line(last)
@@ -300,11 +316,16 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
         if len(idx) < 3:
             return line(last)
     slope = np.polyfit(idx.astype(float), a[idx], 1)[0]
-    # the frequency where the growing mode dominates most: the upper half of the phase (the lag-one estimate
-    # is power-weighted, and the ringing modes it outgrows are higher, measured: 1160 Hz at the trough
-    # falling to 441-465 Hz for the 444 Hz mode)
+    # the frequency where the growing mode dominates most: the upper half of the phase (near the trough the
+    # crossings are those of the ringing modes it outgrows)
     top = idx[len(idx) // 2:]
-    return Growth(float(slope / T), float(np.median(w[top])) / (2 * np.pi), int(idx[0]), int(idx[-1]))
+    return Growth(float(slope / T), _frequency(w[top]), int(idx[0]), int(idx[-1]))
+
+
+def _frequency(w) -> float:
+    """Median of the windows' frequencies that were measured (> 0), Hz; 0.0 when none was."""
+    w = w[w > 0]
+    return float(np.median(w)) / (2 * np.pi) if len(w) else 0.0
 
 
 def state_name(code) -> str:
