@@ -94,6 +94,8 @@ _SETS_KEPT = 8
 TANG_TOL = 1e-10
 #: most outer (slip-velocity) iterations of a falling friction law per TANG solve
 MAX_FRICTION_ITERATIONS = 200
+#: bounds of the outer iteration's Aitken relaxation factor (:meth:`TransientContact._friction_iteration`)
+FRICTION_OMEGA = (0.2, 4.0)
 
 _blas = None
 #: identities of solver states (unique over all solvers of a process): a trial repeated from a restored
@@ -409,13 +411,26 @@ class TransientContact:
         As Vollebregt's CONTACT does it (``m_stang.f90``, "outer loop for velocity-dependent friction"):
         start from the previous solve's :math:`\mu_i` (the first from :math:`s = 0`, :math:`\mu = \mu_s`,
         the Coulomb solution; CONTACT's ``inislp = 0`` likewise starts from the previous case), solve TANG
-        with the fixed
-        bound :math:`g_i = \mu_i p_i`, take the new slip velocities :math:`s_i = V|S_i|/\Delta x`, and
-        update :math:`\mu_i \leftarrow \mu_i + \omega(\mu(s_i) - \mu_i)` until
-        :math:`\max_i |\mu(s_i) - \mu_i| \le` ``tang_tol`` :math:`\mu_s` (so the bound is consistent with
-        the slip to the force tolerance of the module docstring). :math:`\omega = 1` and halved whenever
-        the change grows (CONTACT reduces its ``omgslp`` likewise when the element division alternates).
-        Each TANG solve starts from the previous one. The map contracts when
+        with the fixed bound :math:`g_i = \mu_i p_i`, take the new slip velocities
+        :math:`s_i = V|S_i|/\Delta x`, and update
+
+        .. math::
+            \mu^{k+1} = \mu^k + \omega_k r^k, \qquad r^k = \mu(s(\mu^k)) - \mu^k, \qquad
+            \omega_k = -\omega_{k-1}\,\frac{r^{k-1}\cdot(r^k - r^{k-1})}{|r^k - r^{k-1}|^2}
+
+        (Aitken's dynamic relaxation, Irons & Tuck 1969; :math:`\omega_0 = 1`, clipped to
+        :data:`FRICTION_OMEGA`) until :math:`\max_i |r^k_i| \le` ``tang_tol`` :math:`\mu_s` (so the bound is
+        consistent with the slip to the force tolerance of the module docstring). Each TANG solve starts
+        from the previous one. The secant factor is the exact :math:`1/(1 - G')` of a linear map
+        :math:`\mu \mapsto G(\mu)`, so it also speeds up the slow monotone convergence of a steep law in
+        full slip (:math:`G'` near 1), where the plain iteration creeps. Vollebregt's CONTACT relaxes the
+        slip velocity by a fixed ``omgslp`` and stops at an RMS change of 1e-3 of the slip velocity;
+        the previous rule here (:math:`\omega = 1`, halved whenever the change grew) stalled after 200
+        passes at a change of 4e-6 on steps where CONTACT converged (default contact, 24 x 22, exponential
+        and linear laws 0.4 -> 0.25 at v = 0.1 m/s, transient from rest at eta = -0.01, the fifth step; issue 28,
+        ``tests/test_contact_vollebregt_friction.py``). The lower bound keeps the iteration moving where
+        the secant turns negative (active-set changes, or a repelling full-slip solution next to a
+        stick-slip one). The map contracts when
         :math:`|d\mu/ds|\,V\,|\partial S_i/\partial\mu_i|/\Delta x < 1`; a steeper law can have several
         solutions (stick-slip chatter), then the iteration may stop without converging
         (:class:`kernels.errors.TangentialSolveError`), or steady rolling and the transient from rest
@@ -427,26 +442,30 @@ class TransientContact:
         law, p = self.law, self.p.ravel()[idx]
         rate = self.speed / self.grid.dx  # slip per step (m) -> slip velocity (m/s)
         mu_e = np.full(idx.size, law.mu_static) if self._mu_field is None else self._mu_field[idx]
-        omega, last, its = 1.0, np.inf, 0
+        omega, r_prev, change, its = 1.0, None, np.inf, 0
         for _ in range(MAX_FRICTION_ITERATIONS):
             sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady)
             its += sol.iterations
             mu_new = law.mu(rate * np.hypot(*sol.S))
-            change = float(np.max(np.abs(mu_new - mu_e), initial=0.0))
+            r = mu_new - mu_e
+            change = float(np.max(np.abs(r), initial=0.0))
             if change <= self.tang_tol * law.mu_static:
                 field = np.full(self.grid.nx * self.grid.ny, law.mu_static)
                 field[idx] = mu_new
                 self._mu_field = field
                 return type(sol)(sol.tau, sol.S, sol.stick, its)
-            if change > last:
-                omega *= 0.5
-            last = change
-            mu_e = mu_e + omega * (mu_new - mu_e)
+            if r_prev is not None:
+                dr = r - r_prev
+                den = float(dr @ dr)
+                if den > 0.0:
+                    omega = float(np.clip(-omega * float(r_prev @ dr) / den, *FRICTION_OMEGA))
+            r_prev = r
+            mu_e = mu_e + omega * r
             tau0, stick0 = sol.tau, sol.stick
         raise TangentialSolveError(f"falling friction ({law.kind}, mu_s = {law.mu_static:g}, mu_k = "
                                    f"{law.mu_kinetic:g}, v = {law.velocity:g} m/s): the slip-velocity iteration "
                                    f"did not converge in {MAX_FRICTION_ITERATIONS} passes (last change of mu "
-                                   f"{last:.3g}); the law may be too steep for a unique solution")
+                                   f"{change:.3g}); the law may be too steep for a unique solution")
 
     def _solve_tang(self, idx, b, bound, tau0, stick0, steady):
         """One TANG solve with the fixed traction bound ``bound`` (Pa) on the contact elements ``idx``."""

@@ -15,6 +15,15 @@ Cases (module 3, quasi-identical half-spaces, CHI = 0, DQ = DX, SI units in the 
 * ``fastsim_case1``: CONTACT's own example ``examples/fastsim.inp``, case 1, read from its input;
 * ``transient_*``: transient rolling from rest in contact-fixed coordinates (T = 2), one case per step,
   FN or the approach PEN prescribed, CETA per step (a varying CETA is the project's ``shift2 / dx``).
+
+Falling friction (issue 28, ``friction_cases``, for ``tests/test_contact_vollebregt_friction.py``):
+``python tests/data/make_contact_vollebregt.py /path/to/contact_exe friction`` adds them and leaves the
+rest of the JSON as it is (measured with the same revision built with MKL FFTs, -O3, which reproduces
+the Coulomb references above to 5e-7 of mu N). Per law of :data:`FRICTION_LAWS` (CONTACT's L = 2, 3,
+4, one term, MEMDST = 0) steady rolling at :data:`FRICTION_STEADY` and transient rolling from rest at
+:data:`FRICTION_TRANSIENT`, at the default case's speed; per step also the slip count, the slowest
+slip velocities and CONTACT's outer-iteration log (:func:`_outer_iterations`), whose 1e-3 stopping
+rule sets the tolerance of the comparison.
 """
 
 from __future__ import annotations
@@ -35,8 +44,14 @@ WINDOW = (-6e-3, 6e-3, -5.5e-3, 5.5e-3)
 NX, NY, DX = 24, 22, 0.5e-3
 
 
+#: CONTACT's L-digit (friction law) of each falling kind of :class:`kernels.contact.friction_law.FrictionLaw`
+L_DIGIT = {"linear": 2, "rational": 3, "exponential": 4}
+#: the name of the law's first term in CONTACT's input (``m_friclaw.f90``, ``fric_input``)
+TERM = {"linear": "FLIN1", "rational": "FRAT1", "exponential": "FEXP1"}
+
+
 def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1e-6, convexgs=False,
-          matfil=1, output=3, warm=False, grid=None):
+          matfil=1, output=3, warm=False, grid=None, law=None, speed=None, maxin=200):
     """One CONTACT case (SI in, CONTACT's mm, N, rad/mm out), flags as in CONTACT's examples.
 
     MATFIL = 1 writes the tractions to a ``.mat`` file; ``convexgs``: solver ConvexGS (G = 2, CONTACT's
@@ -44,15 +59,23 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
     after the first starts from the previous solution (I = 3) instead of a rough estimate (I = 0);
     ``grid``: (nx, ny) elements over :data:`WINDOW` instead of the references' 24 x 22
     (``benchmarks/bench_vollebregt.py``), the rolling step dq then the element length.
+    ``law``: a falling :class:`~kernels.contact.friction_law.FrictionLaw` (first case; later cases keep
+    it, L = 1), written as CONTACT's L = 2, 3, 4 with one term: FKIN = mu_k, FLIN1 / FRAT1 / FEXP1 =
+    mu_s - mu_k, SABSH1 = velocity (mm/s), no second term, MEMDST = 0 (no friction memory: theta = 0
+    in ``m_stang.f90``); ``speed``: the rolling speed VELOC (m/s), which turns CONTACT's shift per step
+    into the slip velocity |S| / dt, dt = DQ / VELOC (default the Coulomb references' 13888.9 mm/s);
+    ``maxin``: MAXIN, which bounds CONTACT's TANG iterations summed over all outer (slip-velocity)
+    iterations of a case, and those outer iterations to MAXIN - 10.
     """
     gdigit = (2 if convexgs else 0) if first else 1
     idigit = 3 if warm and not first else 0
+    ldigit = 0 if law is None else L_DIGIT[law.kind]
     lines = [" 3 MODULE",
              f"  {2 if first else 0}0{tang}{1 if fn is not None else 0}00     P-B-T-N-F-S",
-             "  022020     L-D-C-M-Z-E" if first else "  100000     L-D-C-M-Z-E",
+             f"  {ldigit}22020     L-D-C-M-Z-E" if first else "  100000     L-D-C-M-Z-E",
              f" 00{gdigit}{idigit}{matfil}{output}41   X-H-G-I-A-O-W-R"]
     if first:
-        lines.append(f"   999  200   30    1   {eps:g}    MAXGS, MAXIN, MAXNR, MAXOUT, EPS")
+        lines.append(f"   999  {maxin}   30    1   {eps:g}    MAXGS, MAXIN, MAXNR, MAXOUT, EPS")
         if convexgs:
             lines.append("   0.9  1.0  0  0.5    OMEGAH, OMEGAS, INISLP, OMGSLP")
     value = fn if fn is not None else pen * 1e3
@@ -66,8 +89,14 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
             dx, dy = (WINDOW[1] - WINDOW[0]) / nx, (WINDOW[3] - WINDOW[2]) / ny
             dq = f"{dx * 1e3!r}"
             size = f"{nx} {ny} {WINDOW[0] * 1e3!r} {WINDOW[2] * 1e3!r} {dx * 1e3!r} {dy * 1e3!r}"
-        lines += [f"   {MU}  {MU}    FSTAT, FKIN",
-                  f"   0.000  {dq}   13888.9     CHI, DQ, VELOC",
+        if law is None:
+            lines.append(f"   {MU}  {MU}    FSTAT, FKIN")
+        else:
+            lines += [f"   {law.mu_kinetic!r}  {law.mu_static - law.mu_kinetic!r}  {law.velocity * 1e3!r}  0.0  0.0"
+                      f"    FKIN, {TERM[law.kind]}, SABSH1, 2nd term, SABSH2",
+                      "   0.0  1.0    MEMDST, MEM_S0"]
+        veloc = "13888.9" if speed is None else f"{speed * 1e3!r}"
+        lines += [f"   0.000  {dq}   {veloc}     CHI, DQ, VELOC",
                   f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
                   "    1      IPOTCN",
                   f"   {size}   MX, MY, XL, YL, DX, DY",
@@ -76,8 +105,10 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
     return "\n".join(lines) + "\n"
 
 
-def _forces(mat):
-    """FN, FX, FY (N), MZ (N m) about the grid origin and the stick count from one ``.mat`` file."""
+def _forces(mat, speed=None):
+    """FN, FX, FY (N), MZ (N m) about the grid origin, the stick and slip counts from one ``.mat`` file;
+    with the rolling ``speed`` (m/s) also ``slowest_slip``: the 8 smallest slip velocities of the slip
+    elements, ``SREL`` (|S| / DQ) times the speed, m/s (elements that may be stick within tolerance)."""
     lines = open(mat).read().splitlines()
     for k, line in enumerate(lines):
         if line.startswith("%   MX    MY"):
@@ -91,17 +122,50 @@ def _forces(mat):
     x = xl + (i % int(mx) + 0.5) * dx
     y = yl + (i // int(mx) + 0.5) * dy
     area = dx * dy  # mm^2, tractions N/mm^2
-    return {"F1": float(d["PX"].sum() * area), "F2": float(d["PY"].sum() * area),
-            "F3": float(d["PN"].sum() * area), "Mz": float((x * d["PY"] - y * d["PX"]).sum() * area * 1e-3),
-            "stick": int((d["IGS"] == 1).sum())}
+    out = {"F1": float(d["PX"].sum() * area), "F2": float(d["PY"].sum() * area),
+           "F3": float(d["PN"].sum() * area), "Mz": float((x * d["PY"] - y * d["PX"]).sum() * area * 1e-3),
+           "stick": int((d["IGS"] == 1).sum()), "slip": int((d["IGS"] == 2).sum())}
+    if speed is not None:
+        out["slowest_slip"] = [float(t) for t in np.sort(d["SREL"][d["IGS"] == 2] * speed)[:8]]
+    return out
 
 
-def _run(exe, text):
+def _outer_iterations(stdout):
+    """Per case, CONTACT's outer (slip-velocity) iterations from its screen log (flow W = 4).
+
+    ``m_stang.f90`` prints per outer iteration ``|Sk-Sk-1|, .001 |Sk|`` (mm/s): the RMS over the contact
+    of the change of the slip velocity and a thousandth of its RMS, and stops when the first is at most
+    the second. Returns per case {"outer": count, "dslip": the last change, "dslip_prev": the one before
+    (None after one iteration), "slip_rms": the RMS slip velocity}, m/s.
+    """
+    cases, cur = [], None
+    for line in stdout.splitlines():
+        if line.startswith(" Case "):
+            cur = []
+            cases.append(cur)
+        elif "Vel-dep: |Sk-Sk-1|" in line:
+            cur.append([float(t) * 1e-3 for t in line.split(":")[-1].split()])
+    return [{"outer": len(c), "dslip": c[-1][0], "dslip_prev": c[-2][0] if len(c) > 1 else None,
+             "slip_rms": c[-1][1] * 1e3} for c in cases]
+
+
+def _run(exe, text, friction_speed=None):
+    """Run CONTACT on ``text``; per case the forces of :func:`_forces`, and with a falling law (its
+    rolling speed ``friction_speed``, m/s) those of :func:`_outer_iterations` (an error if CONTACT
+    reports one: MAXIN reached, no convergence)."""
     with tempfile.TemporaryDirectory() as tmp:
         with open(os.path.join(tmp, "c.inp"), "w") as f:
             f.write(text + " 0 MODULE\n")
-        subprocess.run([exe, "2", "c"], cwd=tmp, check=True, capture_output=True, timeout=3600)
-        return [_forces(m) for m in sorted(glob.glob(os.path.join(tmp, "c.[0-9]*.mat")))]
+        out = subprocess.run([exe, "2", "c"], cwd=tmp, check=True, capture_output=True, timeout=3600,
+                             text=True).stdout
+        steps = [_forces(m, friction_speed) for m in sorted(glob.glob(os.path.join(tmp, "c.[0-9]*.mat")))]
+    if friction_speed is not None:
+        if "ERROR" in out:
+            raise RuntimeError("CONTACT: " + "; ".join(ln.strip() for ln in out.splitlines() if "ERROR" in ln))
+        its = _outer_iterations(out)
+        assert len(its) == len(steps), (len(its), len(steps))
+        steps = [dict(st, **it) for st, it in zip(steps, its)]
+    return steps
 
 
 def main(exe):
@@ -161,5 +225,62 @@ def main(exe):
     print(f"wrote {path}: {len(cases)} cases")
 
 
+#: falling laws of the friction references: mu_s = MU, mu_k, halving velocity v (m/s), each kind
+FRICTION_LAWS = [(kind, 0.25, v) for v in (0.5, 0.1) for kind in ("linear", "rational", "exponential")]
+#: steady creepages (gx, gy, gw 1/m): partial slip, near full slip, full slip, longitudinal, spin both signs
+FRICTION_STEADY = {"eta-0.001": (0.0, -0.001, 0.0), "eta-0.003": (0.0, -0.003, 0.0), "eta-0.01": (0.0, -0.01, 0.0),
+                   "eta-0.05": (0.0, -0.05, 0.0), "xi+0.002": (0.002, 0.0, 0.0),
+                   "eta-0.002_phi+0.5": (0.0, -0.002, 0.5), "eta+0.002_phi+0.5": (0.0, 0.002, 0.5)}
+#: transient cases from rest: per step gy, and gw (1/m)
+FRICTION_TRANSIENT = {"eta-0.003_phi+0.5_from_rest": ([-0.003] * 12, 0.5),
+                      "eta-0.01_from_rest": ([-0.01] * 16, 0.0),
+                      "eta-0.003_reversed": ([-0.003] * 8 + [0.003] * 8, 0.0)}
+
+
+def friction(exe):
+    """Falling-friction references (issue 28) added to the JSON as ``friction_cases``, the rest untouched.
+
+    Default contact and grid as the Coulomb cases, load N, the default case's speed; per law of
+    :data:`FRICTION_LAWS` steady rolling at :data:`FRICTION_STEADY` and transient rolling from rest
+    (T = 2, one CONTACT case per step, L = 1 keeps the law) at :data:`FRICTION_TRANSIENT`. MAXIN = 1000:
+    the outer iterations share it. Per step the forces, stick and slip counts and CONTACT's last outer
+    iteration (:func:`_outer_iterations`).
+    """
+    from kernels import default_case
+    from kernels.contact.friction_law import FrictionLaw
+    speed = default_case().speed
+    cases = {}
+    for kind, mu_k, vel in FRICTION_LAWS:
+        law = FrictionLaw(kind, MU, mu_k, velocity=vel)
+        rec = {"law": {"kind": kind, "mu_static": MU, "mu_kinetic": mu_k, "velocity": vel, "memory_distance": 0.0},
+               "speed": speed, "load": N}
+        for name, (gx, gy, gw) in FRICTION_STEADY.items():
+            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
+                         friction_speed=speed)
+            cases[f"{kind}_v{vel:g}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
+        for name, (gys, gw) in FRICTION_TRANSIENT.items():
+            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
+                           for k, g in enumerate(gys))
+            steps = _run(exe, text, friction_speed=speed)
+            assert len(steps) == len(gys), name
+            cases[f"{kind}_v{vel:g}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw,
+                                                              steps=steps)
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
+    with open(path) as f:
+        out = json.load(f)
+    out["friction_source"] = ("Vollebregt's CONTACT, open-source version, revision 2707 (2025-07-23), "
+                              "github.com/eve70a/CONTACT, gfortran 12 build with MKL FFTs, -O3; forces summed "
+                              "from the .mat tractions, outer iterations from its screen log (W = 4)")
+    out["friction_cases"] = cases
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"wrote {path}: {len(cases)} friction cases")
+
+
 if __name__ == "__main__":
-    main(os.path.abspath(sys.argv[1]))
+    # python make_contact_vollebregt.py EXE [friction]: all references, or only the friction ones
+    if sys.argv[2:] == ["friction"]:
+        friction(os.path.abspath(sys.argv[1]))
+    else:
+        main(os.path.abspath(sys.argv[1]))
+        friction(os.path.abspath(sys.argv[1]))

@@ -1,0 +1,175 @@
+r"""CONTACT with falling friction against Vollebregt's CONTACT: steady and transient rolling (issue 28).
+
+The laws. Vollebregt's ``m_friclaw.f90`` (revision 2707), ``fric_veldep_mu_steady`` (lines 397-450),
+with his slip velocity ``slpvel`` and halving velocities ``sabsh1, sabsh2`` in mm/s:
+
+* L = 2 (linear): ``fkin + flin1 max(0, 1 - 0.5 s/sabsh1) + flin2 max(0, 1 - 0.5 s/sabsh2)``;
+* L = 3 (rational): ``fkin + frat1 / (1 + s/sabsh1) + frat2 / (1 + (s/sabsh2)**2)``;
+* L = 4 (exponential): ``fkin + fexp1 exp(-log(2) s/sabsh1) + fexp2 exp(-log(2) s/sabsh2)``;
+
+and ``fstat = fkin + flin1 + flin2`` etc. (``fric_update``, lines 303-305). One term of each is our
+:class:`kernels.contact.friction_law.FrictionLaw` with ``mu_kinetic = fkin``, ``mu_static - mu_kinetic =
+flin1 / frat1 / fexp1``, ``velocity = sabsh1 / 1000`` (m/s); nothing had to change. His second rational
+term is not ours (squared ratio); the references use none. The slip velocity: his ``|S| / dt``,
+``dt = dq / veloc`` (``m_stang.f90`` line 562, ``m_sdis.f90`` line 202), ours ``V |S| / dx`` with
+``dq = dx``: the same. MEMDST = 0 gives his ``theta = 0`` (``m_stang.f90`` line 320): no memory.
+
+The references (``tests/data/contact_vollebregt.json``, ``friction_cases``, written by
+``tests/data/make_contact_vollebregt.py``): the default contact and grid of the Coulomb references
+(24 x 22, 40 kN), V = 50 km/h, mu_s = 0.4, mu_k = 0.25, v = 0.5 and 0.1 m/s, each kind; steady
+rolling at 7 creepages (partial slip, full slip, longitudinal, spin with both signs of eta) and 3
+transient runs from rest (12-16 steps, one with the creepage reversed).
+
+Tolerance. His TANG stops at EPS = 1e-6 and prints 6 digits (2e-6 of mu F3, as for Coulomb), but his
+outer iteration over the slip velocity stops much earlier: when the RMS change of the slip velocity
+over the contact, ``dslip``, is at most 1e-3 of its RMS (``m_stang.f90`` lines 577-612). His last
+tractions belong to the bound mu(s^{k-1}); with the contraction q of the fixed point (estimated as the
+ratio of his last two changes, stored in the JSON from his screen log) the slip velocity is off by
+about ``dslip / (1 - q)`` (RMS), the bound by ``|mu'|`` times that, and the force (a sum of bounds times
+pressures in slip; Cauchy-Schwarz from the RMS to the pressure-weighted sum) by
+
+.. math::
+    \epsilon = \frac{\max|\mu'|}{\mu_s}\,\frac{\mathrm{dslip}}{1 - q}\,
+               \frac{\sqrt{n \sum p_i^2}}{\sum p_i} \quad (\text{of } \mu F_3),
+
+``max|mu'|`` = ``|mu'(0)|``. Transient steps carry earlier steps' errors in the rolling memory, so a
+step's tolerance is 2e-6 plus the sum of its own and the earlier steps' estimates; the spin moment's
+that times the largest lever arm of the window. Stick counts are equal up to one borderline element
+plus the elements whose slip velocity (his or ours) is below the summed slip-velocity error. Ours
+solves to ``tang_tol`` = 1e-10. Measured: largest force difference 1.8e-3 of mu F3, at most 0.37 of
+the tolerance; in the unique regime (v = 0.5 m/s) 1.1e-4 (transient full slip from rest) and 1.5e-5
+(steady); stick counts equal except two elements of his chattering run (below).
+
+Chatter: at v = 0.1 m/s (slope |mu'(0)| = 1.04 s/m exponential, 0.75 linear) the transient from rest
+at eta = -0.01 does not settle in either code: from the fifth step on the steps alternate between
+full slip (Fy/Fz 0.277 exponential, 0.252 linear) and stick-slip (0.355, 0.336; rational: a
+damped alternation 0.313 - 0.316), as the issue expects without friction memory. Ours follows his
+step by step; it needed the Aitken relaxation of the outer iteration
+(``TransientContact._friction_iteration``): the previous halving rule stalled at the fifth step.
+"""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kernels.contact.contact import TransientContact
+from kernels.contact.friction_law import FrictionLaw
+
+DATA = json.loads((Path(__file__).parent / "data" / "contact_vollebregt.json").read_text())
+D = DATA["default_contact"]
+CASES = DATA["friction_cases"]
+#: his TANG accuracy (6 printed digits per element, EPS = 1e-6) as for Coulomb, of mu F3
+F_TOL = 2e-6
+#: spin moment scale of F_TOL (as tests/test_contact_vollebregt.py), m
+M_ARM = 6e-3
+#: largest lever arm of an element about the grid origin (the window's corner), m
+R_MAX = float(np.hypot(max(abs(D["window"][0]), abs(D["window"][1])), max(abs(D["window"][2]), abs(D["window"][3]))))
+
+_spec = importlib.util.spec_from_file_location("make_contact_vollebregt",
+                                               Path(__file__).parent / "data" / "make_contact_vollebregt.py")
+MAKE = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(MAKE)
+
+
+def _vollebregt_mu(L, fkin, f1, sabsh1, f2, sabsh2, slpvel):
+    """``fric_veldep_mu_steady`` of Vollebregt's ``m_friclaw.f90`` (lines 397-450), transcribed: slip
+    velocity and halving velocities in mm/s."""
+    if L == 2:
+        return fkin + f1 * np.maximum(0.0, 1.0 - 0.5 * slpvel / sabsh1) + f2 * np.maximum(0.0, 1.0 - 0.5 * slpvel / sabsh2)
+    if L == 3:
+        return fkin + f1 / (1.0 + slpvel / sabsh1) + f2 / (1.0 + (slpvel / sabsh2) ** 2)
+    return fkin + f1 * np.exp(-np.log(2.0) * slpvel / sabsh1) + f2 * np.exp(-np.log(2.0) * slpvel / sabsh2)
+
+
+def _law(c):
+    L = c["law"]
+    assert L["memory_distance"] == 0.0
+    return FrictionLaw(L["kind"], L["mu_static"], L["mu_kinetic"], velocity=L["velocity"])
+
+
+@pytest.mark.parametrize("kind", ["linear", "rational", "exponential"])
+@pytest.mark.parametrize("mu_k, vel", [(0.25, 0.5), (0.25, 0.1), (0.1, 2.0)])
+def test_law_is_vollebregts_as_written_to_his_input(kind, mu_k, vel):
+    """The parameters that make_contact_vollebregt writes (FKIN, F1, SABSH1, F2, SABSH2), put into his
+    formula, give our mu(s), his fstat our mu_static, at slip velocities up to 6 v (the linear kink at 2v)."""
+    law = FrictionLaw(kind, 0.4, mu_k, velocity=vel)
+    lines = MAKE._case(True, 3, fn=40e3, law=law, speed=13.9).splitlines()
+    assert lines[2].split()[0][0] == str(MAKE.L_DIGIT[kind])  # the L-digit
+    row = next(ln for ln in lines if ln.rstrip().endswith("SABSH2"))
+    fkin, f1, sabsh1, f2, sabsh2 = (float(t) for t in row.split()[:5])
+    assert (f2, next(ln for ln in lines if "MEMDST" in ln).split()[0]) == (0.0, "0.0")
+    sabsh2 = max(1e-4, sabsh2)  # his fric_input for a second term below 1e-8 (m_friclaw.f90)
+    s = np.concatenate([np.linspace(0.0, 6.0 * vel, 61), [2.0 * vel, 2.0 * vel * (1 + 1e-12)]])
+    his = _vollebregt_mu(MAKE.L_DIGIT[kind], fkin, f1, sabsh1, f2, sabsh2, s * 1e3)
+    np.testing.assert_allclose(law.mu(s), his, rtol=1e-14, atol=0.0)
+    assert fkin + f1 + f2 == pytest.approx(law.mu_static, rel=1e-15)
+
+
+def _estimate(law, ref, r):
+    """His outer iteration's error estimate for one step (module docstring): (force, of mu F3; slip
+    velocity, m/s)."""
+    q = ref["dslip"] / ref["dslip_prev"] if ref["dslip_prev"] else 0.0
+    assert q < 1.0, "his outer iteration did not contract at the end: no error estimate"
+    ds = ref["dslip"] / (1.0 - q)
+    p = r.p[r.contact]
+    return abs(law.dmu_ds(0.0)) / law.mu_static * ds * np.sqrt(p.size * np.sum(p ** 2)) / p.sum(), ds
+
+
+def _check(r, ref, law, eps, ds, speed):
+    scale = law.mu_static * ref["F3"]
+    assert r.F3 == pytest.approx(ref["F3"], rel=1e-6)
+    assert abs(r.F1 - ref["F1"]) <= (F_TOL + eps) * scale
+    assert abs(r.F2 - ref["F2"]) <= (F_TOL + eps) * scale
+    assert abs(r.Mz - ref["Mz"]) <= (F_TOL * M_ARM + eps * R_MAX) * scale
+    assert int(r.contact.sum()) == ref["stick"] + ref["slip"]
+    ours_slow = np.hypot(r.sx, r.sy)[r.slip] * speed / D["dx"] < ds
+    his_slow = np.array(ref["slowest_slip"]) < ds
+    assert abs(int(r.stick.sum()) - ref["stick"]) <= 1 + int(ours_slow.sum()) + int(his_slow.sum())
+
+
+def _solver(c, solver="krylov"):
+    return TransientContact(D["A"], D["B"], D["G"], D["nu"], c["law"]["mu_static"], D["dx"], D["dx"],
+                            tuple(D["window"]), solver=solver, friction=_law(c), speed=c["speed"])
+
+
+STEADY = [k for k, c in CASES.items() if c["kind"] == "steady"]
+TRANSIENT = [k for k, c in CASES.items() if c["kind"] == "transient"]
+
+
+@pytest.mark.parametrize("name", STEADY)
+def test_steady_rolling_with_falling_friction_matches_vollebregt(name):
+    c = CASES[name]
+    law, ref = _law(c), c["steps"][0]
+    r = _solver(c).steady(load=c["load"], gx=c["gx"], gy=c["gy"], gw=c["gw"])
+    eps, ds = _estimate(law, ref, r)
+    _check(r, ref, law, eps, ds, c["speed"])
+
+
+@pytest.mark.parametrize("solver", ["krylov", "newton"])
+@pytest.mark.parametrize("name", TRANSIENT)
+def test_transient_rolling_with_falling_friction_matches_vollebregt(name, solver):
+    """Every step from rest; the tolerance sums the steps' estimates (the rolling memory carries them)."""
+    c = CASES[name]
+    law, s = _law(c), _solver(c, solver)
+    eps_sum = ds_sum = 0.0
+    for k, ref in enumerate(c["steps"]):
+        r = s.step(load=c["load"], gx=c["gx"], gy=c["gy"][k], gw=c["gw"])
+        eps, ds = _estimate(law, ref, r)
+        eps_sum, ds_sum = eps_sum + eps, ds_sum + ds
+        _check(r, ref, law, eps_sum, ds_sum, c["speed"])
+
+
+def test_chatter_at_zero_memory_as_vollebregts():
+    """The steep exponential law's transient from rest at eta = -0.01 alternates between full slip and
+    stick-slip from the fifth step on, in his CONTACT and ours (module docstring): the same pattern."""
+    c = CASES["exponential_v0.1_transient_eta-0.01_from_rest"]
+    s = _solver(c)
+    ours = [s.step(load=c["load"], gy=g) for g in c["gy"]]
+    his_stick = [ref["stick"] for ref in c["steps"]]
+    assert [his_stick[k] == 0 for k in range(4, 16)] == [k % 2 == 0 for k in range(4, 16)]
+    assert [int(r.stick.sum()) == 0 for r in ours[4:]] == [k % 2 == 0 for k in range(4, 16)]
+    fz = [r.F2 / r.F3 for r in ours]
+    assert max(fz[6::2]) < 0.28 < 0.35 < min(fz[7::2])
