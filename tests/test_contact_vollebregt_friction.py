@@ -36,9 +36,13 @@ pressures in slip; Cauchy-Schwarz from the RMS to the pressure-weighted sum) by
 step's tolerance is 2e-6 plus the sum of its own and the earlier steps' estimates; the spin moment's
 that times the largest lever arm of the window. Stick counts are equal up to one borderline element
 plus the elements whose slip velocity (his or ours) is below the summed slip-velocity error. Ours
-solves to ``tang_tol`` = 1e-10. Measured: largest force difference 1.8e-3 of mu F3, at most 0.37 of
-the tolerance; in the unique regime (v = 0.5 m/s) 1.1e-4 (transient full slip from rest) and 1.5e-5
-(steady); stick counts equal except two elements of his chattering run (below).
+solves to ``tang_tol`` = 1e-10. Measured (570 steps, Krylov and Newton TANG alike): largest force
+difference 1.8e-3 of mu F3 (the chattering run below), at most 0.37 of the tolerance; v = 0.5 m/s:
+1.6e-5 steady, 1.1e-4 transient (full slip from rest, where his last outer contraction q reaches 0.6);
+v = 0.1 m/s without chatter: 1.4e-5 steady, 2.4e-5 transient; stick counts equal except in the
+chattering run (a symmetric pair of elements at the sixth and eighth steps that slip at 0.3-0.45 mm/s in his, stick
+at 99.1-99.9 % of the bound in ours). Changing our halving velocity by 0.1 % fails 8 of the 60 cases,
+by 1 % 44 (the rest hardly depend on it: small creepages, or the linear law's floor).
 
 Chatter: at v = 0.1 m/s (slope |mu'(0)| = 1.04 s/m exponential, 0.75 linear) the transient from rest
 at eta = -0.01 does not settle in either code: from the fifth step on the steps alternate between
@@ -66,7 +70,7 @@ F_TOL = 2e-6
 #: spin moment scale of F_TOL (as tests/test_contact_vollebregt.py), m
 M_ARM = 6e-3
 #: largest lever arm of an element about the grid origin (the window's corner), m
-R_MAX = float(np.hypot(max(abs(D["window"][0]), abs(D["window"][1])), max(abs(D["window"][2]), abs(D["window"][3]))))
+R_MAX = float(np.hypot(max(map(abs, D["window"][:2])), max(map(abs, D["window"][2:]))))
 
 _spec = importlib.util.spec_from_file_location("make_contact_vollebregt",
                                                Path(__file__).parent / "data" / "make_contact_vollebregt.py")
@@ -78,7 +82,8 @@ def _vollebregt_mu(L, fkin, f1, sabsh1, f2, sabsh2, slpvel):
     """``fric_veldep_mu_steady`` of Vollebregt's ``m_friclaw.f90`` (lines 397-450), transcribed: slip
     velocity and halving velocities in mm/s."""
     if L == 2:
-        return fkin + f1 * np.maximum(0.0, 1.0 - 0.5 * slpvel / sabsh1) + f2 * np.maximum(0.0, 1.0 - 0.5 * slpvel / sabsh2)
+        return (fkin + f1 * np.maximum(0.0, 1.0 - 0.5 * slpvel / sabsh1)
+                + f2 * np.maximum(0.0, 1.0 - 0.5 * slpvel / sabsh2))
     if L == 3:
         return fkin + f1 / (1.0 + slpvel / sabsh1) + f2 / (1.0 + (slpvel / sabsh2) ** 2)
     return fkin + f1 * np.exp(-np.log(2.0) * slpvel / sabsh1) + f2 * np.exp(-np.log(2.0) * slpvel / sabsh2)
