@@ -23,7 +23,10 @@ the Coulomb references above to 5e-7 of mu N). Per law of :data:`FRICTION_LAWS` 
 4, one term, MEMDST = 0) steady rolling at :data:`FRICTION_STEADY` and transient rolling from rest at
 :data:`FRICTION_TRANSIENT`, at the default case's speed; per step also the slip count, the slowest
 slip velocities and CONTACT's outer-iteration log (:func:`_outer_iterations`), whose 1e-3 stopping
-rule sets the tolerance of the comparison.
+rule sets the tolerance of the comparison. That rule also bounds how reproducible his own falling-friction
+results are: his example ``examples/veldep_fric.inp`` run with this build prints the forces of his
+``veldep_fric.ref_out`` in 3 of its 4 printed cases, the fourth (a time step started from above, the
+example's multiple-solution demonstration) Fx/(mu Fn) 0.5637 against 0.5638.
 """
 
 from __future__ import annotations
