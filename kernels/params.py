@@ -28,6 +28,9 @@ SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR = 4.8e6, 0.25
 DAMPER_FAMILIES = ("all", "axial", "radial")
 #: how a case's run ends (kernels.squeal.state)
 RUN_UNTIL = ("decided", "duration")
+#: what is computed for a case: the time loop (``"time"``, :func:`kernels.simulate`) or the loop linearised
+#: about steady rolling (``"linear"``, :func:`kernels.linear_stability`: a sweep's pre-screen)
+ANALYSES = ("time", "linear")
 
 #: contact models of the time-domain squeal model (:data:`kernels.registry.CONTACT_MODELS`)
 MODELS = tuple(registry.CONTACT_MODELS)
@@ -214,6 +217,12 @@ class Case:
         v, slip velocity at which the falling part is halved, m/s (default 1.0).
     friction_memory : float
         Friction memory distance, m; only 0 (no memory) so far.
+    analysis : str
+        What is computed, one of ``ANALYSES``: ``"time"`` (default) runs the time loop; ``"linear"`` gives
+        the growth rate, frequency and wheel mode of the least stable root of the loop with contact model
+        ``model`` linearised about steady rolling (:func:`kernels.linear_stability`; a sweep's
+        ``[prescreen]``): no time-domain metric, no squeal verdict. ``duration``, ``run_until`` and
+        ``seed_impulse`` do not enter it.
     """
 
     speed: float = _field(50.0 * KMH, "m/s", "rolling speed V")
@@ -243,6 +252,8 @@ class Case:
     mu_kinetic: float = _field(math.nan, "1", "kinetic friction coefficient (at large slip velocity)")
     friction_velocity: float = _field(1.0, "m/s", "slip velocity halving the falling friction")
     friction_memory: float = _field(0.0, "m", "friction memory distance")
+    analysis: str = _field("time", "1", "what is computed: the time loop, or the loop linearised about steady "
+                           "rolling")
 
     def __post_init__(self):
         # physical ranges: a value outside them is a unit slip or a typo, and would otherwise fail (or
@@ -301,6 +312,8 @@ class Case:
                              f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "
                              "far (issue 28)")
         object.__setattr__(self, "mu_kinetic", float(self.mu_kinetic))
+        # every model has a linearisation (kernels.stability.LINEAR_MODELS; a spec's [prescreen] checks it)
+        v.choice("Case.analysis", self.analysis, ANALYSES)
         _floats(self)
         if self.duration < 2 * self.dt:
             raise ValueError(f"Case.duration = {self.duration!r} is not allowed: must cover at least two "
@@ -412,6 +425,7 @@ UNUSED_OPTIONS = (
     (("pad_modulus", "pad_loss_factor"),
      lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
+    (("analysis",), lambda c: c.analysis == "time"),
 )
 
 

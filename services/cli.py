@@ -431,12 +431,22 @@ def _status(args):
     print(f"cases      {status.size}: {np.count_nonzero(status == st.DONE)} done, "
           f"{np.count_nonzero(status == st.FAILED)} failed, {np.count_nonzero(status == st.PENDING)} "
           "pending")
+    linear = st.values(ds, "analysis") == "linear" if "analysis" in ds.variables else np.zeros(status.size, bool)
     for m in sorted(set(models)):
-        s = status[models == m]
-        print(f"  {m:15s} {s.size:6d} cases, {np.count_nonzero(s == st.DONE)} done, "
-              f"{np.count_nonzero(s == st.FAILED)} failed")
+        for lin in (False, True):  # the pre-screen's cases counted apart: they ran no time loop
+            s = status[(models == m) & (linear == lin)]
+            if s.size:
+                print(f"  {m + (' linear' if lin else ''):15s} {s.size:6d} cases, {np.count_nonzero(s == st.DONE)} "
+                      f"done, {np.count_nonzero(s == st.FAILED)} failed")
     if "squeal" in ds:
-        print(f"squealing  {int(np.count_nonzero(st.flags(ds)[status == st.DONE]))} of the done cases")
+        timed = (status == st.DONE) & ~linear
+        print(f"squealing  {int(np.count_nonzero(st.flags(ds)[timed]))} of the {int(timed.sum())} done "
+              "time-domain cases")
+    if linear.any():
+        done = (status == st.DONE) & linear
+        unstable = int(np.count_nonzero(st.flags(ds, "linear_unstable")[done]))
+        print(f"pre-screen {int(linear.sum())} linear cases, {int(done.sum())} done: {unstable} linearly unstable, "
+              f"{int(done.sum()) - unstable} stable (kernels.linear_stability; not time-domain verdicts)")
     if "state" in ds:
         _status_states(ds, status)
     runtime = st.values(ds, "runtime").astype(float)

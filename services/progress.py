@@ -38,11 +38,19 @@ from collections import defaultdict
 
 log = logging.getLogger(__name__)
 
+#: the work of the linear pre-screen's cases (``Case.analysis = "linear"``) in the estimate: one "step" per case
+LINEAR_WORK = "linear"
+#: prior cost of one linear case, s: a SPOINT case's analysis (kernels.linear_stability) is 5-40 ms on one
+#: core (benchmarks/bench_linear.py), its share of a sweep's task and write overhead included
+LINEAR_CASE_SECONDS = 0.02
+
+
 def prior_step_seconds() -> dict:
     """Prior cost of one case-step per model, s, until the model's first case of the run has finished:
-    each model's declared ``step_seconds`` (:data:`kernels.registry.CONTACT_MODELS`)."""
+    each model's declared ``step_seconds`` (:data:`kernels.registry.CONTACT_MODELS`), and per linear case
+    :data:`LINEAR_CASE_SECONDS`."""
     from kernels.registry import CONTACT_MODELS  # noqa: PLC0415  (lazy: kernels imports Taichi)
-    return {m.name: m.step_seconds for m in CONTACT_MODELS.values()}
+    return {m.name: m.step_seconds for m in CONTACT_MODELS.values()} | {LINEAR_WORK: LINEAR_CASE_SECONDS}
 
 
 #: expected wall time of one set of Green's functions per rail model when neither shipped nor cached, s
@@ -90,9 +98,12 @@ def hms(seconds: float) -> str:
 
 
 def _model_steps(case) -> tuple[str, int]:
-    """(model, time steps) of a :class:`kernels.Case` or of a ``(model, steps)`` pair."""
+    """(model, time steps) of a :class:`kernels.Case` or of a ``(model, steps)`` pair; a linear case is
+    (:data:`LINEAR_WORK`, 1): no time loop."""
     if isinstance(case, tuple):
         return str(case[0]), int(case[1])
+    if getattr(case, "analysis", "time") == "linear":
+        return LINEAR_WORK, 1
     return str(case.model), int(case.n_steps)
 
 

@@ -80,16 +80,73 @@ def batch_models() -> tuple:
     return tuple(TAICHI_MODELS)
 
 
+#: the work of the linear pre-screen's cases (``Case.analysis = "linear"``): :func:`run_linear`, one dask task
+#: per store chunk of them
+LINEAR = "linear"
+
+
+def work_of(case) -> str:
+    """How a case runs: :data:`LINEAR` for a linear case, else its contact model (a Taichi batch or one
+    case per task)."""
+    return LINEAR if case.analysis == "linear" else case.model
+
+
 def plan(cases) -> list:
-    """The store order of ``cases``: batch models first, then by model and shared dynamics.
+    """The store order of ``cases``: the linear pre-screen first (seconds for thousands of cases, so its map
+    is there early), then batch models, then by model and shared dynamics.
 
     The sort is stable, so within a group the spec's grid order is kept.
     """
     batch = batch_models()
 
     def key(c):
-        return (c.model not in batch, c.model) + c.dynamics_key
+        return (c.analysis != "linear", c.model not in batch, c.model) + c.dynamics_key
     return sorted(cases, key=key)
+
+
+def _linear_vars():
+    from kernels.stability.linear import LINEAR_METRICS  # noqa: PLC0415
+    return LINEAR_METRICS
+
+
+def run_linear(cases, *, tail: int = 0, friction: dict | None = None, calibration: dict | None = None) -> dict:
+    """The linear pre-screen of ``cases`` (``Case.analysis = "linear"``, :func:`kernels.stability.linear_batch`:
+    one Dynamics per dynamics key), as store-ready arrays like :func:`run_cases`: the linear results
+    (:data:`kernels.stability.LINEAR_METRICS`), every time-domain metric, tail and per-mode array NaN (no time
+    loop ran: no level, no state, no squeal verdict), ``status``, ``reason``, ``runtime`` (each case's own
+    analysis seconds). A case whose analysis failed is failed with its reason; a case reported done with a
+    NaN result is failed too (never a silent NaN). ``friction`` and ``calibration`` map
+    ``Case.friction_key`` to what the sweep derived."""
+    from kernels import friction_curve_for  # noqa: PLC0415
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    from kernels.stability import linear_batch  # noqa: PLC0415
+    n = len(cases)
+    fr = cal = None
+    if friction:
+        fr = lambda c: friction[c.friction_key] if c.friction_key in friction else friction_curve_for(c)  # noqa: E731
+    if calibration:
+        from kernels.registry import CONTACT_MODELS, load  # noqa: PLC0415
+        cal = lambda c: calibration.get(c.friction_key) or load(CONTACT_MODELS[c.model].calibration)(c)  # noqa: E731
+    out = linear_batch(list(cases), friction=fr, calibration=cal)
+    status = np.asarray(out["status"], np.int8).copy()
+    reason = np.array([str(r) for r in out["reason"]], dtype=object)
+    lin = _linear_vars()
+    res = {name: np.asarray(out[name], float).copy() for name in lin}
+    res.update({name: np.full(n, np.nan) for name in METRICS})
+    for name in st.TAILS:
+        if tail:
+            res[name] = np.full((n, tail), np.nan)
+    for name in st.MODE_ARRAYS:
+        res[name] = np.full((n, st.n_wheel_modes()), np.nan)
+    bad = (status == st.DONE) & np.isnan(np.column_stack([res[m] for m in lin])).any(axis=1)
+    for i in np.flatnonzero(bad):
+        status[i] = st.FAILED
+        reason[i] = f"linear analysis reported done but returned NaN for {', '.join(m for m in lin if np.isnan(res[m][i]))}"
+    for name in lin:
+        res[name][status != st.DONE] = np.nan
+    res["status"], res["reason"] = status, reason
+    res["runtime"] = np.asarray(out["seconds"], float)
+    return res
 
 
 def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
@@ -148,6 +205,8 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
     res["runtime"] = np.full(n, float(out.get("kernel_seconds", wall)) / n)
     for name in METRICS:  # a failed case has no metrics, whatever the kernel left there
         res[name][status != st.DONE] = np.nan
+    for name in _linear_vars():  # the pre-screen's results: not this analysis'
+        res[name] = np.full(n, np.nan)
     bad = (status == st.DONE) & np.isnan(np.column_stack([res[m] for m in METRICS])).any(axis=1)
     for i in np.flatnonzero(bad):
         names = [m for m in METRICS if np.isnan(res[m][i])]
@@ -431,7 +490,7 @@ def _units(todo, n, chunk, cases):
         if idx.size:
             by_model = defaultdict(list)
             for i in idx:
-                by_model[cases[i].model].append(int(i))
+                by_model[work_of(cases[i])].append(int(i))
             units.append((region, {m: np.array(v) for m, v in by_model.items()}))
     return units
 
@@ -569,7 +628,7 @@ def _curve_map(cases, curves, case_curve) -> dict:
 
 def _failed(n, tail, why):
     from kernels.squeal.metrics import METRICS  # noqa: PLC0415
-    res = {name: np.full(n, np.nan) for name in METRICS}
+    res = {name: np.full(n, np.nan) for name in list(METRICS) + list(_linear_vars())}
     if tail:
         for name in st.TAILS:
             res[name] = np.full((n, tail), np.nan)
@@ -580,10 +639,18 @@ def _failed(n, tail, why):
 
 
 def _concat(parts):
-    """Merge {model: (indices, results)} into (indices, results) sorted by index."""
+    """Merge {model: (indices, results)} into (indices, results) sorted by index; a variable some parts lack
+    (a batch whose cases all failed has no per-mode array) is NaN for their cases."""
     idx = np.concatenate([p[0] for p in parts])
     order = np.argsort(idx)
-    res = {k: np.concatenate([p[1][k] for p in parts])[order] for k in parts[0][1]}
+    names = list(dict.fromkeys(k for p in parts for k in p[1]))
+    like = {k: next(p[1][k] for p in parts if k in p[1]) for k in names}
+
+    def part(p, k):
+        if k in p[1]:
+            return p[1][k]
+        return np.full((len(p[0]),) + np.shape(like[k])[1:], np.nan)
+    res = {k: np.concatenate([part(p, k) for p in parts])[order] for k in names}
     return idx[order], res
 
 
@@ -608,6 +675,12 @@ def task_run_cases(cases, model, threads, tail, settings, friction, calibration=
         warnings.simplefilter("ignore", ExpensiveRunWarning)
         return run_cases(cases, model, threads=_worker_threads(threads), tail=tail, settings=settings, friction=friction,
                          calibration=calibration)
+
+
+def task_run_linear(cases, tail, friction, calibration=None):
+    """Dask task: the linear pre-screen of ``cases`` (one store chunk's, :func:`run_linear`); the caller
+    writes the results. One BLAS thread per case (kernels.stability.loop), so a worker per core."""
+    return run_linear(cases, tail=tail, friction=friction, calibration=calibration)
 
 
 def task_run_chunk(url, region, jobs, threads, tail, settings, storage_options, friction, calibration=None):
@@ -732,14 +805,20 @@ class _Job:
             for model, idx in models.items():
                 if model in batch:
                     continue
+                if model == LINEAR:  # the chunk's linear cases: one task, sharing their Dynamics
+                    cs = [self.cases[i] for i in idx]
+                    f = client.submit(task_run_linear, cs, self.tail, self.friction(cs), self.calibration(cs),
+                                      pure=False, priority=priority)
+                    futures[f] = (region, np.asarray(idx))
+                    continue
                 for i in idx:
                     one = [self.cases[i]]
                     f = client.submit(task_run_cases, one, model, 1, self.tail, self.settings,
                                       self.friction(one), self.calibration(one), pure=False, priority=priority)
                     futures[f] = (region, np.array([i]))
         if futures:
-            log.info("%d case-by-case tasks submitted (%s): each logs when it finishes", len(futures),
-                     ", ".join(sorted({self.cases[int(i[0])].model for _, i in futures.values()})))
+            log.info("%d case-by-case and pre-screen tasks submitted (%s): each logs when it finishes", len(futures),
+                     ", ".join(sorted({work_of(self.cases[int(i[0])]) for _, i in futures.values()})))
         return futures
 
     def _collect_case(self, f, region, idx):
@@ -751,9 +830,14 @@ class _Job:
         self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
         from kernels.params import KMH  # noqa: PLC0415
         c = self.cases[int(idx[0])]
-        log.info("case %d (%s, mu = %g, gy = %g, %.4g km/h, %d steps) %s in %.1f s", int(idx[0]), c.model,
-                 c.mu, c.gy, c.speed / KMH, c.n_steps, st.STATUS_NAMES[int(res["status"][0])],
-                 float(res["runtime"][0]))
+        if c.analysis == "linear":
+            log.info("pre-screen cases %d-%d (%d, linear %s): %d done, %d failed in %.2f s", int(idx[0]),
+                     int(idx[-1]), idx.size, c.model, int(np.count_nonzero(res["status"] == st.DONE)),
+                     int(np.count_nonzero(res["status"] == st.FAILED)), float(np.nansum(res["runtime"])))
+        else:
+            log.info("case %d (%s, mu = %g, gy = %g, %.4g km/h, %d steps) %s in %.1f s", int(idx[0]), c.model,
+                     c.mu, c.gy, c.speed / KMH, c.n_steps, st.STATUS_NAMES[int(res["status"][0])],
+                     float(res["runtime"][0]))
         self._write(region, idx, res)
 
     def local(self, units, batch, workers):

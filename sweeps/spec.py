@@ -42,6 +42,14 @@ Layout (all sections but ``[sweep]`` and ``[axes]`` optional)::
     name = "wheel damper 0.002"            # unique; the report compares each measure with the grid
     wheel_damper_zeta = 0.002              # Case fields it changes (not axes, model or duration)
 
+    [prescreen]                            # the linear pre-screen: its own (finer) grid, every case of it
+    mu = {start = 0.25, stop = 0.6, num = 15}     # analysed by kernels.linear_stability (Case.analysis =
+    gy = {start = 0.0, stop = -0.03, num = 61}    # "linear"): growth rate, frequency, wheel mode; no time loop
+    model = "spoint"                       # the contact model linearised (default: the spec's model; one of
+                                           # kernels.stability.LINEAR_MODELS); only axes of [axes] may be
+                                           # given (the others take their [axes] values, [fixed] applies);
+                                           # its cases count against max_cases and share the store
+
     [run]
     duration = 3.0                         # cap of every case's simulated time, s (it stops once decided)
     tail = 0                               # F2/F3 samples kept at the end of every case
@@ -84,13 +92,13 @@ def _case_fields() -> tuple[tuple, tuple, tuple]:
     """(numeric, string, table) fields of :class:`kernels.Case`, read from its defaults.
 
     Read from the dataclass rather than listed here, so a field added to Case is sweepable at once.
-    ``duration`` is set in ``[run]``.
+    ``duration`` is set in ``[run]``, ``analysis`` by ``[prescreen]`` (its cases are the linear ones).
     """
     from kernels.params import Case  # noqa: PLC0415
     num, txt, tab = [], [], []
     for f in dataclasses.fields(Case):
         d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        if f.name == "duration":
+        if f.name in ("duration", "analysis"):  # set by [run] and by [prescreen]
             continue
         if dataclasses.is_dataclass(d):
             tab.append(f.name)
@@ -104,7 +112,7 @@ def _case_fields() -> tuple[tuple, tuple, tuple]:
 #: Case fields that take a number / a string (what axes and [fixed] may set), and sub-dataclasses
 #: ([fixed] may set them as tables of numbers)
 NUMERIC_FIELDS, STRING_FIELDS, TABLE_FIELDS = _case_fields()
-SECTIONS = ("sweep", "axes", "fixed", "reference", "measure", "run", "metrics")
+SECTIONS = ("sweep", "axes", "fixed", "reference", "measure", "prescreen", "run", "metrics")
 RUN_KEYS = ("duration", "tail", "chunk", "max_cases", "max_steps")
 METRIC_KEYS = ("window", "squeal_level_db", "squeal_tonality_db")
 REFERENCE_KEYS = ("model", "duration", "cases")
@@ -149,6 +157,20 @@ class Reference:
 
 
 @dataclass(frozen=True)
+class Prescreen:
+    """The linear pre-screen of a sweep (``[prescreen]``): its own grid, every case of it analysed with
+    :func:`kernels.linear_stability` (``Case.analysis = "linear"``) instead of the time loop.
+
+    ``axes`` holds every axis of ``[axes]`` in grid order, with the values ``[prescreen]`` gives (finer, as a
+    rule) or else those of ``[axes]``; ``model`` is the contact model linearised (None: the grid's own, a
+    ``model`` axis).
+    """
+
+    axes: dict
+    model: str | None
+
+
+@dataclass(frozen=True)
 class Spec:
     """A parsed, validated sweep specification.
 
@@ -178,6 +200,8 @@ class Spec:
     max_cases, max_steps : int
         Caps on the number of cases and on the time steps of one case ([run], checked before the grid
         is expanded).
+    prescreen : Prescreen or None
+        The linear pre-screen (``[prescreen]``), None without one.
     """
 
     name: str
@@ -195,6 +219,7 @@ class Spec:
     squeal_tonality_db: float
     max_cases: int = MAX_CASES
     max_steps: int = MAX_STEPS
+    prescreen: Prescreen | None = None
 
     @property
     def hash(self) -> str:
@@ -213,8 +238,9 @@ class Spec:
     def cases(self) -> list:
         """Expand the grid and the reference subsets into validated :class:`kernels.Case` objects.
 
-        Order: the grid (last axis fastest), then each reference subset in grid order; a case that
-        occurs twice (same parameters) is kept once.
+        Order: the grid (last axis fastest), then each reference subset in grid order, then the
+        ``[prescreen]`` grid (its cases with ``analysis = "linear"``); a case that occurs twice (same
+        parameters) is kept once.
         """
         return _expand(self)
 
@@ -335,10 +361,12 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     if len(set(names)) < len(names):
         err.fail("measure", "name", names, "every measure needs its own name")
     references += measures
+    prescreen = _prescreen(err, doc, axes, written, base_model, max_cases) if "prescreen" in doc else None
 
     spec = Spec(name=name, description=description, source=source, text=text, axes=axes, fixed=fixed,
                 references=references, duration=duration, tail=tail, chunk=chunk, window=window,
-                squeal_level_db=level, squeal_tonality_db=tonal, max_cases=max_cases, max_steps=max_steps)
+                squeal_level_db=level, squeal_tonality_db=tonal, max_cases=max_cases, max_steps=max_steps,
+                prescreen=prescreen)
     _validate_cases(spec, err, written)
     return spec
 
@@ -418,51 +446,52 @@ def _clean(x: float) -> float:
     return float(f"{x:.12g}")
 
 
-def _axis(err, key, value, max_n: int, factor: float = 1.0) -> tuple:
+def _axis(err, key, value, max_n: int, factor: float = 1.0, section: str = "axes") -> tuple:
     """One axis: a list, or a range table {start, stop, num} / {start, stop, step} (stop included).
 
     At most ``max_n`` values (checked before they are made); numbers are multiplied by ``factor``
-    (a unit key such as ``speed_kmh``) after the range is cleaned in the spec's own unit.
+    (a unit key such as ``speed_kmh``) after the range is cleaned in the spec's own unit; errors name
+    ``section`` (``[axes]``, or ``[prescreen]`` for its finer axes).
     """
     too_many = (f"more than [run] max_cases = {max_n} values; shrink the axis, or raise [run] "
                 "max_cases to run a sweep that large on purpose")
     if isinstance(value, dict):
         if key in STRING_FIELDS:
-            err.fail("axes", key, value, "a string axis must be a list of strings")
-        err.unknown(f"axes.{key}", value, ("start", "stop", "num", "step"))
+            err.fail(section, key, value, "a string axis must be a list of strings")
+        err.unknown(f"{section}.{key}", value, ("start", "stop", "num", "step"))
         if "start" not in value or "stop" not in value or ("num" in value) == ("step" in value):
-            err.fail("axes", key, value, "a range needs start, stop and exactly one of num or step")
-        start = _number(err, "axes", f"{key}.start", value["start"])
-        stop = _number(err, "axes", f"{key}.stop", value["stop"])
+            err.fail(section, key, value, "a range needs start, stop and exactly one of num or step")
+        start = _number(err, section, f"{key}.start", value["start"])
+        stop = _number(err, section, f"{key}.stop", value["stop"])
         if "num" in value:
-            num = _integer(err, "axes", f"{key}.num", value["num"], lo=1)
+            num = _integer(err, section, f"{key}.num", value["num"], lo=1)
             if num > max_n:
-                err.fail("axes", f"{key}.num", num, too_many)
+                err.fail(section, f"{key}.num", num, too_many)
             vals = np.linspace(start, stop, num)
         else:
-            step = _number(err, "axes", f"{key}.step", value["step"])
+            step = _number(err, section, f"{key}.step", value["step"])
             if step == 0 or (stop - start) * step < 0:
-                err.fail("axes", f"{key}.step", step, f"must be non-zero and go from {start:g} to {stop:g}")
+                err.fail(section, f"{key}.step", step, f"must be non-zero and go from {start:g} to {stop:g}")
             n = math.floor((stop - start) / step + 1e-9) + 1
             if n > max_n:
-                err.fail("axes", f"{key}.step", step, f"gives {n} values from {start:g} to {stop:g}, {too_many}")
+                err.fail(section, f"{key}.step", step, f"gives {n} values from {start:g} to {stop:g}, {too_many}")
             vals = start + step * np.arange(n)
         values = tuple(_clean(x) * factor if factor != 1.0 else _clean(x) for x in vals)
     elif isinstance(value, list):
         if not value:
-            err.fail("axes", key, value, "an axis needs at least one value")
+            err.fail(section, key, value, "an axis needs at least one value")
         if len(value) > max_n:
-            err.fail("axes", key, f"[{len(value)} values]", too_many)
+            err.fail(section, key, f"[{len(value)} values]", too_many)
         for x in value:
             if key in STRING_FIELDS and not isinstance(x, str):
-                err.fail("axes", key, value, f"every value must be a string (got {x!r})")
+                err.fail(section, key, value, f"every value must be a string (got {x!r})")
             if (key in NUMERIC_FIELDS or key in UNIT_KEYS) and (not _is_number(x) or not math.isfinite(x)):
-                err.fail("axes", key, value, f"every value must be a finite number (got {x!r})")
+                err.fail(section, key, value, f"every value must be a finite number (got {x!r})")
         values = tuple(value) if key in STRING_FIELDS else tuple(float(x) * factor for x in value)
     else:
-        err.fail("axes", key, value, "must be a list or a range table {start, stop, num|step}")
+        err.fail(section, key, value, "must be a list or a range table {start, stop, num|step}")
     if len(set(values)) != len(values):
-        err.fail("axes", key, value, "values must be distinct")
+        err.fail(section, key, value, "values must be distinct")
     return values
 
 
@@ -556,10 +585,58 @@ def _measure(err, i, doc, axes, model) -> Reference:
     return Reference(model=model, select={}, points=(), duration=None, fixed=changes, name=name)
 
 
-def _grid(spec):
-    names = list(spec.axes)
-    for values in itertools.product(*(spec.axes[k] for k in names)):
+def _prescreen(err, doc, axes, written, base_model, max_cases) -> Prescreen:
+    """``[prescreen]``: finer values of axes of ``[axes]`` (the others as there) and ``model``, the contact model
+    linearised (default the spec's model; :data:`kernels.stability.LINEAR_MODELS`)."""
+    from kernels.stability.linear import LINEAR_MODELS  # noqa: PLC0415
+    sec = "prescreen"
+    ps = _table(err, doc, sec)
+    aliases = {k: f for k, (f, _) in UNIT_KEYS.items() if f in axes}
+    err.unknown(sec, ps, ("model",) + tuple(k for k in axes if k != "model") + tuple(aliases))
+    model = ps.get("model", None if "model" in axes else base_model)  # None: each case's model of the axis
+    for m in [model] if model is not None else axes["model"]:
+        if _string(err, sec, "model", m) not in LINEAR_MODELS:
+            err.fail(sec, "model", m, f"must be one of {list(LINEAR_MODELS)} (the contact models with a "
+                     "linearisation, kernels.linear_stability)")
+    given = {}
+    for k, v in ps.items():
+        if k == "model":
+            continue
+        name_, factor = UNIT_KEYS.get(k, (k, 1.0))
+        if name_ in given:
+            err.fail(sec, k, v, f"{name_} is already given; give it once")
+        v = _with_unit(err, sec, k, v) if k in TEXT_UNITS else v
+        given[name_] = _axis(err, k, v, max_cases, factor, section=sec)
+    grid = {k: given.get(k, vals) for k, vals in axes.items()}
+    size = math.prod(len(a) for a in grid.values())
+    if size > max_cases:
+        err.fail(sec, "axes", {written[k]: len(a) for k, a in grid.items()},
+                 f"the pre-screen grid has {size} cases, more than [run] max_cases = {max_cases}; shrink its "
+                 "axes, or raise [run] max_cases to run a pre-screen that large on purpose")
+    return Prescreen(axes=grid, model=model)
+
+
+def _grid(spec, axes=None):
+    axes = spec.axes if axes is None else axes
+    names = list(axes)
+    for values in itertools.product(*(axes[k] for k in names)):
         yield dict(zip(names, values))
+
+
+#: the marker of the pre-screen among the case groups of :func:`_groups` (a Reference is a grid subset)
+PRESCREEN = "prescreen"
+
+
+def _groups(spec):
+    """(group, grid point) of every case the spec names, in order: the grid (group None), each reference's
+    subset (the Reference), the pre-screen's grid (group :data:`PRESCREEN`)."""
+    for ref in (None,) + spec.references:
+        for point in _grid(spec):
+            if ref is None or _selected(ref, point):
+                yield ref, point
+    if spec.prescreen is not None:
+        for point in _grid(spec, spec.prescreen.axes):
+            yield PRESCREEN, point
 
 
 def _selected(ref: Reference, point: dict) -> bool:
@@ -582,6 +659,13 @@ def _build(spec, point, ref=None):
         where[k] = "fixed"
     kw.update(point)
     where.update({k: "axes" for k in point})
+    if ref == PRESCREEN:
+        kw["analysis"] = "linear"
+        if spec.prescreen.model is not None:
+            kw["model"] = spec.prescreen.model
+        where["model"] = where["analysis"] = "prescreen"
+        where.update({k: "prescreen" for k in point if k in spec.prescreen.axes})
+        return Case(**kw), where, kw
     if ref is not None:
         kw["model"] = ref.model
         where["model"] = "reference"
@@ -595,15 +679,12 @@ def _build(spec, point, ref=None):
 
 def _expand(spec):
     cases, seen = [], set()
-    for ref in (None,) + spec.references:
-        for point in _grid(spec):
-            if ref is not None and not _selected(ref, point):
-                continue
-            case = _build(spec, point, ref)[0]
-            key = case_key(case)
-            if key not in seen:
-                seen.add(key)
-                cases.append(case)
+    for ref, point in _groups(spec):
+        case = _build(spec, point, ref)[0]
+        key = case_key(case)
+        if key not in seen:
+            seen.add(key)
+            cases.append(case)
     return cases
 
 
@@ -612,10 +693,12 @@ def _validate_cases(spec, err, written):
     ``written`` maps a Case field to its spec key, e.g. speed -> speed_kmh); cap the step count and
     the number of cases; warn once per field about implausible values."""
     n_total, seen = 0, {name: set() for name, *_ in PLAUSIBLE}
-    for ref_i, ref in enumerate((None,) + spec.references):
+    extra = (PRESCREEN,) if spec.prescreen is not None else ()
+    for ref_i, ref in enumerate((None,) + spec.references + extra):
         n_sel = 0
-        for point in _grid(spec):
-            if ref is not None and not _selected(ref, point):
+        linear = ref == PRESCREEN
+        for point in _grid(spec, spec.prescreen.axes if linear else None):
+            if ref is not None and not linear and not _selected(ref, point):
                 continue
             n_sel += 1
             try:
@@ -628,6 +711,11 @@ def _validate_cases(spec, err, written):
                 at = ", ".join(_shown(written, k, v) for k, v in point.items())
                 shown = _shown(written, field, _value_of(spec, field, point, ref)).replace("=", " = ", 1)
                 raise ValueError(f"{spec.source}: [{sec}] {shown} is not allowed (case {at}): {e}") from None
+            if linear:  # no time loop: no step count, window or tail to check
+                _check_derived_sizes(spec, written, case, point, ref, ref_i)
+                for name in seen:
+                    seen[name].add(getattr(case, name))
+                continue
             if case.n_steps < spec.window:
                 sec = "reference" if ref is not None and ref.duration is not None else "run"
                 err.fail(sec, "duration", case.duration,
@@ -645,13 +733,13 @@ def _validate_cases(spec, err, written):
             _check_derived_sizes(spec, written, case, point, ref, ref_i)
             for name in seen:
                 seen[name].add(getattr(case, name))
-        if ref is not None and n_sel == 0:
+        if ref is not None and not linear and n_sel == 0:
             err.fail(_where_of(spec, None, ref, ref_i), "cases", ref.points, "selects no grid point")
         n_total += n_sel
     if n_total > spec.max_cases:
         err.fail("run", "max_cases", spec.max_cases,
-                 f"the grid and its [[reference]] subsets have {n_total} cases; shrink them, or raise "
-                 "[run] max_cases to run a sweep that large on purpose")
+                 f"the grid, its [[reference]] subsets and its [prescreen] have {n_total} cases; shrink them, "
+                 "or raise [run] max_cases to run a sweep that large on purpose")
     for name, lo, hi, why in PLAUSIBLE:
         key, factor = _written(written, name)
         odd = sorted(_clean(x / factor) for x in seen[name] if not lo <= x <= hi)
@@ -777,6 +865,11 @@ def _with_unit(err, section, key, value):
 
 def _where_of(spec, field, ref, ref_i):
     """The spec section a Case field of an expanded case came from."""
+    if ref == PRESCREEN:
+        given = _prescreen_given(spec)
+        if field in ("model", "analysis") or field in given:
+            return "prescreen"
+        ref = None  # the rest as the grid's
     ref_sec = f"reference {ref_i - 1}" if ref_i > 1 else "reference"
     if ref is not None and ref.name:
         k = [r for r in spec.references if r.name].index(ref)
@@ -793,7 +886,16 @@ def _where_of(spec, field, ref, ref_i):
     return ref_sec if ref is not None else "fixed"
 
 
+def _prescreen_given(spec) -> set:
+    """The axes whose values ``[prescreen]`` gives itself (the others are those of ``[axes]``)."""
+    return {k for k, v in spec.prescreen.axes.items() if v != spec.axes[k]}
+
+
 def _value_of(spec, field, point, ref):
+    if ref == PRESCREEN:
+        if field == "model" and spec.prescreen.model is not None:
+            return spec.prescreen.model
+        ref = None
     if ref is not None and field in ref.fixed:
         return ref.fixed[field]
     if ref is not None and field == "model":

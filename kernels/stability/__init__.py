@@ -15,6 +15,6 @@ state-space form, the closed-loop Jacobian, roots, the wheel-mode shares of a ro
 (the entry point and its result).
 """
 
-from .linear import LINEAR_MODELS, LinearStability, WheelMode, linear_stability
+from .linear import LINEAR_METRICS, LINEAR_MODELS, LinearStability, WheelMode, linear_batch, linear_stability
 
-__all__ = ["LINEAR_MODELS", "LinearStability", "WheelMode", "linear_stability"]
+__all__ = ["LINEAR_METRICS", "LINEAR_MODELS", "LinearStability", "WheelMode", "linear_batch", "linear_stability"]

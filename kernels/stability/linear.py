@@ -29,6 +29,19 @@ from .steps import STEP_JACOBIANS
 #: contact models with a linearisation (CONTACT through its identified impulse response, steps.fir_jacobian)
 LINEAR_MODELS = tuple(STEP_JACOBIANS)
 
+#: the per-case results of the linear analysis (a sweep's ``[prescreen]`` cases, ``Case.analysis = "linear"``):
+#: name -> (units, long_name), in the style of :data:`kernels.squeal.metrics.METRICS`; :func:`linear_metrics`
+LINEAR_METRICS = {
+    "linear_growth_rate": ("1/s", "growth rate of the least stable root of the squeal loop linearised about "
+                                  "steady rolling (positive: unstable)"),
+    "linear_frequency": ("Hz", "frequency of the least stable root of the linearised squeal loop"),
+    "linear_unstable": ("1", "linear pre-screen flag: the least stable root grows (1) or decays (0); not a "
+                             "time-domain squeal verdict"),
+    "linear_wheel_mode": ("1", "wheel mode of the least stable root, index along wheel_mode (-1: none)"),
+    "linear_wheel_mode_frequency": ("Hz", "natural frequency of the wheel mode of the least stable root (0: none)"),
+    "linear_wheel_share": ("1", "wheel's share of the least stable root's displacement at the contact"),
+}
+
 
 @dataclass(frozen=True)
 class WheelMode:
@@ -213,4 +226,74 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
                            float(shares[:nw].sum()), roots, int(len(lam)))
 
 
-__all__ = ["LinearStability", "WheelMode", "linear_stability", "wheel_mode_of", "LINEAR_MODELS"]
+def linear_metrics(result: LinearStability) -> dict:
+    """The :data:`LINEAR_METRICS` of one :func:`linear_stability` result, as Python floats: its growth rate
+    (1/s), frequency (Hz), flag ``growth_rate > 0``, wheel mode (index, natural frequency in Hz; -1 and 0 for
+    a wheel without terms) and the wheel's share of the root (-)."""
+    mode = result.wheel_mode
+    none = mode.index < 0
+    return {"linear_growth_rate": result.growth_rate, "linear_frequency": result.frequency,
+            "linear_unstable": float(result.growth_rate > 0.0), "linear_wheel_mode": float(mode.index),
+            "linear_wheel_mode_frequency": 0.0 if none else float(mode.frequency),
+            "linear_wheel_share": float(result.wheel_share)}
+
+
+def linear_batch(cases, *, friction=None, calibration=None) -> dict:
+    """:func:`linear_stability` of many cases (each with its own ``model``), as arrays: a sweep's pre-screen.
+
+    The cases of one :attr:`kernels.params.Case.dynamics_key` share one :class:`~kernels.dynamics.case.Dynamics`
+    (and through it the realisation of its Green's functions, :func:`kernels.stability.loop.realise`); per
+    case only the contact step's linearisation, the loop Jacobian and its eigenvalues are computed.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    friction, calibration : callable, optional
+        ``case -> FrictionCurve`` / ``case -> calibration``: what a sweep derived once per friction key
+        (default: derived or read from the cache by :func:`linear_stability`).
+
+    Returns
+    -------
+    dict
+        Arrays over cases: every entry of :data:`LINEAR_METRICS` (NaN where failed), ``status`` (int8: 1 done,
+        2 failed), ``reason`` (str, '' when done), ``seconds`` (float, wall time of each case's analysis, s).
+        A case whose analysis fails as a case may -- a :class:`kernels.errors.SolveError` (its friction curve
+        or calibration), a LAPACK failure (:class:`numpy.linalg.LinAlgError`) or a non-finite linearisation
+        (the ``ValueError`` of :class:`~kernels.stability.loop.StepJacobian`) -- is failed with that reason.
+    """
+    import time
+
+    from ..dynamics.case import case_dynamics
+    from ..errors import SolveError
+    from ..registry import CONTACT_MODELS
+
+    cases = list(cases)
+    n = len(cases)
+    out = {name: np.full(n, np.nan) for name in LINEAR_METRICS}
+    status, reason, seconds = np.full(n, 2, np.int8), np.full(n, "", dtype=object), np.zeros(n)
+    dyns = {}
+    for i, c in enumerate(cases):
+        t = time.perf_counter()
+        try:
+            dyn = dyns.get(c.dynamics_key)
+            if dyn is None:  # once per dynamics key (case_dynamics caches it in memory too)
+                dyn = dyns[c.dynamics_key] = case_dynamics(c)
+            kw = {}
+            if friction is not None and CONTACT_MODELS[c.model].friction_curve:
+                kw["friction"] = friction(c)
+            if calibration is not None and CONTACT_MODELS[c.model].calibration:
+                kw["calibration"] = calibration(c)
+            res = linear_stability(c, None, dynamics=dyn, **kw)
+        except (SolveError, np.linalg.LinAlgError, ValueError) as e:
+            reason[i] = f"{type(e).__name__}: {e}"
+        else:
+            for name, x in linear_metrics(res).items():
+                out[name][i] = x
+            status[i] = 1
+        seconds[i] = time.perf_counter() - t
+    out.update(status=status, reason=reason, seconds=seconds)
+    return out
+
+
+__all__ = ["LinearStability", "WheelMode", "linear_stability", "wheel_mode_of", "LINEAR_MODELS", "LINEAR_METRICS",
+           "linear_metrics", "linear_batch"]

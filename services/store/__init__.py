@@ -7,7 +7,9 @@ Layout (dimension ``case``, one entry per simulated case, in run order)::
                  rail_model (str),
                  tangential_stiffness_factor, ..., material_E, material_nu, material_rho,
                  geometry_wheel_radius, geometry_rail_crown_radius, geometry_wheel_profile_radius
-    data         every metric of kernels.squeal.metrics.METRICS (float64, NaN until done), status (int8:
+    data         every metric of kernels.squeal.metrics.METRICS and of the linear pre-screen,
+                 kernels.stability.LINEAR_METRICS (float64, NaN until done; a case holds those of its
+                 ``analysis``, ``computes``: the time loop's or the linear ones), status (int8:
                  0 pending, 1 done, 2 failed), reason (str), runtime (s), written_at (POSIX s),
                  friction_curve (int32 index into ``curve``, -1 if none)
     optional     F2_tail, F3_tail (case, tail_step) N with coordinates tail_step (int, steps before the
@@ -67,7 +69,8 @@ from .commit import (_commit, check_extend, check_target, create, extend, rewrit
                      write_chunk)
 from .integrity import Damage, Verification, dimension_conflicts, meta_file, repair, verify  # noqa: F401
 from .schema import (CALIBRATION_UNITS, CASE_ARRAYS, DONE, FAILED, FRICTION_VARS, MODE_ARRAYS,  # noqa: F401
-                     PENDING, RESULT_ATTRS, STATUS_ATTRS, STATUS_NAMES, TAILS, _wheel_modes, n_wheel_modes)
+                     PENDING, RESULT_ATTRS, STATUS_ATTRS, STATUS_NAMES, TAILS, _wheel_modes, computes,
+                     n_wheel_modes)
 from .urls import (LOCK_NAME, StoreDamaged, StoreWriteError, check_out_dir, exists, fs_root,  # noqa: F401
                    is_local, quiet, read_json, resolve_url, state)
 from .views import (SweepInfo, calibrations, case_of, case_status, chunk_slices, flags,  # noqa: F401

@@ -338,7 +338,9 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
     from kernels.params import parameter_attrs  # noqa: PLC0415
     from kernels.squeal.metrics import METRIC_ATTRS, METRICS  # noqa: PLC0415
     ds = open_dataset(url, storage_options, load=False)
-    missing = [m for m in METRICS if m not in ds.variables]
+    from .schema import _linear_metrics  # noqa: PLC0415
+    new_metrics = METRICS | _linear_metrics()
+    missing = [m for m in new_metrics if m not in ds.variables]
     missing_2d = [m for m in MODE_ARRAYS if m not in ds.variables]
     missing_par = [p for p in parameter_attrs() if p not in ds.variables]
     if not missing and not missing_2d and not missing_par:
@@ -350,7 +352,7 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
         if missing_par:
             _add_parameters(group, ds, missing_par, n, chunk, stamp)
         for name in missing:
-            units, long_name = METRICS[name]
+            units, long_name = new_metrics[name]
             arr = group.create_array(name, shape=(n,), chunks=(max(min(chunk, n), 1),), dtype="float64",
                                      fill_value=np.nan, compressors=_codecs(), dimension_names=("case",),
                                      attributes={"units": units, "long_name": long_name,

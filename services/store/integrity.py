@@ -15,7 +15,7 @@ import numpy as np
 
 # _put_atomic through its module: the tests that count (and kill at) object writes patch that one name
 from . import urls
-from .schema import DONE, FAILED, PENDING, _result_vars
+from .schema import DONE, FAILED, PENDING, _result_vars, computes
 from .urls import StoreDamaged, _zarr_store, fs_root, quiet, read_json, state
 
 def dimension_conflicts(meta: dict) -> list[str]:
@@ -287,13 +287,17 @@ def verify(url, storage_options: dict | None = None) -> Verification:
                              "holds values that are not status codes", True)
         known = ~undecodable.get("status", np.zeros(n, bool))
         done, finished = (status == DONE) & known, np.isin(status, (DONE, FAILED)) & known
+        analysis = arrays.get("analysis")  # a time-loop case has no linear result, a linear one no metrics
+        if analysis is not None and analysis.shape != (n,):
+            analysis = None  # a damaged parameter array: reported with the parameters below
         for name, vals in arrays.items():
             if name not in results or name in ("status", "reason"):
                 continue
             missing = np.isnan(vals.astype(float))
             if missing.ndim > 1:
                 missing = missing.any(axis=tuple(range(1, missing.ndim)))
-            need = (finished if name == "written_at" else done) & ~undecodable.get(name, False)
+            need = (finished if name == "written_at" else done) & ~undecodable.get(name, False) & \
+                computes(name, analysis, n)
             added = (cons[name].get("attributes") or {}).get("added_at")
             if added is not None and "written_at" in arrays:  # upgrade(): older cases never had it
                 need &= ~(arrays["written_at"].astype(float) < float(added))

@@ -43,9 +43,33 @@ def _calibrations_attr(calibrations) -> str:
     return json.dumps({"units": CALIBRATION_UNITS, "tables": [c.to_dict() for c in calibrations]})
 
 
+def _linear_metrics() -> dict:
+    """The linear pre-screen's per-case results (:data:`kernels.stability.LINEAR_METRICS`)."""
+    from kernels.stability.linear import LINEAR_METRICS  # noqa: PLC0415
+    return LINEAR_METRICS
+
+
 def _result_vars() -> tuple:
     from kernels.squeal.metrics import METRICS  # noqa: PLC0415
-    return tuple(METRICS) + ("status", "reason", "runtime", "written_at") + CASE_ARRAYS
+    return tuple(METRICS) + tuple(_linear_metrics()) + ("status", "reason", "runtime", "written_at") + CASE_ARRAYS
+
+
+def computes(name: str, analysis, n: int) -> np.ndarray:
+    """Per case: whether its analysis computes result variable ``name``, so that a done case must hold it.
+
+    ``analysis`` is the per-case ``analysis`` parameter of the ``n`` cases (``"time"`` or ``"linear"``; None: a
+    store from before the pre-screen, every case ``"time"``). The time loop's metrics, tails and per-mode arrays
+    belong to ``"time"`` cases, the :data:`kernels.stability.LINEAR_METRICS` to ``"linear"`` ones; the
+    bookkeeping (status, reason, runtime, written_at) to both.
+    """
+    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
+    linear = np.zeros(n, bool) if analysis is None else \
+        np.array([str(a) == "linear" for a in np.asarray(analysis).ravel()], bool)  # any string dtype zarr gives
+    if name in _linear_metrics():
+        return linear
+    if name in METRICS or name in CASE_ARRAYS:
+        return ~linear
+    return np.ones_like(linear)
 
 
 def _for_store(name, v):
@@ -74,7 +98,7 @@ def _case_block(cases, spec, start: int):
         units, long_name = attrs[name]
         coords[name] = ("case", arr, {"units": units, "long_name": long_name})
     data = {name: ("case", np.full(n, np.nan), {"units": u, "long_name": ln, **METRIC_ATTRS.get(name, {})})
-            for name, (u, ln) in METRICS.items()}
+            for name, (u, ln) in (METRICS | _linear_metrics()).items()}
     data["status"] = ("case", np.zeros(n, np.int8), dict(STATUS_ATTRS))
     data["reason"] = ("case", np.array([""] * n, dtype=object), _attrs("reason"))
     data["runtime"] = ("case", np.full(n, np.nan), _attrs("runtime"))

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .integrity import _damaged, _lost, _lost_curves
-from .schema import DONE, FAILED, PENDING, TAILS
+from .schema import DONE, FAILED, PENDING, TAILS, _linear_metrics, computes
 from .urls import StoreDamaged, quiet, state
 
 def open_dataset(url, storage_options: dict | None = None, *, load: bool = True, check: bool = True):
@@ -89,9 +89,10 @@ def lost_values(ds) -> list:
         return []
     status = case_status(ds)
     out = []
-    for name in METRICS:  # the results readers show (runtime is bookkeeping: verify checks it)
+    analysis = values(ds, "analysis") if "analysis" in ds.variables else None
+    for name in list(METRICS) + list(_linear_metrics()):  # the results readers show (runtime: verify checks it)
         if name in ds and ds[name].dims == ("case",):
-            out += _lost(ds, name, (status == DONE) & missing_result(ds, name),
+            out += _lost(ds, name, (status == DONE) & missing_result(ds, name) & computes(name, analysis, status.size),
                          "cases marked done have no value (NaN): a lost chunk", True)
     for name in list(parameter_attrs()) + ["case_key"]:
         if name not in ds.variables or ds[name].dims != ("case",):
