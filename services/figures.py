@@ -102,25 +102,36 @@ def csv_column(name: str, si_units: str = "") -> str:
     return f"{name} [{u}]" if u else name
 
 
+def time_cases(ds: xr.Dataset) -> np.ndarray:
+    """Per case: whether it ran the time loop, not the linear pre-screen (``analysis = "linear"``, drawn by
+    :mod:`services.prescreen` only: it has no level, state or verdict). All cases of a store without it."""
+    if "analysis" not in ds.variables:
+        return np.ones(ds.sizes["case"], bool)
+    return _values(ds, "analysis").astype(str) != "linear"
+
+
 def case_coords(ds: xr.Dataset) -> list[str]:
     """Names of the per-case parameter coordinates (dimension ``case`` only, identity excluded)."""
     return [n for n, v in ds.coords.items() if v.dims == ("case",) and n not in _IDENTITY]
 
 
-def panel_keys(ds: xr.Dataset, axes=("mu", "gy")) -> list[str]:
+def panel_keys(ds: xr.Dataset, axes=("mu", "gy"), cases=None) -> list[str]:
     """The parameters that split maps over ``axes`` into panels.
 
     ``PANEL_PARAMETERS`` when present, plus every other per-case parameter that takes more than one
     value among cases of equal axes and keys so far, except the map axes: a parameter that follows them
-    (a Coulomb case's ``mu_kinetic``, which is its ``mu``) splits nothing.
+    (a Coulomb case's ``mu_kinetic``, which is its ``mu``) splits nothing. Among ``cases`` (a boolean mask;
+    default the time-domain cases, :func:`time_cases`); ``analysis`` itself never splits (the pre-screen has
+    its own figure).
     """
+    sel = time_cases(ds) if cases is None else np.asarray(cases, bool)
     keys = [n for n in PANEL_PARAMETERS if n in ds.variables and n not in axes]
-    by = [_values(ds, n).astype(str) for n in list(axes) + keys if n in ds.variables]
+    by = [_values(ds, n).astype(str)[sel] for n in list(axes) + keys if n in ds.variables]
     groups = len(set(zip(*by))) if by else 1
     for name in case_coords(ds):
-        if name in keys or name in axes:
+        if name in keys or name in axes or name == "analysis":
             continue
-        v = _values(ds, name).astype(str)
+        v = _values(ds, name).astype(str)[sel]
         split = len(set(zip(*by, v)))  # more distinct rows with it than without: it varies within a group
         if split > groups:
             keys.append(name)
@@ -227,7 +238,7 @@ def map_panels(ds: xr.Dataset, var: str = "L_F2", rows: str = "mu", cols: str = 
     keys = panel_keys(ds, (rows, cols))
     key_cols = [_values(ds, k) for k in keys]
     combos = {}
-    for c in range(len(status)):
+    for c in np.flatnonzero(time_cases(ds)):  # the pre-screen's linear cases have a figure of their own
         combos.setdefault(tuple(col[c].item() if hasattr(col[c], "item") else col[c]
                                 for col in key_cols), []).append(c)
     panels = []
@@ -622,7 +633,7 @@ def _map_rows(ds, panels, var, units, binned=None) -> list[dict]:
 
 def speed_axis(ds: xr.Dataset) -> bool:
     """Whether the dataset holds more than one speed (then the report maps over speed too)."""
-    return "speed" in ds.variables and len(np.unique(_values(ds, "speed"))) > 1
+    return "speed" in ds.variables and len(np.unique(_values(ds, "speed")[time_cases(ds)])) > 1
 
 
 # --------------------------------------------------------------------------------------------------
@@ -746,7 +757,7 @@ def match_models(ds: xr.Dataset, a: str = "spoint", b: str = "contact") -> Agree
     """
     if "model" not in ds.variables:
         return None
-    models = _values(ds, "model").astype(str)
+    models = np.where(time_cases(ds), _values(ds, "model").astype(str), "")  # time loops only
     if not (np.any(models == a) and np.any(models == b)):
         return None
     names = [n for n in case_coords(ds) if n != "model" and n not in MODEL_SETTINGS]

@@ -23,6 +23,7 @@ from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
 
 from . import figures as fg
 from . import outdir
+from . import prescreen as ps
 from .mitigations import mitigation_figure, mitigation_rows
 from .friction_laws import local_law_figure
 from . import store as st
@@ -84,6 +85,8 @@ def _parameters(ds: xr.Dataset) -> list[dict]:
 
 def _status_summary(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
     models = st.values(ds, "model") if "model" in ds.variables else np.full(len(status), "all")
+    # the pre-screen's linear cases apart from the time loops of their model
+    models = np.where(fg.time_cases(ds), models.astype(str), np.char.add(models.astype(str), " linear"))
     sq = st.flags(ds)
     rt = ds["runtime"].values.astype(float) if "runtime" in ds else np.full(len(status), np.nan)
     rows = []
@@ -310,6 +313,10 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         gpanels = fg.stability_maps(small, figure("growth", "stability_growth_rate"), "growth_rate",
                                     cmap="coolwarm", floor=-np.inf)
         manifest["stability_growth_rate"] = _panel_manifest(gpanels)
+    # the linear pre-screen (issue 25): its growth rate over the fine grid, the time-domain cases on top
+    manifest["prescreen"] = []
+    if ps.linear_cases(small).any():
+        manifest["prescreen"] = ps.manifest(ps.prescreen_maps(small, figure("prescreen", "prescreen_growth_rate")))
     speed_panels = []
     if fg.speed_axis(small):
         speed_panels = fg.stability_maps(small, figure("speed", "speed_map_L_F2"), "L_F2",
@@ -388,7 +395,7 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         provenance=_provenance(small, store_url), spec_text=str(small.attrs.get("spec_text", "")),
         squealing=squealing, mitigations=[{k: (_fmt(v) if isinstance(v, float) else v) for k, v in r.items()}
                                           for r in mitigations], floors={k: _fmt(v) for k, v in fg.FLOORS.items()},
-        comparison=comparison)
+        comparison=comparison, prescreen=manifest["prescreen"])
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")
     (out / "report.json").write_text(json.dumps(manifest, indent=1, default=_json_default),
