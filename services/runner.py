@@ -56,6 +56,8 @@ class RunSummary:
         Seconds: ``plan``, ``batch_kernel`` (Taichi chunk kernels, sum),
         ``batch_wall`` (wall time of the Taichi chunks, local runs), ``case_kernel`` (case-by-case
         tasks, summed over workers), ``case_wall`` (first submit to last result of those tasks),
+        ``linear_kernel`` (the pre-screen's analyses, summed over workers), ``linear_wall`` (first submit to
+        the last pre-screen result),
         ``friction_curves`` (deriving them), ``store_create`` / ``store_open`` (metadata),
         ``write`` (chunk writes, sum; in a background thread), ``io_wait`` (time the run waited for
         that thread), ``wall``.
@@ -763,6 +765,7 @@ class _Job:
         self.url, self.cases, self.threads, self.tail = url, cases, threads, settings["tail"]
         self.settings, self.so, self.prog, self.tm = settings, so, prog, tm
         self.writer, self.status, self.curves, self.calibrations = writer, status, curves, calibrations
+        self.t_submit = time.perf_counter()  # set again when the tasks are submitted
 
     def calibration(self, cases) -> dict:
         """The sweep's calibrations that ``cases`` use (friction_key -> calibration): handed to the kernels."""
@@ -827,14 +830,16 @@ class _Job:
             res = f.result()
         except lost_worker_errors() as e:  # the worker died: the case failed, with the reason
             res = _failed(idx.size, self.tail, f"{type(e).__name__}: {e}")
-        self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
         from kernels.params import KMH  # noqa: PLC0415
         c = self.cases[int(idx[0])]
         if c.analysis == "linear":
+            self.tm["linear_kernel"] += float(np.nansum(res["runtime"]))
+            self.tm["linear_wall"] = time.perf_counter() - self.t_submit
             log.info("pre-screen cases %d-%d (%d, linear %s): %d done, %d failed in %.2f s", int(idx[0]),
                      int(idx[-1]), idx.size, c.model, int(np.count_nonzero(res["status"] == st.DONE)),
                      int(np.count_nonzero(res["status"] == st.FAILED)), float(np.nansum(res["runtime"])))
         else:
+            self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
             log.info("case %d (%s, mu = %g, gy = %g, %.4g km/h, %d steps) %s in %.1f s", int(idx[0]), c.model,
                      c.mu, c.gy, c.speed / KMH, c.n_steps, st.STATUS_NAMES[int(res["status"][0])],
                      float(res["runtime"][0]))
@@ -849,7 +854,7 @@ class _Job:
             from .cluster import dask_client  # noqa: PLC0415
             ctx = dask_client(None, workers or min(n_cases, os.cpu_count() or 1))
         with ctx as client:
-            t_cases = time.perf_counter()
+            t_cases = self.t_submit = time.perf_counter()
             futures = self._submit_cases(client, units, batch) if client else {}
             for region, models in units:
                 self._run_batch_here(region, models, batch)
@@ -866,7 +871,7 @@ class _Job:
         from distributed import as_completed  # noqa: PLC0415
 
         from .cluster import lost_worker_errors  # noqa: PLC0415
-        t0 = time.perf_counter()
+        t0 = self.t_submit = time.perf_counter()
         futures = self._submit_cases(client, units, batch, priority=1)
         kinds = dict.fromkeys(futures, "case")
         for region, models in units:
