@@ -114,15 +114,15 @@ def _linear_vars():
 def run_linear(cases, *, tail: int = 0, friction: dict | None = None, calibration: dict | None = None) -> dict:
     """The linear pre-screen of ``cases`` (``Case.analysis = "linear"``, :func:`kernels.stability.linear_batch`:
     one Dynamics per dynamics key), as store-ready arrays like :func:`run_cases`: the linear results
-    (:data:`kernels.stability.LINEAR_METRICS`), every time-domain metric, tail and per-mode array NaN (no time
-    loop ran: no level, no state, no squeal verdict), ``status``, ``reason``, ``runtime`` (each case's own
-    analysis seconds). A case whose analysis failed is failed with its reason; a case reported done with a
-    NaN result is failed too (never a silent NaN). ``friction`` and ``calibration`` map
-    ``Case.friction_key`` to what the sweep derived."""
+    (:data:`kernels.stability.LINEAR_METRICS`), ``status``, ``reason``, ``runtime`` (each case's own analysis
+    seconds). The time-domain metrics, tails and per-mode arrays are left out: they stay NaN in the store (its
+    pending value, which :func:`services.store.repair` also writes; no time loop ran: no level, no state, no
+    squeal verdict), and leaving them unwritten saves three quarters of a chunk's writes (measured: 0.16 s
+    against 0.39 s for 64 cases). A case whose analysis failed is failed with its reason; a case reported done
+    with a NaN result is failed too (never a silent NaN). ``friction`` and ``calibration`` map
+    ``Case.friction_key`` to what the sweep derived. ``tail`` is accepted for the callers' symmetry."""
     from kernels import friction_curve_for  # noqa: PLC0415
-    from kernels.squeal.metrics import METRICS  # noqa: PLC0415
     from kernels.stability import linear_batch  # noqa: PLC0415
-    n = len(cases)
     fr = cal = None
     if friction:
         fr = lambda c: friction[c.friction_key] if c.friction_key in friction else friction_curve_for(c)  # noqa: E731
@@ -134,12 +134,6 @@ def run_linear(cases, *, tail: int = 0, friction: dict | None = None, calibratio
     reason = np.array([str(r) for r in out["reason"]], dtype=object)
     lin = _linear_vars()
     res = {name: np.asarray(out[name], float).copy() for name in lin}
-    res.update({name: np.full(n, np.nan) for name in METRICS})
-    for name in st.TAILS:
-        if tail:
-            res[name] = np.full((n, tail), np.nan)
-    for name in st.MODE_ARRAYS:
-        res[name] = np.full((n, st.n_wheel_modes()), np.nan)
     bad = (status == st.DONE) & np.isnan(np.column_stack([res[m] for m in lin])).any(axis=1)
     for i in np.flatnonzero(bad):
         status[i] = st.FAILED
@@ -207,8 +201,6 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
     res["runtime"] = np.full(n, float(out.get("kernel_seconds", wall)) / n)
     for name in METRICS:  # a failed case has no metrics, whatever the kernel left there
         res[name][status != st.DONE] = np.nan
-    for name in _linear_vars():  # the pre-screen's results: not this analysis'
-        res[name] = np.full(n, np.nan)
     bad = (status == st.DONE) & np.isnan(np.column_stack([res[m] for m in METRICS])).any(axis=1)
     for i in np.flatnonzero(bad):
         names = [m for m in METRICS if np.isnan(res[m][i])]
@@ -642,7 +634,8 @@ def _failed(n, tail, why):
 
 def _concat(parts):
     """Merge {model: (indices, results)} into (indices, results) sorted by index; a variable some parts lack
-    (a batch whose cases all failed has no per-mode array) is NaN for their cases."""
+    (a batch whose cases all failed has no per-mode array; the linear pre-screen has no time-domain metric,
+    the time loop no linear result) is NaN for their cases."""
     idx = np.concatenate([p[0] for p in parts])
     order = np.argsort(idx)
     names = list(dict.fromkeys(k for p in parts for k in p[1]))

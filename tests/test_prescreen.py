@@ -228,7 +228,7 @@ def test_a_failed_linear_case_is_recorded_failed_with_its_reason(monkeypatch):
     assert res["status"].tolist() == [st.DONE, st.FAILED]
     assert res["reason"][1] == "SolveError: no friction curve for this case" and res["reason"][0] == ""
     assert np.isnan(res["linear_growth_rate"][1]) and np.isfinite(res["linear_growth_rate"][0])
-    assert all(np.isnan(res[m]).all() for m in METRICS)
+    assert not set(METRICS) & set(res)  # no time-domain metric written: the store keeps its NaN
 
 
 # -- the report ------------------------------------------------------------------------------------------
