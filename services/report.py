@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from kernels.squeal.metrics import METRICS, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB
+from kernels.stability.linear import LINEAR_METRICS
 
 from . import figures as fg
 from . import outdir
@@ -385,7 +386,8 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         asked_cases=chosen, status_rows=_status_summary(small, status),
         failed=_failed(small, status), reasons=_reasons(small, status),
         n_failed_total=int((status == st.FAILED).sum()), parameters=_parameters(small),
-        metrics=[{"name": k, "units": "" if u == "1" else u, "long_name": ln} for k, (u, ln) in METRICS.items()],
+        metrics=[{"name": k, "units": "" if u == "1" else u, "long_name": ln}
+                 for k, (u, ln) in (METRICS | LINEAR_METRICS).items()],
         sound_span=_fmt(fg.SOUND_SPAN_DB), level_db=settings.get("squeal_level_db", SQUEAL_LEVEL_DB),
         tonality_db=settings.get("squeal_tonality_db", SQUEAL_TONALITY_DB),
         friction=[{"label": d.label, "mu": _fmt(d.curve.coulomb_mu), "source": d.curve.source,

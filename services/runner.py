@@ -4,7 +4,9 @@ Plan. Cases are ordered so that the Taichi-batch models come first and, within a
 dynamics (rail model, dx, speed, contact position: one set of Green's functions) are contiguous; the
 store's ``case`` chunks of that order are the units of work. A chunk holding only batch-model cases
 (SPOINT, transient FASTSIM) is one ``kernels.simulate_batch`` call per model; a case of a case-by-case
-model (CONTACT, steady FASTSIM) is one dask task.
+model (CONTACT, steady FASTSIM) is one dask task; the linear pre-screen's cases (``[prescreen]``,
+``Case.analysis = "linear"``, placed first) are one dask task per chunk (:func:`run_linear`: the cases of a
+Dynamics share it), written by this process like the case-by-case results.
 
 Execution. The SPOINT friction curves are derived first (once per distinct ``Case.friction_key``;
 as tasks when there is a cluster) and stored with the metadata, so a partial store is complete but
