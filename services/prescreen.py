@@ -32,9 +32,9 @@ from .store import values as _values
 #: the time-domain markers: category -> (matplotlib marker, face colour, size, legend label)
 MARKERS = {
     "squeal": ("*", "black", 110, "time loop: squeal"),
-    "quiet": ("s", "white", 36, "time loop: quiet (not decaying, below the squeal level or not tonal)"),
+    "quiet": ("s", "white", 36, "time loop: quiet"),  # not decaying, below the squeal level or not tonal
     "decaying": ("o", "none", 36, "time loop: decaying"),
-    "growing": ("^", "white", 44, "time loop: growing at the cap (not quiet)"),
+    "growing": ("^", "white", 44, "time loop: growing at the cap"),  # not decided: never quiet
     "undecided": ("D", "none", 32, "time loop: undecided at the cap"),
     "failed": ("x", "black", 40, "time loop: failed"),
     "pending": (".", "0.4", 30, "time loop: pending"),
@@ -265,11 +265,11 @@ def prescreen_maps(ds: xr.Dataset, path, rows: str = "mu", cols: str = "gy") -> 
     if mesh is not None:
         fig.colorbar(mesh, ax=axes[: len(panels)], shrink=0.8,
                      label="linear growth rate (1/s): > 0 unstable")
-    handles = [Line2D([], [], color="black", lw=1.6, label="linear stability boundary (growth rate 0)")]
+    handles = [Line2D([], [], color="black", lw=1.6, label="linear stability boundary")]
     handles += [Line2D([], [], marker=MARKERS[c][0], ls="none", color="black",
                        markerfacecolor=MARKERS[c][1] if MARKERS[c][1] != "none" else "none", label=MARKERS[c][3])
                 for c in MARKERS if c in used]
-    fig.legend(handles=handles, loc="outside lower center", fontsize=7, ncol=min(len(handles), 2))
+    fig.legend(handles=handles, loc="outside lower center", fontsize=7, ncol=min(len(handles), 3))
     fig.savefig(path, dpi=90)
     plt.close(fig)
     fg._write_csv(path, _rows(ds, panels))

@@ -851,6 +851,11 @@ class _Job:
         with ctx as client:
             t_cases = self.t_submit = time.perf_counter()
             futures = self._submit_cases(client, units, batch) if client else {}
+            linear = [f for f, (_, idx) in futures.items() if work_of(self.cases[int(idx[0])]) == LINEAR]
+            if linear:  # the pre-screen first, whole: a Taichi compile here would hold its results back
+                from distributed import as_completed  # noqa: PLC0415
+                for f in as_completed(linear):
+                    self._collect_case(f, *futures.pop(f))
             for region, models in units:
                 self._run_batch_here(region, models, batch)
                 for f in [f for f in futures if f.done()]:
