@@ -259,6 +259,8 @@ def prescreen_maps(ds: xr.Dataset, path, rows: str = "mu", cols: str = "gy") -> 
                 ys = [fg.display(rows, o["y"]) for o in pts]
                 kw = {"c": face} if marker in ("x", ".") else {"facecolors": face, "edgecolors": "black"}
                 ax.scatter(xs, ys, marker=marker, s=size, linewidths=1.2, zorder=3, **kw)
+        ax.locator_params(nbins=6)  # a fine grid: ticks at round values, not at every cell
+        ax.tick_params(labelsize=7)
         ax.set_xlabel(fg._AXIS.get(cols, cols))
         ax.set_ylabel(fg._AXIS.get(rows, rows))
         ax.set_title(p.title, fontsize=9)

@@ -268,3 +268,55 @@ def test_zero_crossings_interpolate_linearly():
     assert ps.zero_crossings(x, np.array([-1.0, 1.0, np.nan, 2.0])) == [0.5]
     assert ps.zero_crossings(x, np.array([2.0, -2.0, -1.0, 3.0])) == [0.5, 2.25]
     assert ps.zero_crossings(x, np.array([1.0, 2.0, 3.0, 4.0])) == []
+
+
+def test_prescreen_panels_split_like_the_other_maps_and_place_the_boundary_exactly(tmp_path):
+    """A store written as a sweep does (no kernels): two preloads, a made-up growth rate linear in gy whose
+    zero the boundary must find exactly, made-up time-domain states; one linear case failed, one pending."""
+    from kernels.squeal.state import DECAYING, LIMIT_CYCLE
+    spec = parse_spec(BASE.replace("mu = [0.4]", "mu = [0.3, 0.4]")
+                      .replace("gy = [-0.005, -0.01]", "gy = [-0.005, -0.01]\npreload = [40e3, 50e3]")
+                      + "\n[prescreen]\ngy = {start = 0.0, stop = -0.02, num = 9}\nmu = [0.3, 0.4]\n")
+    cases = runner.plan(spec.cases())
+    url = str(tmp_path / "m.zarr")
+    st.create(url, cases, spec)
+    gy0 = {40e3: -0.0062, 50e3: -0.0071}  # the made-up stability boundary per preload
+    lin = np.array([c.analysis == "linear" for c in cases])
+    g = np.array([-1000.0 * (c.gy - gy0[c.preload]) for c in cases])
+    status = np.full(len(cases), st.DONE, np.int8)
+    gys, mus = np.array([c.gy for c in cases]), np.array([c.mu for c in cases])
+    failed = int(np.flatnonzero(lin & (gys == -0.02))[0])  # away from the boundary: it stays found
+    pending = int(np.flatnonzero(lin & (gys == 0.0) & (mus == 0.4))[0])
+    status[failed], status[pending] = st.FAILED, st.PENDING
+    for s in st.chunk_slices(len(cases), spec.chunk):
+        idx = np.arange(s.start, s.stop)
+        res = {"status": status[s], "reason": np.array(["SolveError: made up" if x == st.FAILED else ""
+                                                        for x in status[s]], dtype=object)}
+        for name in LINEAR_METRICS:
+            res[name] = np.where(lin[s], 1.0, np.nan)
+        res["linear_growth_rate"] = np.where(lin[s] & (status[s] == st.DONE), g[s], np.nan)
+        for name in METRICS:
+            res[name] = np.where(lin[s], np.nan, 1.0)
+        res["state"] = np.where(lin[s], np.nan, [LIMIT_CYCLE if cases[i].gy < gy0[cases[i].preload] else DECAYING
+                                                 for i in idx])
+        res["squeal"] = np.where(lin[s], np.nan, [float(cases[i].gy == -0.01 and cases[i].mu == 0.4) for i in idx])
+        st.write_chunk(url, s, res)
+    ds = st.open_dataset(url)
+    panels = ps.prescreen_panels(ds)
+    assert [p.key["preload"] for p in panels] == [40e3, 50e3]
+    for p in panels:
+        assert p.growth.shape == (2, 9)
+        b = [x for y, x in p.boundary]
+        assert len(b) == 2 and b == pytest.approx([gy0[p.key["preload"]]] * 2, rel=1e-9)  # exact: linear in gy
+        cats = sorted((o["y"], o["x"], o["category"]) for o in p.overlay)
+        assert cats == [(0.3, -0.01, "quiet"), (0.3, -0.005, "decaying"), (0.4, -0.01, "squeal"),
+                        (0.4, -0.005, "decaying")]
+        assert all(o["agree"] is True for o in p.overlay)
+    assert (panels[0].status == st.FAILED).sum() + (panels[1].status == st.FAILED).sum() == 1
+    assert sum((p.status == st.PENDING).sum() for p in panels) == 1
+    drawn = ps.prescreen_maps(ds, tmp_path / "p.png")
+    assert (tmp_path / "p.png").stat().st_size > 0 and [p.title for p in drawn] == ["N0 = 40 kN", "N0 = 50 kN"]
+    import pandas as pd
+    csv = pd.read_csv(tmp_path / "p.csv")
+    assert set(csv["layer"]) == {"linear", "boundary", "time"} and (csv["layer"] == "time").sum() == 8
+    assert (csv["layer"] == "linear").sum() == 36
