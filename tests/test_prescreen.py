@@ -320,3 +320,18 @@ def test_prescreen_panels_split_like_the_other_maps_and_place_the_boundary_exact
     csv = pd.read_csv(tmp_path / "p.csv")
     assert set(csv["layer"]) == {"linear", "boundary", "time"} and (csv["layer"] == "time").sum() == 8
     assert (csv["layer"] == "linear").sum() == 36
+
+
+@pytest.mark.slow
+def test_a_dask_scheduler_runs_the_prescreen_to_the_local_results(swept, tmp_path):
+    from distributed import LocalCluster
+    url_local, _ = swept
+    url = str(tmp_path / "dist.zarr")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        summary = runner.run_sweep(parse_spec(SPEC), url, scheduler=cluster.scheduler_address, threads=1,
+                                   progress=None)
+    assert (summary.done, summary.failed, summary.pending) == (20, 0, 0)
+    a, b = st.open_dataset(url), st.open_dataset(url_local)
+    assert list(st.values(a, "case_key")) == list(st.values(b, "case_key"))
+    for name in list(LINEAR_METRICS) + ["state", "status"]:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
