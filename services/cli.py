@@ -560,7 +560,15 @@ def _show_case(ds, k: int, store) -> None:
     print(f"  {'status':30s} {st.STATUS_NAMES[flag]:>22s}")
     if flag == st.FAILED:
         print(f"  {'reason':30s} {row.reason.values.item()}")
+    analysis = [str(row["analysis"].values.item())] if "analysis" in row.coords else None
+    if analysis == ["linear"]:
+        print(f"  {'':30s} a pre-screen case: the loop linearised about steady rolling, no time loop (no level, "
+              "state or squeal verdict)")
     for name in _results(ds) + ["runtime"]:
+        # what this case's analysis does not compute is NaN by design: left out (the linear results are named
+        # linear_*, kernels.stability.LINEAR_METRICS; their import would cost seconds here)
+        if name != "runtime" and name.startswith("linear_") != (analysis == ["linear"]):
+            continue
         v = float(row[name].values)
         meanings = str(row[name].attrs.get("flag_meanings", "")).split()
         flags = list(row[name].attrs.get("flag_values", range(len(meanings))))

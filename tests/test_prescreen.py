@@ -102,6 +102,12 @@ def test_prescreen_cases_count_against_max_cases():
         parse_spec(big)
 
 
+def test_linear_results_are_named_apart_from_the_time_metrics():
+    """``squeal show`` tells them apart by the prefix (without importing the kernels)."""
+    assert all(n.startswith("linear_") for n in LINEAR_METRICS)
+    assert not any(n.startswith("linear_") for n in METRICS)
+
+
 def test_analysis_is_set_by_prescreen_only():
     with pytest.raises(ValueError, match="unknown key 'analysis' in \\[fixed\\]"):
         parse_spec(BASE.replace('model = "spoint"', 'model = "spoint"\nanalysis = "linear"'))
@@ -335,3 +341,24 @@ def test_a_dask_scheduler_runs_the_prescreen_to_the_local_results(swept, tmp_pat
     assert list(st.values(a, "case_key")) == list(st.values(b, "case_key"))
     for name in list(LINEAR_METRICS) + ["state", "status"]:
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_status_counts_the_linear_cases_apart_and_show_prints_what_a_case_computed(swept, capsys):
+    from services import cli
+    url, _ = swept
+    ds = st.open_dataset(url)
+    lin = st.values(ds, "analysis") == "linear"
+    unstable = int(np.count_nonzero(ds["linear_growth_rate"].values[lin] > 0))
+    assert cli.main(["status", url]) == 0
+    out = capsys.readouterr().out
+    import re
+    assert re.search(r"\n  spoint +2 cases, 2 done", out) and re.search(r"\n  spoint linear +18 cases, 18 done", out)
+    assert "of the 2 done time-domain cases" in out
+    assert f"pre-screen 18 linear cases, 18 done: {unstable} linearly unstable, {18 - unstable} stable" in out
+    assert cli.main(["show", url, "--case", str(int(np.flatnonzero(lin)[0]))]) == 0
+    out = capsys.readouterr().out
+    assert "\n  linear_growth_rate " in out and "a pre-screen case" in out
+    assert "\n  L_F2 " not in out and "\n  squeal " not in out and "\n  state " not in out
+    assert cli.main(["show", url, "--case", str(int(np.flatnonzero(~lin)[0]))]) == 0
+    out = capsys.readouterr().out
+    assert "\n  L_F2 " in out and "\n  linear_" not in out
