@@ -101,7 +101,8 @@ def _status_summary(ds: xr.Dataset, status: np.ndarray) -> list[dict]:
         rows.append({"model": m, "cases": int(sel.sum()), "done": int(done.sum()),
                      "pending": int((sel & (status == st.PENDING)).sum()),
                      "failed": int((sel & (status == st.FAILED)).sum()),
-                     "squeal": int((done & sq).sum()), "runtime": _fmt(kernel),
+                     # a linear case has no verdict: not 0 squealing, none
+                     "squeal": "—" if m.endswith(" linear") else int((done & sq).sum()), "runtime": _fmt(kernel),
                      "rate": _fmt(1.0 / per) if per > 0 else "—",
                      "rate_all": _fmt(done.sum() / kernel) if kernel > 0 else "—"})
     return rows

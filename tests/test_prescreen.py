@@ -267,6 +267,7 @@ def test_the_report_draws_the_prescreen_map_with_the_time_cases_on_top(swept, tm
     assert sum(p["n_cells"] for p in man["stability_L_F2"]) == 2
     html = (out / "index.html").read_text()
     assert "Linear pre-screen" in html and "2 of 2 decided time-domain cases" in html
+    assert "<td>spoint linear</td><td>18</td><td>18</td><td>0</td>" in html  # counted apart, no verdict
 
 
 def test_zero_crossings_interpolate_linearly():
