@@ -12,7 +12,9 @@ failed. One panel per combination of the other parameters, as the other maps
 whether a small perturbation grows, not whether the limit cycle is loud and tonal.
 
 The boundary is located on each row between adjacent done cells of opposite sign by linear interpolation,
-:math:`x_0 = x_a - \sigma_a (x_b - x_a)/(\sigma_b - \sigma_a)`; the same interpolation (bilinear on the grid,
+:math:`x_0 = x_a - \sigma_a (x_b - x_a)/(\sigma_b - \sigma_a)`: to within a grid step, no better, because the
+least stable root changes there (on the default case's stable side it is the (2, 1) mode at 3.7 kHz at about
+-6 1/s, on the unstable side the (2, 0) mode at 445 Hz), so :math:`\sigma` is not smooth across the boundary; the same interpolation (bilinear on the grid,
 :class:`scipy.interpolate.RegularGridInterpolator`) gives the linear verdict at a time-domain case between
 grid points, which :func:`prescreen_maps` compares with the case's state (agreement: a linearly unstable
 point whose time loop did not decay, a stable one whose time loop decayed).
