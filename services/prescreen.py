@@ -285,6 +285,16 @@ def _rows(ds: xr.Dataset, panels: list[PrescreenPanel]) -> list[dict]:
     marker (``time``), with the panel's parameters in display units."""
     freq = _values(ds, "linear_frequency").astype(float)
     mode_f = _values(ds, "linear_wheel_mode_frequency").astype(float)
+    mode = _values(ds, "linear_wheel_mode").astype(float)
+    nd = np.asarray(ds["wheel_mode_nodal_diameters"].values) if "wheel_mode_nodal_diameters" in ds.variables else None
+
+    def label(c):
+        """The wheel mode of case ``c``'s root: its nodal diameters (the store's wheel modes) and frequency."""
+        k = mode[c]
+        if not np.isfinite(k) or k < 0:
+            return ""
+        n = f"n = {int(nd[int(k)])}, " if nd is not None and int(k) < len(nd) else ""
+        return f"{n}{mode_f[c]:.0f} Hz"
     out = []
     for p in panels:
         head = {fg.csv_column(k): fg.display(k, v) for k, v in p.key.items()}
@@ -298,7 +308,8 @@ def _rows(ds: xr.Dataset, panels: list[PrescreenPanel]) -> list[dict]:
                         "case": c, "status": {DONE: "done", FAILED: "failed", PENDING: "pending"}[int(p.status[i, j])],
                         "linear_growth_rate [1/s]": p.growth[i, j],
                         "linear_frequency [Hz]": freq[c] if done else np.nan,
-                        "linear_wheel_mode_frequency [Hz]": mode_f[c] if done else np.nan})
+                        "linear_wheel_mode_frequency [Hz]": mode_f[c] if done else np.nan,
+                        "wheel mode": label(c) if done else ""})
         for yb, xb in p.boundary:
             out.append({**head, "layer": "boundary", rc: fg.display(p.rows, yb), cc: fg.display(p.cols, xb),
                         "linear_growth_rate [1/s]": 0.0})
