@@ -4,7 +4,9 @@ Plan. Cases are ordered so that the Taichi-batch models come first and, within a
 dynamics (rail model, dx, speed, contact position: one set of Green's functions) are contiguous; the
 store's ``case`` chunks of that order are the units of work. A chunk holding only batch-model cases
 (SPOINT, transient FASTSIM) is one ``kernels.simulate_batch`` call per model; a case of a case-by-case
-model (CONTACT, steady FASTSIM) is one dask task.
+model (CONTACT, steady FASTSIM) is one dask task; the linear pre-screen's cases (``[prescreen]``,
+``Case.analysis = "linear"``, placed first) are one dask task per chunk (:func:`run_linear`: the cases of a
+Dynamics share it), written by this process like the case-by-case results.
 
 Execution. The SPOINT friction curves are derived first (once per distinct ``Case.friction_key``;
 as tasks when there is a cluster) and stored with the metadata, so a partial store is complete but
@@ -56,6 +58,8 @@ class RunSummary:
         Seconds: ``plan``, ``batch_kernel`` (Taichi chunk kernels, sum),
         ``batch_wall`` (wall time of the Taichi chunks, local runs), ``case_kernel`` (case-by-case
         tasks, summed over workers), ``case_wall`` (first submit to last result of those tasks),
+        ``linear_kernel`` (the pre-screen's analyses, summed over workers), ``linear_wall`` (first submit to
+        the last pre-screen result),
         ``friction_curves`` (deriving them), ``store_create`` / ``store_open`` (metadata),
         ``write`` (chunk writes, sum; in a background thread), ``io_wait`` (time the run waited for
         that thread), ``wall``.
@@ -80,16 +84,67 @@ def batch_models() -> tuple:
     return tuple(TAICHI_MODELS)
 
 
+#: the work of the linear pre-screen's cases (``Case.analysis = "linear"``): :func:`run_linear`, one dask task
+#: per store chunk of them
+LINEAR = "linear"
+
+
+def work_of(case) -> str:
+    """How a case runs: :data:`LINEAR` for a linear case, else its contact model (a Taichi batch or one
+    case per task)."""
+    return LINEAR if case.analysis == "linear" else case.model
+
+
 def plan(cases) -> list:
-    """The store order of ``cases``: batch models first, then by model and shared dynamics.
+    """The store order of ``cases``: the linear pre-screen first (seconds for thousands of cases, so its map
+    is there early), then batch models, then by model and shared dynamics.
 
     The sort is stable, so within a group the spec's grid order is kept.
     """
     batch = batch_models()
 
     def key(c):
-        return (c.model not in batch, c.model) + c.dynamics_key
+        return (c.analysis != "linear", c.model not in batch, c.model) + c.dynamics_key
     return sorted(cases, key=key)
+
+
+def _linear_vars():
+    from kernels.stability.linear import LINEAR_METRICS  # noqa: PLC0415
+    return LINEAR_METRICS
+
+
+def run_linear(cases, *, tail: int = 0, friction: dict | None = None, calibration: dict | None = None) -> dict:
+    """The linear pre-screen of ``cases`` (``Case.analysis = "linear"``, :func:`kernels.stability.linear_batch`:
+    one Dynamics per dynamics key), as store-ready arrays like :func:`run_cases`: the linear results
+    (:data:`kernels.stability.LINEAR_METRICS`), ``status``, ``reason``, ``runtime`` (each case's own analysis
+    seconds). The time-domain metrics, tails and per-mode arrays are left out: they stay NaN in the store (its
+    pending value, which :func:`services.store.repair` also writes; no time loop ran: no level, no state, no
+    squeal verdict), and leaving them unwritten saves three quarters of a chunk's writes (measured: 0.16 s
+    against 0.39 s for 64 cases). A case whose analysis failed is failed with its reason; a case reported done
+    with a NaN result is failed too (never a silent NaN). ``friction`` and ``calibration`` map
+    ``Case.friction_key`` to what the sweep derived. ``tail`` is accepted for the callers' symmetry."""
+    from kernels import friction_curve_for  # noqa: PLC0415
+    from kernels.stability import linear_batch  # noqa: PLC0415
+    fr = cal = None
+    if friction:
+        fr = lambda c: friction[c.friction_key] if c.friction_key in friction else friction_curve_for(c)  # noqa: E731
+    if calibration:
+        from kernels.registry import CONTACT_MODELS, load  # noqa: PLC0415
+        cal = lambda c: calibration.get(c.friction_key) or load(CONTACT_MODELS[c.model].calibration)(c)  # noqa: E731
+    out = linear_batch(list(cases), friction=fr, calibration=cal)
+    status = np.asarray(out["status"], np.int8).copy()
+    reason = np.array([str(r) for r in out["reason"]], dtype=object)
+    lin = _linear_vars()
+    res = {name: np.asarray(out[name], float).copy() for name in lin}
+    bad = (status == st.DONE) & np.isnan(np.column_stack([res[m] for m in lin])).any(axis=1)
+    for i in np.flatnonzero(bad):
+        status[i] = st.FAILED
+        reason[i] = f"linear analysis reported done but returned NaN for {', '.join(m for m in lin if np.isnan(res[m][i]))}"
+    for name in lin:
+        res[name][status != st.DONE] = np.nan
+    res["status"], res["reason"] = status, reason
+    res["runtime"] = np.asarray(out["seconds"], float)
+    return res
 
 
 def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
@@ -431,7 +486,7 @@ def _units(todo, n, chunk, cases):
         if idx.size:
             by_model = defaultdict(list)
             for i in idx:
-                by_model[cases[i].model].append(int(i))
+                by_model[work_of(cases[i])].append(int(i))
             units.append((region, {m: np.array(v) for m, v in by_model.items()}))
     return units
 
@@ -569,7 +624,7 @@ def _curve_map(cases, curves, case_curve) -> dict:
 
 def _failed(n, tail, why):
     from kernels.squeal.metrics import METRICS  # noqa: PLC0415
-    res = {name: np.full(n, np.nan) for name in METRICS}
+    res = {name: np.full(n, np.nan) for name in list(METRICS) + list(_linear_vars())}
     if tail:
         for name in st.TAILS:
             res[name] = np.full((n, tail), np.nan)
@@ -580,10 +635,19 @@ def _failed(n, tail, why):
 
 
 def _concat(parts):
-    """Merge {model: (indices, results)} into (indices, results) sorted by index."""
+    """Merge {model: (indices, results)} into (indices, results) sorted by index; a variable some parts lack
+    (a batch whose cases all failed has no per-mode array; the linear pre-screen has no time-domain metric,
+    the time loop no linear result) is NaN for their cases."""
     idx = np.concatenate([p[0] for p in parts])
     order = np.argsort(idx)
-    res = {k: np.concatenate([p[1][k] for p in parts])[order] for k in parts[0][1]}
+    names = list(dict.fromkeys(k for p in parts for k in p[1]))
+    like = {k: next(p[1][k] for p in parts if k in p[1]) for k in names}
+
+    def part(p, k):
+        if k in p[1]:
+            return p[1][k]
+        return np.full((len(p[0]),) + np.shape(like[k])[1:], np.nan)
+    res = {k: np.concatenate([part(p, k) for p in parts])[order] for k in names}
     return idx[order], res
 
 
@@ -608,6 +672,12 @@ def task_run_cases(cases, model, threads, tail, settings, friction, calibration=
         warnings.simplefilter("ignore", ExpensiveRunWarning)
         return run_cases(cases, model, threads=_worker_threads(threads), tail=tail, settings=settings, friction=friction,
                          calibration=calibration)
+
+
+def task_run_linear(cases, tail, friction, calibration=None):
+    """Dask task: the linear pre-screen of ``cases`` (one store chunk's, :func:`run_linear`); the caller
+    writes the results. One BLAS thread per case (kernels.stability.loop), so a worker per core."""
+    return run_linear(cases, tail=tail, friction=friction, calibration=calibration)
 
 
 def task_run_chunk(url, region, jobs, threads, tail, settings, storage_options, friction, calibration=None):
@@ -690,6 +760,7 @@ class _Job:
         self.url, self.cases, self.threads, self.tail = url, cases, threads, settings["tail"]
         self.settings, self.so, self.prog, self.tm = settings, so, prog, tm
         self.writer, self.status, self.curves, self.calibrations = writer, status, curves, calibrations
+        self.t_submit = time.perf_counter()  # set again when the tasks are submitted
 
     def calibration(self, cases) -> dict:
         """The sweep's calibrations that ``cases`` use (friction_key -> calibration): handed to the kernels."""
@@ -732,14 +803,20 @@ class _Job:
             for model, idx in models.items():
                 if model in batch:
                     continue
+                if model == LINEAR:  # the chunk's linear cases: one task, sharing their Dynamics
+                    cs = [self.cases[i] for i in idx]
+                    f = client.submit(task_run_linear, cs, self.tail, self.friction(cs), self.calibration(cs),
+                                      pure=False, priority=priority)
+                    futures[f] = (region, np.asarray(idx))
+                    continue
                 for i in idx:
                     one = [self.cases[i]]
                     f = client.submit(task_run_cases, one, model, 1, self.tail, self.settings,
                                       self.friction(one), self.calibration(one), pure=False, priority=priority)
                     futures[f] = (region, np.array([i]))
         if futures:
-            log.info("%d case-by-case tasks submitted (%s): each logs when it finishes", len(futures),
-                     ", ".join(sorted({self.cases[int(i[0])].model for _, i in futures.values()})))
+            log.info("%d case-by-case and pre-screen tasks submitted (%s): each logs when it finishes", len(futures),
+                     ", ".join(sorted({work_of(self.cases[int(i[0])]) for _, i in futures.values()})))
         return futures
 
     def _collect_case(self, f, region, idx):
@@ -748,12 +825,19 @@ class _Job:
             res = f.result()
         except lost_worker_errors() as e:  # the worker died: the case failed, with the reason
             res = _failed(idx.size, self.tail, f"{type(e).__name__}: {e}")
-        self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
         from kernels.params import KMH  # noqa: PLC0415
         c = self.cases[int(idx[0])]
-        log.info("case %d (%s, mu = %g, gy = %g, %.4g km/h, %d steps) %s in %.1f s", int(idx[0]), c.model,
-                 c.mu, c.gy, c.speed / KMH, c.n_steps, st.STATUS_NAMES[int(res["status"][0])],
-                 float(res["runtime"][0]))
+        if c.analysis == "linear":
+            self.tm["linear_kernel"] += float(np.nansum(res["runtime"]))
+            self.tm["linear_wall"] = time.perf_counter() - self.t_submit
+            log.info("pre-screen cases %d-%d (%d, linear %s): %d done, %d failed in %.2f s", int(idx[0]),
+                     int(idx[-1]), idx.size, c.model, int(np.count_nonzero(res["status"] == st.DONE)),
+                     int(np.count_nonzero(res["status"] == st.FAILED)), float(np.nansum(res["runtime"])))
+        else:
+            self.tm["case_kernel"] += float(np.nansum(res["runtime"]))
+            log.info("case %d (%s, mu = %g, gy = %g, %.4g km/h, %d steps) %s in %.1f s", int(idx[0]), c.model,
+                     c.mu, c.gy, c.speed / KMH, c.n_steps, st.STATUS_NAMES[int(res["status"][0])],
+                     float(res["runtime"][0]))
         self._write(region, idx, res)
 
     def local(self, units, batch, workers):
@@ -765,8 +849,13 @@ class _Job:
             from .cluster import dask_client  # noqa: PLC0415
             ctx = dask_client(None, workers or min(n_cases, os.cpu_count() or 1))
         with ctx as client:
-            t_cases = time.perf_counter()
+            t_cases = self.t_submit = time.perf_counter()
             futures = self._submit_cases(client, units, batch) if client else {}
+            linear = [f for f, (_, idx) in futures.items() if work_of(self.cases[int(idx[0])]) == LINEAR]
+            if linear:  # the pre-screen first, whole: a Taichi compile here would hold its results back
+                from distributed import as_completed  # noqa: PLC0415
+                for f in as_completed(linear):
+                    self._collect_case(f, *futures.pop(f))
             for region, models in units:
                 self._run_batch_here(region, models, batch)
                 for f in [f for f in futures if f.done()]:
@@ -782,7 +871,7 @@ class _Job:
         from distributed import as_completed  # noqa: PLC0415
 
         from .cluster import lost_worker_errors  # noqa: PLC0415
-        t0 = time.perf_counter()
+        t0 = self.t_submit = time.perf_counter()
         futures = self._submit_cases(client, units, batch, priority=1)
         kinds = dict.fromkeys(futures, "case")
         for region, models in units:

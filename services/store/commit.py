@@ -339,7 +339,9 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
     from kernels.params import parameter_attrs  # noqa: PLC0415
     from kernels.squeal.metrics import METRIC_ATTRS, METRICS  # noqa: PLC0415
     ds = open_dataset(url, storage_options, load=False)
-    missing = [m for m in METRICS if m not in ds.variables]
+    from .schema import _linear_metrics  # noqa: PLC0415
+    new_metrics = METRICS | _linear_metrics()
+    missing = [m for m in new_metrics if m not in ds.variables]
     missing_2d = [m for m in MODE_ARRAYS if m not in ds.variables]
     missing_par = [p for p in parameter_attrs() if p not in ds.variables]
     # a code added to a flag variable (a new state): the values stay valid (codes are only appended), the
@@ -357,7 +359,7 @@ def upgrade(url: str, storage_options: dict | None = None) -> list[str]:
         for name in stale:
             group[name].attrs.update({"long_name": METRICS[name][1], **METRIC_ATTRS[name]})
         for name in missing:
-            units, long_name = METRICS[name]
+            units, long_name = new_metrics[name]
             arr = group.create_array(name, shape=(n,), chunks=(max(min(chunk, n), 1),), dtype="float64",
                                      fill_value=np.nan, compressors=_codecs(), dimension_names=("case",),
                                      attributes={"units": units, "long_name": long_name,
