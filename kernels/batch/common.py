@@ -8,11 +8,16 @@ loop inside, f64.
 
 Layouts (packed by the functions below and the models' packers):
 
-* blocks: cases sharing one set of Green's functions (a dynamics group) are cut into blocks of ``LANES``;
-  lane ``l`` of block ``b`` runs case ``lane_case[b, l]``; the spare lanes of a group's last block repeat
-  its last case (same work, so no lane waits for them) and are not recorded (``lane_real[b, l] = 0``).
-  Lanes never mix: every lane runs the same instructions on its own data, so a case's numbers do not
-  depend on its neighbours, its lane, the batch or the thread count;
+* blocks and the queue: the cases sharing one set of Green's functions (a dynamics group) stand in a queue,
+  ``queue[group_next[g] .. group_end[g] - 1]`` (:func:`pack_queue`); each block of ``LANES`` lanes belongs to
+  one group, and whenever one of its lanes has no case (at the start, and each time its case stops: decided
+  and its analysis window done, at its cap, or failed) it hands that case's results over and takes the
+  group's next one (an atomic increment of ``group_next[g]``), started in its static state. So a lane never
+  idles while its group has cases left, however early its neighbours' cases stop (run to the decided state,
+  a decaying case stops at 0.23 s and a limit cycle up to 1.2 s); on the CPU a group gets one block per
+  thread. Lanes never mix: every lane runs the same instructions on its own data, counting its own steps,
+  so a case's numbers do not depend on its neighbours, its lane, when it started, the batch or the thread
+  count;
 * ``prm[case, j]`` (f64) and ``iprm[case, j]`` (i32): per-case parameters, the columns named once by the
   model's ``PRM`` / ``IPRM`` tuples (:class:`Columns`), read by name in the kernels;
 * ``terms[group, TERM_COLUMNS * c + ...]``: per recursion channel ``c`` of wheel + rail
@@ -35,8 +40,9 @@ Layouts (packed by the functions below and the models' packers):
   ``snd[group, SOUND_COLUMNS * c + ...]`` = (a, b_2, b_3) (re, im each) so that the modal velocity is
   :math:`\dot\eta_c = \mathrm{Im}(a_c s_c)` and the wheel's modal displacement
   :math:`u_j = \sum_c \mathrm{Im}(b_{c,j} s_c)`; over the last ``n_window`` steps of a case the kernel
-  sums :math:`\dot\eta_c^2` into ``vel[block, LANES * c + lane]`` and :math:`\Delta F\cdot(u_k - u_{k-1})` into
-  ``work[case]`` (local accumulators, written once at the end; no per-step storage);
+  sums :math:`\dot\eta_c^2` into ``vel[block, LANES * c + lane]`` (handed over to ``vel_case[case, c]`` when
+  the lane frees) and :math:`\Delta F\cdot(u_k - u_{k-1})` into ``work[case]`` (local accumulators, written
+  once per case; no per-step storage);
 
 A model namespace provides ``NAME``, ``LANES``, ``PRM``, ``IPRM``, ``STATE(dims)`` (size of its local
 state for the static sizes ``dims``) and two ``ti.func``\ s on lane vectors:
@@ -227,8 +233,9 @@ def batch_kernel(model):
     def run(n_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
             prm: ti.types.ndarray(dtype=ti.f64, ndim=2),
             iprm: ti.types.ndarray(dtype=ti.i32, ndim=2),
-            lane_case: ti.types.ndarray(dtype=ti.i32, ndim=2),
-            lane_real: ti.types.ndarray(dtype=ti.i32, ndim=2),
+            queue: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            group_next: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            group_end: ti.types.ndarray(dtype=ti.i32, ndim=1),
             block_group: ti.types.ndarray(dtype=ti.i32, ndim=1),
             n_terms: ti.types.ndarray(dtype=ti.i32, ndim=1),
             terms: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -244,6 +251,7 @@ def batch_kernel(model):
             snd: ti.types.ndarray(dtype=ti.f64, ndim=2),
             n_window: ti.i32,
             vel: ti.types.ndarray(dtype=ti.f64, ndim=2),
+            vel_case: ti.types.ndarray(dtype=ti.f64, ndim=2),
             work: ti.types.ndarray(dtype=ti.f64, ndim=1),
             env_steps: ti.types.ndarray(dtype=ti.i32, ndim=1),
             decide: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -254,37 +262,37 @@ def batch_kernel(model):
             stop: ti.types.ndarray(dtype=ti.i32, ndim=1),
             max_terms: ti.template(), dims: ti.template(), sound: ti.template()):
         ti.loop_config(block_dim=block_dim)
-        for b in range(lane_case.shape[0]):
+        for b in range(block_group.shape[0]):
             gi = block_group[b]
             nt = n_terms[gi]
-            case = ti.Vector([lane_case[b, l] for l in ti.static(range(W))])
-            cst = ti.Matrix([[prm[case[l], j] for l in ti.static(range(W))] for j in ti.static(range(len(C)))])
-            icst = ti.Matrix([[iprm[case[l], j] for l in ti.static(range(W))] for j in ti.static(range(len(IC)))])
-            ns = ti.Vector([n_steps[case[l]] for l in ti.static(range(W))])
-            real = ti.Vector([lane_real[b, l] for l in ti.static(range(W))])
+            nw = n_wheel[gi]
+            # the lanes (module docstring): a lane takes its group's next case from the queue whenever it
+            # has none; until then it holds the constants of one of the group's cases, inactive
+            first = queue[group_end[gi] - 1]
+            case = ti.Vector([first] * W)
+            busy = ti.Vector([0] * W)
+            cst = ti.Matrix([[prm[first, j] for l in ti.static(range(W))] for j in ti.static(range(len(C)))])
+            icst = ti.Matrix([[iprm[first, j] for l in ti.static(range(W))] for j in ti.static(range(len(IC)))])
             q = ti.Vector.zero(ti.f64, 2 * max_terms * W)
             ms = ti.Vector.zero(ti.f64, ti.static(model.STATE(dims)))
             static = model.init(cst, icst, ms, ftab, itab, dims)
             h = ti.Matrix.zero(ti.f64, 2, W)
-            alive = ti.Vector([1] * W)
+            kl = ti.Vector([0] * W)  # the steps the lane's case has run
+            alive = ti.Vector([0] * W)
             was_open = ti.Vector([0] * W)
             opened = ti.Vector([0] * W)
-            n_max = 0
-            for l in ti.static(range(W)):
-                n_max = ti.max(n_max, ns[l])
             # sound: the previous modal displacement and the work per lane (the sums of eta_dot^2 go to
             # vel directly: a local array for them made every step of the kernel 16 % slower, measured)
             up2 = ti.Vector([0.0] * W)
             up3 = ti.Vector([0.0] * W)
             wk = ti.Vector([0.0] * W)
-            nw = n_wheel[gi]
             # the state (module docstring): envelope sums, the last levels, the decision and the stop
             dt = lanes_of(cst, C.dt)
-            Mv = ti.Vector([env_steps[case[l]] for l in ti.static(range(W))])
-            dec = ti.Vector([decide[case[l]] for l in ti.static(range(W))])
-            kstop = ns
-            kcap = ns - n_window - 1
-            wstart = ns - n_window  # first step of the analysis window (the decision moves it)
+            Mv = ti.Vector([2] * W)
+            dec = ti.Vector([0] * W)
+            kstop = ti.Vector([0] * W)
+            kcap = ti.Vector([0] * W)
+            wstart = ti.Vector([0] * W)  # first step of the analysis window (the decision moves it)
             kdec = ti.Vector([-1] * W)
             lstate = ti.Vector([st.UNDECIDED] * W)
             rough = ti.Vector([0] * W)
@@ -300,20 +308,96 @@ def batch_kernel(model):
             amin = ti.Vector([ti.math.inf] * W)
             amax = ti.Vector([-ti.math.inf] * W)
             ring = ti.Vector.zero(ti.f64, 2 * st.STATE_WINDOWS * W)  # the last 2 K levels per lane
-            for k in range(n_max):
+            fresh = ti.Matrix.zero(ti.f64, 2, W)
+            ms_new = ti.Vector.zero(ti.f64, ti.static(model.STATE(dims) if W > 1 else 1))
+            while True:
                 running = 0
-                for l in ti.static(range(W)):
-                    running += alive[l] * ti.cast(kstop[l] > k, ti.i32)
+                for l in range(W):  # a dynamic loop: the hand-over is too large to unroll per lane
+                    if busy[l] == 1 and (alive[l] == 0 or kl[l] >= kstop[l]):
+                        # the lane's case has stopped (or failed): its results, then the lane is free
+                        c = case[l]
+                        n_open[c] = opened[l]
+                        status[c] = 1 if alive[l] == 1 else 2
+                        state[c] = lstate[l]
+                        k_decided[c] = kdec[l]
+                        stop[c] = kstop[l]
+                        if ti.static(sound):
+                            work[c] = wk[l]
+                            for m in range(nw):
+                                vel_case[c, m] = vel[b, W * m + l]
+                                vel[b, W * m + l] = 0.0
+                        busy[l] = 0
+                        alive[l] = 0
+                    if busy[l] == 0:
+                        i = ti.atomic_add(group_next[gi], 1)
+                        if i < group_end[gi]:
+                            c = queue[i]
+                            case[l] = c
+                            for j in ti.static(range(len(C))):
+                                cst[j, l] = prm[c, j]
+                            for j in ti.static(range(len(IC))):
+                                icst[j, l] = iprm[c, j]
+                            # the lane's static start (the model's init of every lane from a zero state,
+                            # this lane's taken)
+                            if ti.static(W == 1):
+                                for j in range(ti.static(model.STATE(dims))):
+                                    ms[j] = 0.0
+                                fresh = model.init(cst, icst, ms, ftab, itab, dims)
+                            else:
+                                for j in range(ti.static(model.STATE(dims))):
+                                    ms_new[j] = 0.0
+                                fresh = model.init(cst, icst, ms_new, ftab, itab, dims)
+                                for j in range(ti.static(model.STATE(dims) // W)):
+                                    ms[j * W + l] = ms_new[j * W + l]
+                            static[0, l] = fresh[0, l]
+                            static[1, l] = fresh[1, l]
+                            for m in range(2 * nt):
+                                q[m * W + l] = 0.0
+                            h[0, l] = 0.0
+                            h[1, l] = 0.0
+                            busy[l] = 1
+                            alive[l] = 1
+                            kl[l] = 0
+                            was_open[l] = 0
+                            opened[l] = 0
+                            up2[l] = 0.0
+                            up3[l] = 0.0
+                            wk[l] = 0.0
+                            dt[l] = cst[C.dt, l]
+                            Mv[l] = env_steps[c]
+                            dec[l] = decide[c]
+                            kstop[l] = n_steps[c]
+                            kcap[l] = n_steps[c] - n_window - 1
+                            wstart[l] = n_steps[c] - n_window
+                            kdec[l] = -1
+                            lstate[l] = st.UNDECIDED
+                            rough[l] = 0
+                            calm[l] = 0
+                            e_cnt[l] = 0
+                            e_j[l] = 0
+                            e_s1[l] = 0.0
+                            e_s2[l] = 0.0
+                            e_prev[l] = 0.0
+                            e_nc[l] = 0
+                            e_tc0[l] = 0.0
+                            e_tc1[l] = 0.0
+                            amin[l] = ti.math.inf
+                            amax[l] = -ti.math.inf
+                            for j in range(2 * st.STATE_WINDOWS):
+                                ring[j * W + l] = 0.0
+                    running += busy[l]
                 if running == 0:
                     break
-                active = alive * ti.cast(kstop > k, ti.i32)
+                active = busy
                 r = model.step(cst, icst, ms, h, active, ftab, itab, dims)
                 d2 = ti.Vector([r[1, l] - static[0, l] for l in ti.static(range(W))])
                 d3 = ti.Vector([r[2, l] - static[1, l] for l in ti.static(range(W))])
-                if k == 0:
-                    d2 += lanes_of(cst, C.seed)
+                for l in ti.static(range(W)):
+                    if kl[l] == 0:
+                        d2[l] += cst[C.seed, l]
                 for l in range(W):  # a dynamic loop: the decision is too large to unroll per lane
                     if active[l] == 1:
+                        k = kl[l]
                         x = d2[l]
                         e_s1[l] += x
                         e_s2[l] += x * x
@@ -335,7 +419,7 @@ def batch_kernel(model):
                             if e_nc[l] >= 2 and e_tc1[l] > e_tc0[l]:
                                 w = ti.math.pi * ti.cast(e_nc[l] - 1, ti.f64) / ((e_tc1[l] - e_tc0[l]) * dt[l])
                             j = e_j[l]
-                            if real[l] == 1 and j < env_a.shape[1]:
+                            if j < env_a.shape[1]:
                                 env_a[case[l], j] = a
                                 env_w[case[l], j] = w
                             ring[(j % (2 * st.STATE_WINDOWS)) * W + l] = a
@@ -375,12 +459,12 @@ def batch_kernel(model):
                 if ti.static(sound):
                     need = 0  # a lane needs its modal displacement from the step before its window
                     for l in ti.static(range(W)):
-                        if k >= wstart[l] - 1 and k < kstop[l]:
+                        if active[l] == 1 and kl[l] >= wstart[l] - 1 and kl[l] < kstop[l]:
                             need = 1
                     if need == 1:
                         win = ti.Vector([0.0] * W)
                         for l in ti.static(range(W)):
-                            if k >= wstart[l] and k < kstop[l] and real[l] == 1:
+                            if active[l] == 1 and kl[l] >= wstart[l] and kl[l] < kstop[l]:
                                 win[l] = 1.0
                         u = window_sound(q, snd, vel, b, gi, nw, win)
                         for l in ti.static(range(W)):
@@ -389,37 +473,28 @@ def batch_kernel(model):
                             up3[l] = u[1, l]
                 for l in ti.static(range(W)):
                     if active[l] == 1:
+                        k = kl[l]
                         if r[6, l] == 0.0:
                             alive[l] = 0
-                            if real[l] == 1:
-                                fail_step[case[l]] = k
+                            fail_step[case[l]] = k
                         else:
                             is_open = 1 if r[2, l] <= 0.0 else 0
                             if is_open == 1 and was_open[l] == 0:
                                 opened[l] += 1
                             was_open[l] = is_open
-                            if real[l] == 1:
-                                c = case[l]
-                                # the tail's steps: those before the stop, which a decision moves (the
-                                # analysis window's steps follow it; a longer tail reaches back before it)
-                                if k >= kstop[l] - tail.shape[1] or tail.shape[1] > n_window + 1:
-                                    kt = k % tail.shape[1]
-                                    for j in ti.static(range(6)):
-                                        tail[c, kt, j] = r[j, l]
-                                    tail[c, kt, 6] = ti.cast(is_open, ti.f64)
-                                hi = hist_index[c]
-                                if hi >= 0:
-                                    for j in ti.static(range(5)):
-                                        hist[hi, k, j] = r[j, l]
-            for l in ti.static(range(W)):
-                if real[l] == 1:
-                    n_open[case[l]] = opened[l]
-                    status[case[l]] = 1 if alive[l] == 1 else 2
-                    state[case[l]] = lstate[l]
-                    k_decided[case[l]] = kdec[l]
-                    stop[case[l]] = kstop[l]
-                    if ti.static(sound):
-                        work[case[l]] = wk[l]
+                            c = case[l]
+                            # the tail's steps: those before the stop, which a decision moves (the
+                            # analysis window's steps follow it; a longer tail reaches back before it)
+                            if k >= kstop[l] - tail.shape[1] or tail.shape[1] > n_window + 1:
+                                kt = k % tail.shape[1]
+                                for j in ti.static(range(6)):
+                                    tail[c, kt, j] = r[j, l]
+                                tail[c, kt, 6] = ti.cast(is_open, ti.f64)
+                            hi = hist_index[c]
+                            if hi >= 0:
+                                for j in ti.static(range(5)):
+                                    hist[hi, k, j] = r[j, l]
+                        kl[l] = k + 1
 
     return run
 
@@ -516,32 +591,38 @@ def pack_sound(dyn_list):
     return n_wheel, snd, wt
 
 
-def pack_blocks(group, lanes: int, key=None):
-    """Blocks of ``lanes`` cases of one dynamics group each: ``(lane_case, lane_real, block_group)``.
+def pack_queue(group, lanes: int, key=None, blocks_per_group: int | None = None):
+    """The cases in the order the blocks take them, and the blocks: ``(queue, group_start, group_end,
+    block_group)``.
 
-    Cases are taken in order within a group, after sorting by ``key`` (e.g. the step count, so that the
-    lanes of a block finish together); a group's last block is filled with its last case (not recorded).
+    ``queue`` holds the cases group by group (one dynamics group each), in order within a group after sorting by
+    ``key`` (e.g. the step count); group ``g``'s cases are ``queue[group_start[g]:group_end[g]]``. Each block
+    belongs to one group and its ``lanes`` lanes take that group's cases one after another as they free
+    (module docstring). ``blocks_per_group``: at most this many blocks per group (the CPU's threads: every
+    block runs from the start, so the lanes stay full until the group's queue is empty); None: one block per
+    ``lanes`` cases (a GPU, whose blocks all run at once).
     """
     import numpy as np
 
     group = np.asarray(group)
     order = np.lexsort((np.arange(len(group)),) + (() if key is None else (np.asarray(key),)) + (group,))
-    lane_case, lane_real, block_group = [], [], []
-    for g in np.unique(group):
-        idx = order[group[order] == g]
-        nb = -(-len(idx) // lanes)
-        pad = nb * lanes - len(idx)
-        lane_case.append(np.concatenate([idx, np.full(pad, idx[-1])]).reshape(nb, lanes))
-        lane_real.append(np.concatenate([np.ones(len(idx)), np.zeros(pad)]).reshape(nb, lanes))
-        block_group.append(np.full(nb, g))
-    return (np.concatenate(lane_case).astype(np.int32), np.concatenate(lane_real).astype(np.int32),
-            np.concatenate(block_group).astype(np.int32))
+    groups = np.unique(group)
+    counts = np.array([np.count_nonzero(group == g) for g in groups])
+    group_end = np.zeros(int(groups.max()) + 1 if len(groups) else 0, np.int32)
+    group_start = np.zeros_like(group_end)
+    group_start[groups] = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    group_end[groups] = np.cumsum(counts)
+    nb = -(-counts // lanes)
+    if blocks_per_group is not None:
+        nb = np.minimum(nb, max(1, int(blocks_per_group)))
+    block_group = np.repeat(groups, nb)
+    return order.astype(np.int32), group_start, group_end, block_group.astype(np.int32)
 
 
 class KernelOutputs:
     """The output arrays every batch kernel fills (layout in the module docstring), and their reading."""
 
-    def __init__(self, cases, n_tail: int, hist_ids, vel_shape=(1, 1)):
+    def __init__(self, cases, n_tail: int, hist_ids, vel_shape=(1, 1), n_wheel: int = 1):
         import numpy as np
 
         n = len(cases)
@@ -563,7 +644,8 @@ class KernelOutputs:
         self.n_open = np.zeros(n, np.int32)
         self.status = np.zeros(n, np.int32)
         self.fail_step = np.full(n, -1, np.int32)
-        self.vel = np.zeros(vel_shape)
+        self.vel = np.zeros(vel_shape)  # the blocks' lanes' sums while they run
+        self.vel_case = np.zeros((n, n_wheel))  # each case's, handed over when its lane frees
         self.work = np.zeros(n)
 
     @property
@@ -579,7 +661,7 @@ class KernelOutputs:
     def result(self, cases, why: str, sound=None):
         """The :class:`kernels.batch.simulate.BatchRun`; a failed case's reason is ``why`` at its step.
 
-        ``sound``: ``(group, wheel_terms, n_window, lane_case, lane_real)`` when the kernel accumulated the
+        ``sound``: ``(group, wheel_terms, n_window)`` when the kernel accumulated the
         wheel's sound quantities (the run's ``modal_velocity_ms``, ``P_wheel``, ``P_wheel_damping``), else
         None."""
         import numpy as np
@@ -600,11 +682,8 @@ class KernelOutputs:
                        envelope_steps=self.env_steps)
         if sound is None:
             return run
-        group, wt, n_window, lane_case, lane_real = sound
-        W = lane_case.shape[1]
-        vel = np.zeros((len(cases), self.vel.shape[1] // W))
-        bs, ls = np.nonzero(lane_real)
-        vel[lane_case[bs, ls]] = self.vel.reshape(len(lane_case), -1, W)[bs, :, ls]
+        group, wt, n_window = sound
+        vel = self.vel_case
         n_modes = max([0] + [t.n_modes for t in wt if t is not None])
         run.modal_velocity_ms = np.full((len(cases), n_modes), np.nan)
         run.P_wheel = np.full(len(cases), np.nan)
@@ -647,10 +726,15 @@ def run_model(model, cases, dynamics, *, prm, iprm, ftab, itab, dims, n_tail, hi
     import numpy as np
 
     from ..squeal.wheel_power import check_window
-    from .runtime import ensure_taichi
+    from .runtime import ensure_taichi, taichi_config
 
     group, (n_terms, terms), P = pack_dynamics(dynamics)
-    lane_case, lane_real, block_group = pack_blocks(group, model.LANES, key)
+    ensure_taichi(threads)
+    cfg = taichi_config()
+    # on the CPU one block per thread and group keeps every lane busy until the group's queue is empty (a
+    # single-lane model gains nothing from sharing a queue); a GPU runs one block per LANES cases at once
+    queue, group_next, group_end, block_group = pack_queue(
+        group, model.LANES, key, cfg["threads"] if cfg["arch"] == "cpu" and model.LANES > 1 else None)
     sound = bool(sound)
     n_window = check_window(n_window, min(c.n_steps for c in cases))
     first = {}
@@ -658,12 +742,13 @@ def run_model(model, cases, dynamics, *, prm, iprm, ftab, itab, dims, n_tail, hi
         first.setdefault(int(g), i)
     n_wheel, snd, wt = pack_sound([dynamics[first[g]] for g in range(len(first))]) if sound else \
         (np.zeros(len(first), np.int32), np.zeros((1, SOUND_COLUMNS)), None)
-    out = KernelOutputs(cases, n_tail, hist_ids, (len(lane_case), model.LANES * max(1, int(n_wheel.max()))))
-    ensure_taichi(threads)
+    out = KernelOutputs(cases, n_tail, hist_ids, (len(block_group), model.LANES * max(1, int(n_wheel.max()))),
+                        max(1, int(n_wheel.max())))
     if model.NAME not in _KERNELS:
         _KERNELS[model.NAME] = batch_kernel(model)
-    _KERNELS[model.NAME](out.n_steps, np.ascontiguousarray(prm), np.ascontiguousarray(iprm), lane_case,
-                         lane_real, block_group, n_terms, terms, np.ascontiguousarray(ftab),
-                         np.ascontiguousarray(itab), *out.arrays, n_wheel, snd, n_window, out.vel, out.work,
+    _KERNELS[model.NAME](out.n_steps, np.ascontiguousarray(prm), np.ascontiguousarray(iprm), queue, group_next,
+                         group_end, block_group, n_terms, terms, np.ascontiguousarray(ftab),
+                         np.ascontiguousarray(itab), *out.arrays, n_wheel, snd, n_window, out.vel, out.vel_case,
+                         out.work,
                          *out.state_arrays, P, tuple(int(d) for d in dims), sound)
-    return out.result(cases, why, (group, wt, n_window, lane_case, lane_real) if sound else None)
+    return out.result(cases, why, (group, wt, n_window) if sound else None)
