@@ -17,6 +17,10 @@ Run to the decided state (issue 25; set ``limit``, keys ending ``/decided``): im
 grid of both rails, each case until its state is decided (:mod:`kernels.squeal.state`, cap 3 s, the default
 seed impulse), metrics over the 1000 samples after the decision.
 
+Falling friction (issue 28; set ``falling``, keys ending ``/decided/falling``): the same decided runs of
+implicit CONTACT on the waveguide grid with the exponential local law :data:`FALLING` (mu_k = 3/4 mu, halved
+at 1 m/s), against which SPOINT runs with its global curve derived from CONTACT with the same law.
+
 Metrics over the same 36 ms window at every dx (1000 samples at 0.5 mm, 2000 at 0.25 mm); each row also
 keeps F2 at every 25th of its first 500 steps (``prefix``), which the tests' staleness check reruns.
 Rows are written to ``references/contact_references.json`` as each case finishes (a rerun skips the stored
@@ -52,6 +56,9 @@ WINDOW_S = 1000 * 0.5e-3 / (50 / 3.6)
 #: the staleness fingerprint: F2 at every PREFIX_EVERY-th of the first PREFIX_STEPS steps
 PREFIX_STEPS, PREFIX_EVERY = 500, 25
 N_PEAKS = 3
+#: the falling local law of set ``falling``: mu(s) = mu_k + (mu - mu_k) 2^(-s/v), mu_k = KINETIC_RATIO mu
+FALLING = {"friction_law": "exponential", "friction_velocity": 1.0}
+KINETIC_RATIO = 0.75
 
 
 def jobs(sets):
@@ -67,17 +74,24 @@ def jobs(sets):
         out += [("wfe", model, mu, gy, 0.5e-3) for model in ("fastsim", "fastsim-implicit") for mu, gy in GRID]
     if "limit" in sets:
         out += [(rail, "contact-implicit", mu, gy, 0.5e-3, True) for rail in ("wfe", "beam") for mu, gy in GRID]
+    if "falling" in sets:
+        out += [("wfe", "contact-implicit", mu, gy, 0.5e-3, True, True) for mu, gy in GRID]
     return out
 
 
-def key(rail, model, mu, gy, dx, decided=False) -> str:
-    return f"{rail}/{model}/mu={mu:g}/gy={gy:g}/dx={dx:g}" + ("/decided" if decided else "")
+def key(rail, model, mu, gy, dx, decided=False, falling=False) -> str:
+    return f"{rail}/{model}/mu={mu:g}/gy={gy:g}/dx={dx:g}" + ("/decided" if decided else "") \
+        + ("/falling" if falling else "")
 
 
-def reference_case(rail, mu, gy, dx, decided=False):
-    """The Case of a row: the paper protocol (0.5 s, 100 N for one step) or run to its decided state."""
+def reference_case(rail, mu, gy, dx, decided=False, falling=False):
+    """The Case of a row: the paper protocol (0.5 s, 100 N for one step) or run to its decided state, with
+    Coulomb friction or (``falling``) the law :data:`FALLING`."""
     from kernels import default_case
 
+    if falling:
+        return default_case(mu=mu, gy=gy, dx=dx, duration=CAP, rail_model=rail, mu_kinetic=round(KINETIC_RATIO * mu, 12),
+                            **FALLING)
     if decided:
         return default_case(mu=mu, gy=gy, dx=dx, duration=CAP, rail_model=rail)
     base = default_case(mu=mu, gy=gy, dx=dx, duration=DURATION, rail_model=rail, run_until="duration")
@@ -88,7 +102,7 @@ def window(dx: float) -> int:
     return int(round(WINDOW_S / (dx / (50 / 3.6))))
 
 
-def run_case(rail, model, mu, gy, dx, decided=False) -> dict:
+def run_case(rail, model, mu, gy, dx, decided=False, falling=False) -> dict:
     """One case: metrics over the 36 ms window (after the decision for a decided run), the largest spectral
     peaks, the prefix, the envelope (dB per window) of a decided run, cost."""
     from threadpoolctl import threadpool_limits
@@ -98,7 +112,7 @@ def run_case(rail, model, mu, gy, dx, decided=False) -> dict:
     from kernels.squeal.state import DB
 
     with threadpool_limits(1):
-        case = reference_case(rail, mu, gy, dx, decided)
+        case = reference_case(rail, mu, gy, dx, decided, falling)
         t0 = time.process_time()
         th = simulate(case, model)
         cpu = time.process_time() - t0
@@ -107,6 +121,7 @@ def run_case(rail, model, mu, gy, dx, decided=False) -> dict:
     f, P = spectrum(th.F2, case.dt, n)
     top = np.argsort(P)[::-1][:N_PEAKS]
     row = {"rail": rail, "model": model, "mu": mu, "gy": gy, "dx": dx, "duration": case.duration,
+           "friction_law": case.friction_law, "mu_kinetic": case.mu_kinetic, "friction_velocity": case.friction_velocity,
            "run_until": case.run_until, "seed_impulse": case.seed_impulse, "n_window": n,
            **{k: (bool(x) if k == "squeal" else float(x)) for k, x in m.items()},
            "peaks_hz": [float(f[i]) for i in top],
@@ -136,7 +151,7 @@ def _code_version() -> str:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sets", nargs="+", choices=("grid", "dx", "fastsim", "limit"))
+    ap.add_argument("sets", nargs="+", choices=("grid", "dx", "fastsim", "limit", "falling"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--redo", action="store_true", help="recompute rows already stored")
     ap.add_argument("--only", nargs="*", default=None, help="keys (or substrings of keys) to run")
@@ -157,6 +172,8 @@ def main():
                 row = {"rail": j[0], "model": j[1], "mu": j[2], "gy": j[3], "dx": j[4], "error": repr(exc)}
                 if len(j) > 5:
                     row["run_until"] = "decided"
+                if len(j) > 6:
+                    row["friction_law"] = FALLING["friction_law"]
             row.update(code=version, machine=platform.machine(), blas_threads=1,
                        date=time.strftime("%Y-%m-%d %H:%M"))
             data = _load()  # other invocations may have added rows meanwhile

@@ -227,26 +227,28 @@ def _point_decided(model, rail):
 #: (model, rail, mu, gy) -> why the decided-state target is not met, with the measured numbers
 NOT_MET_DECIDED = {
     (m, "wfe", 0.6, -0.01): "not the same state (both quiet): the point model reaches a 27.4 dB limit cycle "
-                            "(growth 20 1/s), implicit CONTACT settles at -9.7 dB, 6 dB above its trough, flat "
-                            "for 2.5 s, and is undecided at the 3 s cap (it grew less than GROWN_DB; linearly "
-                            "it is unstable at 5.5 1/s against SPOINT's 26.6)"
+                            "(growth 20 1/s), implicit CONTACT falls to -15.7 dB, rises 6 dB and then rings flat "
+                            "at -10.0 dB, stationary from 0.96 s (it never grew GROWN_DB; linearly it is unstable "
+                            "at 5.5 1/s against SPOINT's 26.6: CONTACT's micro-slip saturates the growth at 0.3 N)"
     for m in ("spoint", "spoint-t")}
 
 
 def _decided_params():
     out = []
     for model in POINT_MODELS:
-        for mu, gy in GRID:
-            reason = NOT_MET_DECIDED.get((model, "wfe", mu, gy))
-            marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-            out.append(pytest.param(model, "wfe", mu, gy, marks=marks, id=f"{model}-wfe-mu{mu}-gy{gy}"))
+        for rail in RAILS:
+            for mu, gy in GRID:
+                reason = NOT_MET_DECIDED.get((model, rail, mu, gy))
+                marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+                out.append(pytest.param(model, rail, mu, gy, marks=marks, id=f"{model}-{rail}-mu{mu}-gy{gy}"))
     return out
 
 
-def test_decided_references_are_stored():
-    """The waveguide grid's implicit CONTACT runs to the decided state are stored (references/contact_references.py
-    limit), each with the state, growth rate and envelope it reached."""
-    rows = _decided_rows("wfe")
+@pytest.mark.parametrize("rail", RAILS)
+def test_decided_references_are_stored(rail):
+    """The grid's implicit CONTACT runs to the decided state are stored for both rails
+    (references/contact_references.py limit), each with the state, growth rate and envelope it reached."""
+    rows = _decided_rows(rail)
     missing = [k for k in GRID if k not in rows]
     assert not missing, f"no decided CONTACT rows for {missing}: run `python -m references.contact_references limit`"
     for r in rows.values():
