@@ -11,6 +11,7 @@ squeal") where it gives them; the others are assumptions, marked ``(assumption)`
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -352,10 +353,8 @@ class Case:
     @property
     def local_friction(self):
         """The case's local friction law, a :class:`kernels.contact.friction_law.FrictionLaw`."""
-        from .contact.friction_law import FrictionLaw
-
-        return FrictionLaw(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
-                           self.friction_memory)
+        return _friction_law(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
+                             self.friction_memory)
 
     @property
     def friction_key(self) -> tuple:
@@ -367,6 +366,15 @@ class Case:
         key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
         law = self.local_friction
         return key if law.is_constant else key + (law.key,)
+
+
+@functools.lru_cache(maxsize=1024)
+def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance):
+    """:class:`kernels.contact.friction_law.FrictionLaw` cached by value (it is immutable): its validation
+    ran for every case on every ``friction_key`` (issue 32: 0.03-0.07 s of a 1000-case batch)."""
+    from .contact.friction_law import FrictionLaw
+
+    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance)
 
 
 # -- case identity: the flat record the store and the specs use, and the case key -----------------------

@@ -580,10 +580,14 @@ class KernelOutputs:
                   for i, c in enumerate(cases)]
         hist = {h: self.hist[j, :self.stop[h]].copy() for j, h in enumerate(self.hist_ids)
                 if self.status[h] == 1}
-        # the ring buffer's last n_tail steps before each case's stop, in time order
+        # the ring buffer's last n_tail steps before each case's stop, in time order: ring rows r.. then
+        # ..r-1 (r = stop % n_tail), two slice copies per case (a gather of every (case, step, column) took
+        # 4x as long, issue 32)
         n_tail = self.tail.shape[1]
-        rows = (self.stop[:, None] - n_tail + np.arange(n_tail)[None, :]) % n_tail
-        tail = np.take_along_axis(self.tail, rows[:, :, None], axis=1)
+        tail = np.empty_like(self.tail)
+        for c, r in enumerate((self.stop % n_tail).tolist()):
+            tail[c, :n_tail - r] = self.tail[c, r:]
+            tail[c, n_tail - r:] = self.tail[c, :r]
         run = BatchRun(self.status, reason, tail, self.n_open, hist, state=self.state, k_decided=self.k_decided,
                        stop=self.stop, envelope=self.env_a, envelope_frequency=self.env_w,
                        envelope_steps=self.env_steps)

@@ -21,6 +21,7 @@ constant :math:`C_H`; sphere limit (:math:`A = B = 1/(2R)`):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -190,6 +191,16 @@ class HertzContact:
 def hertz(A: float, B: float, N: float, G: float, nu: float) -> HertzContact:
     """Hertz contact for half-curvatures A (rolling x), B (lateral y), load N, shear modulus G, Poisson nu.
 
-    See :class:`HertzContact` and the module docstring for the equations (Johnson 1985, §4.2).
+    See :class:`HertzContact` and the module docstring for the equations (Johnson 1985, §4.2). Cached by
+    value: the contact is immutable and a function of these five numbers only, so the cases of a batch that
+    share a contact share one solve (issue 32: a solve per case was 0.075 s of 1000 SPOINT cases' packing).
     """
+    try:
+        return _hertz_cached(A, B, N, G, nu)
+    except TypeError:  # unhashable input (an array): solved uncached, HertzContact validates it
+        return HertzContact(A, B, N, G, nu)
+
+
+@functools.lru_cache(maxsize=4096)
+def _hertz_cached(A, B, N, G, nu) -> HertzContact:
     return HertzContact(A, B, N, G, nu)

@@ -163,14 +163,19 @@ class SpointTConstants:
         return float(self.mu_nodes[-1])
 
 
-def constants(case, calibration: SpointTCalibration, g0, friction=None) -> SpointTConstants:
-    """SPOINT-T's constants for ``case`` with instantaneous Green's function term ``g0`` (2, 2) m/N."""
+def constants(case, calibration: SpointTCalibration, g0, friction=None, *, checked: bool = False) -> SpointTConstants:
+    """SPOINT-T's constants for ``case`` with instantaneous Green's function term ``g0`` (2, 2) m/N.
+
+    ``checked``: the caller has already run :func:`kernels.contact.global_friction.check_friction` and
+    :func:`check_calibration` with this friction curve and calibration for a case of the same
+    :attr:`kernels.params.Case.friction_key` (they are functions of it): a batch checks once per key."""
     from .global_friction import check_friction, friction_curve_for
     from .hertz import hertz
 
     friction = friction_curve_for(case) if friction is None else friction
-    check_friction(case, friction)
-    check_calibration(case, calibration)
+    if not checked:
+        check_friction(case, friction)
+        check_calibration(case, calibration)
     g, m = case.geometry, case.material
     hz = hertz(g.A, g.B, case.preload, m.G, m.nu)
     gamma = np.array([case.gx, case.gy])
