@@ -287,9 +287,11 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     out["histories"] = run.histories
     if not len(done):
         return out
-    # in pieces on the kernel's threads (numpy and scipy release the GIL in their FFTs and array loops); the
-    # first piece alone first, so that what the metrics cache (decay-rate tables ...) is computed once
-    pieces = [done[k:k + METRICS_PIECE] for k in range(0, len(done), METRICS_PIECE)]
+    # in pieces on the kernel's threads (numpy and scipy release the GIL in their FFTs and array loops); a
+    # few cases alone first, so that what the metrics cache (decay-rate tables ...) is computed once (a
+    # whole first piece alone left the other threads idle for its time, issue 32)
+    rest = done[METRICS_WARM:]
+    pieces = [done[:METRICS_WARM]] + (np.array_split(rest, -(-len(rest) // METRICS_PIECE)) if len(rest) else [])
     of = functools.partial(_metrics_of, cases, dyns, run, n_window, thresholds)
     parts = [of(pieces[0])]
     if len(pieces) > 1:
@@ -315,8 +317,11 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     return out
 
 
-#: done cases per piece of the metrics after the kernel (pieces stay in cache and share out over threads)
+#: done cases per piece of the metrics after the kernel (pieces stay in cache and share out over threads), at
+#: most
 METRICS_PIECE = 128
+#: done cases whose metrics run alone before the pieces (they fill the metrics' caches once)
+METRICS_WARM = 8
 
 
 def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:

@@ -77,12 +77,27 @@ def rail_velocity_spectrum(rail_green: ExponentialGreen, F_window, dt: float):
     # mean removed first (it drops out of the velocity anyway): keeps the static preload's rounding out
     Fw = np.fft.rfft(F - F.mean(axis=-2, keepdims=True), axis=-2)  # (..., n_bins, 2)
     D = (1 - np.exp(-2j * np.pi * f * dt)) / dt
-    V = D[:, None] * np.einsum("wij,...wj->...wi", H, Fw)
+    V = D[:, None] * _apply(H, Fw)
     c = np.full(len(f), 2.0)
     c[0] = 1.0
     if n % 2 == 0:
         c[-1] = 1.0
     return f, c[:, None] * np.abs(V) ** 2 / n ** 2
+
+
+def _apply(H, Fw) -> np.ndarray:
+    r""":math:`X_i = \sum_j H_{ij} F_j` per bin, ``H`` (n_bins, 2, 2), ``Fw`` (..., n_bins, 2) complex: the
+    products and sums of ``np.einsum("wij,...wj->...wi", H, Fw)`` in the same order, in real arithmetic
+    on contiguous planes (bitwise equal to it, 5-7x faster: the einsum's broadcast loop over the leading
+    axes was half of the rail sound's time in a batch, issue 32)."""
+    Fr = [np.ascontiguousarray(Fw[..., j].real) for j in range(2)]
+    Fi = [np.ascontiguousarray(Fw[..., j].imag) for j in range(2)]
+    out = np.empty(Fw.shape, complex)
+    for i in range(2):
+        Hr, Hi = H[:, i].real.copy(), H[:, i].imag.copy()
+        out[..., i].real = (Hr[:, 0] * Fr[0] - Hi[:, 0] * Fi[0]) + (Hr[:, 1] * Fr[1] - Hi[:, 1] * Fi[1])
+        out[..., i].imag = (Hr[:, 0] * Fi[0] + Hi[:, 0] * Fr[0]) + (Hr[:, 1] * Fi[1] + Hi[:, 1] * Fr[1])
+    return out
 
 
 def rail_velocity_ms(rail_green: ExponentialGreen, F_window, dt: float) -> np.ndarray:
