@@ -567,6 +567,7 @@ class KernelOutputs:
 
     def result(self, cases, why: str, sound=None):
         """The :class:`kernels.batch.simulate.BatchRun`; a failed case's reason is ``why`` at its step.
+        Once only: it puts ``tail`` in time order in place (the run's ``tail`` is that array).
 
         ``sound``: ``(group, wheel_terms, n_window, lane_case, lane_real)`` when the kernel accumulated the
         wheel's sound quantities (the run's ``modal_velocity_ms``, ``P_wheel``, ``P_wheel_damping``), else
@@ -581,13 +582,16 @@ class KernelOutputs:
         hist = {h: self.hist[j, :self.stop[h]].copy() for j, h in enumerate(self.hist_ids)
                 if self.status[h] == 1}
         # the ring buffer's last n_tail steps before each case's stop, in time order: ring rows r.. then
-        # ..r-1 (r = stop % n_tail), two slice copies per case (a gather of every (case, step, column) took
-        # 4x as long, issue 32)
+        # ..r-1 (r = stop % n_tail), rotated in place case by case (issue 32: a gather of every (case, step,
+        # column) into a new array took 0.04 s of 1000 cases on reused memory, and 0.3 s on fresh memory,
+        # whose first touch is slow; the ring is touched already)
         n_tail = self.tail.shape[1]
-        tail = np.empty_like(self.tail)
+        tail = self.tail
         for c, r in enumerate((self.stop % n_tail).tolist()):
-            tail[c, :n_tail - r] = self.tail[c, r:]
-            tail[c, n_tail - r:] = self.tail[c, :r]
+            if r:
+                head = tail[c, :r].copy()
+                tail[c, :n_tail - r] = tail[c, r:]
+                tail[c, n_tail - r:] = head
         run = BatchRun(self.status, reason, tail, self.n_open, hist, state=self.state, k_decided=self.k_decided,
                        stop=self.stop, envelope=self.env_a, envelope_frequency=self.env_w,
                        envelope_steps=self.env_steps)
