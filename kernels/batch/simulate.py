@@ -137,10 +137,19 @@ def _rail_sound(cases, dyns, run, n_window, done) -> dict:
     out = {}
     for js in groups.values():
         i0 = done[js[0]]
-        m = rail_metrics_many(cases[i0], dyns[i0].rail, run.tail[done[js], -n_window:, 1:3])
+        m = rail_metrics_many(cases[i0], dyns[i0].rail, run.tail[_rows(done[js]), -n_window:, 1:3])
         for k, v in m.items():
             out.setdefault(k, np.full(len(done), np.nan))[js] = v
     return out
+
+
+def _rows(idx):
+    """``idx`` (increasing case indices) as a slice where they are consecutive, so that the rows of the run's
+    arrays are read as a view, not copied (every case done: every piece; issue 32)."""
+    idx = np.asarray(idx)
+    if len(idx) and idx[-1] - idx[0] == len(idx) - 1:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
 
 
 def _per_friction_key(of_case: Callable) -> Callable:
@@ -328,7 +337,7 @@ def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:
     """The metrics of the done cases ``idx`` (indices into ``cases``), name -> array over them, and
     ``sound_power_mode`` (len(idx), n_modes), all cases at once (issue 32: case by case in Python they took
     as long as the kernel)."""
-    tb = run.tail[idx]
+    tb = run.tail[_rows(idx)]
     return (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in idx]), tb[:, :, 5],
                                 tb[:, :, 6], run.n_open[idx], n_window, state=run.state[idx], **thresholds)
             | _state_metrics(cases, run, n_window, idx)
