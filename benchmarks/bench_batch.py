@@ -5,7 +5,7 @@
                                      [--reference-cases 1] [--scaling 100 1000] [--modes 0 8 16 31]
                                      [--sound on|off|both]
     python benchmarks/bench_batch.py --thread-scan [1 2 ...] [--model ...] [--cases 1000] [--duration 0.5]
-                                     [--repeats 3] [--scan-repeats 2]
+                                     [--repeats 3] [--scan-repeats 2] [--models spoint spoint-t fastsim:200]
 
 Prints, for the batch kernel of ``--model`` on the default dynamics (mu x gy grid, 4 friction
 coefficients, so 4 CONTACT-derived friction curves):
@@ -44,6 +44,12 @@ with the speed-up over 1 thread, the parallel efficiency (speed-up / threads), C
 the kernel's CPU time the busiest and the second busiest of Taichi's threads did (psutil; the main thread
 excluded), and the throughput of e2e over kernel and over launch. The load average before and after is
 printed: on a shared machine wall times are only comparable within one run.
+
+``--models spoint spoint-t fastsim:200`` (with ``--thread-scan``): the scan of every model in turn (``:N``
+sets that model's case count, default ``--cases``), each model's table, then one summary table over the
+models: per thread count the speed-ups over the first thread count of launch, kernel and e2e (best of all
+repeats, and the range over the processes: process k of one count against process k of the first), and
+e2e over kernel-only throughput (issue 32 asks >= 1.8x at 2 threads and >= 85 %).
 """
 
 import argparse
@@ -274,7 +280,8 @@ def scan_worker(args):
 
 
 def thread_scan(args):
-    """Every thread count in its own process, alternated; the table of the module docstring."""
+    """Every thread count in its own process, alternated; the table of the module docstring. Returns the
+    thread counts, the best timings per count and the raw results per count (one entry per process)."""
     counts = args.thread_scan or list(range(1, (os.cpu_count() or 1) + 1))
     res = {t: [] for t in counts}
     load0 = _load()
@@ -316,6 +323,32 @@ def thread_scan(args):
               f"{ew:11.3f} {ec:5.2f} {steps / ew / 1e6:5.2f} {su['e2e']:8.2f} {su['e2e'] / t:4.0%} | "
               f"{kw_ / ew:10.1%} {lw / ew:10.1%} | "
               f"{' / '.join(f'{x:.0%}' for x in b['busy'])}" + (f"; failed {b['failed']}" if b["failed"] else ""))
+    return counts, best, res
+
+
+def scan_summary(scans):
+    """One table over the models' scans (``[(model, cases, (counts, best, res)), ...]``, :func:`thread_scan`):
+    speed-ups over the first thread count, best and range over the processes, and e2e / kernel-only."""
+    print("\nsummary: speed-up over the first thread count (wall; best of all repeats, [range over the processes, "
+          "process k against process k]); e2e/kernel = throughput of simulate_batch over the runner's")
+    print(f"{'model':>9} {'cases':>6} {'threads':>7} | {'launch':>18} | {'kernel':>18} | {'e2e':>18} | "
+          f"{'e2e/kernel':>17} | e2e wall s [range]")
+    for model, cases, (counts, best, res) in scans:
+        base, t0 = best[counts[0]], counts[0]
+
+        def per_process(t, what):
+            return [min(p[0] for p in a[what]) for a in res[t]]
+
+        for t in counts:
+            cells = []
+            for what in ("launch", "kernel", "e2e"):
+                su = [w0 / w * t0 for w0, w in zip(per_process(t0, what), per_process(t, what))]
+                cells.append(f"{base[what][0] / best[t][what][0] * t0:5.2f}x [{min(su):4.2f}-{max(su):4.2f}]")
+            ratio = [k / e for k, e in zip(per_process(t, "kernel"), per_process(t, "e2e"))]
+            e2e = per_process(t, "e2e")
+            print(f"{model:>9} {cases:6d} {t:7d} | {cells[0]:>18} | {cells[1]:>18} | {cells[2]:>18} | "
+                  f"{best[t]['kernel'][0] / best[t]['e2e'][0]:5.1%} [{min(ratio):.0%}-{max(ratio):.0%}] | "
+                  f"{best[t]['e2e'][0]:.3f} [{min(e2e):.3f}-{max(e2e):.3f}]")
 
 
 def main():
@@ -338,12 +371,25 @@ def main():
     ap.add_argument("--thread-scan", type=int, nargs="*", default=None,
                     help="thread counts, each in a fresh process (default 1 .. core count): the scaling table")
     ap.add_argument("--scan-repeats", type=int, default=2, help="processes per thread count (--thread-scan)")
+    ap.add_argument("--models", nargs="*", default=None,
+                    help="--thread-scan of these models in turn (MODEL or MODEL:CASES) and one summary table")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         return scan_worker(args)
     if args.thread_scan is not None:
-        return thread_scan(args)
+        if not args.models:
+            return thread_scan(args)
+        scans = []
+        for spec in args.models:
+            model, _, n = spec.partition(":")
+            if model not in batch_models or (n and not n.isdigit()):
+                raise SystemExit(f"--models {spec!r} is not allowed: must be MODEL or MODEL:CASES, MODEL one of "
+                                 f"{list(batch_models)}")
+            sub = argparse.Namespace(**{**vars(args), "model": model, "cases": int(n) if n else args.cases})
+            scans.append((model, sub.cases, thread_scan(sub)))
+            print()
+        return scan_summary(scans)
 
     from kernels.batch.runtime import ensure_taichi, taichi_config
 
