@@ -237,3 +237,28 @@ def test_cuda_path_equals_cpu():
         cpu = simulate_batch(cases, model, dynamics=dyn, friction=kalker_curve, tail=500)["F2_tail"]
         g = np.array(gpu[model])
         assert np.abs(g - cpu).max() <= 1e-9 * np.abs(cpu).max(), model
+
+
+def test_packed_hertz_contact_is_each_cases_own():
+    """The packers' Hertz contacts (cached by value since issue 32) against a fresh HertzContact per case,
+    bitwise: two geometries and two preloads interleaved in one batch, so that a cache keyed on fewer than
+    all five inputs (or answering a neighbour's contact) gives another case's delta0 / C_H / K / a / b."""
+    from kernels.batch import fastsim, spoint
+    from kernels.contact.hertz import HertzContact
+    from kernels.params import ContactGeometry
+
+    geos = (ContactGeometry(), ContactGeometry(wheel_radius=0.45, rail_crown_radius=0.5))
+    cases = [default_case(geometry=geos[i % 2], preload=(60e3, 75e3)[i // 2 % 2], gy=-0.01 - 0.001 * i)
+             for i in range(8)]
+    direct = [HertzContact(c.geometry.A, c.geometry.B, c.preload, c.material.G, c.material.nu) for c in cases]
+    assert len({(h.delta, h.C_H) for h in direct}) == 4  # the four contacts differ
+    dyn = case_dynamics(cases[0])
+    prm = spoint.pack_parameters(cases, [dyn] * len(cases), [kalker_curve(c) for c in cases])[0]
+    C = spoint.C
+    for i, (c, h) in enumerate(zip(cases, direct)):
+        assert (prm[i, C.delta0], prm[i, C.C_H]) == (h.delta, h.C_H), i
+        assert prm[i, C.K] == 1.0 / (h.k3 * c.tangential_stiffness_factor), i
+    fprm = fastsim.pack_parameters(cases)[0]
+    for i, h in enumerate(direct):
+        assert tuple(fprm[i, [fastsim.C.delta0, fastsim.C.C_H, fastsim.C.a0, fastsim.C.b0]]) == \
+            (h.delta, h.C_H, h.a, h.b), i

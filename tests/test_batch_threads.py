@@ -154,7 +154,8 @@ def test_simulate_batch_metrics_equal_the_per_case_functions_on_its_records(monk
     """simulate_batch (vectorised metrics) against window_metrics, sound_metrics and rail_metrics applied
     case by case to the runner's own records (the path before issue 32): SPOINT on the default rail, one
     case failed (a friction curve that overflows the forces, as in test_batch_kernels) and left out; the
-    metrics in pieces of 2 cases, so that the pieces on threads are exercised too."""
+    metrics in pieces of 2 cases after one warm case, so that the pieces on threads are exercised too, read as
+    views (consecutive cases) and gathered (across the failed one)."""
     import kernels.batch.simulate as batch_simulate
     from kernels import FrictionCurve, default_case, simulate_batch
     from kernels.batch.spoint import run_batch
@@ -171,6 +172,7 @@ def test_simulate_batch_metrics_equal_the_per_case_functions_on_its_records(monk
     by_case = {(c.mu, c.gy): f for c, f in zip(cases, frs)}
     n = 1000
     monkeypatch.setattr(batch_simulate, "METRICS_PIECE", 2)
+    monkeypatch.setattr(batch_simulate, "METRICS_WARM", 1)
     with np.errstate(over="ignore", invalid="ignore"):  # the packer's static state of the poisoned case
         out = simulate_batch(cases, "spoint", n_window=n, tail=n, friction=lambda c: by_case[c.mu, c.gy])
         run = run_batch(cases, [dyn] * len(cases), frs, n, [], None, n_window=n)

@@ -298,3 +298,15 @@ def test_shipped_decay_table_equals_a_recomputation():
     f2, log_beta2 = _computed_decay_table(WFERail())
     np.testing.assert_allclose(f, f2, rtol=1e-12)
     np.testing.assert_allclose(log_beta, log_beta2, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("lead", [(), (3,), (2, 5)])
+def test_transfer_applied_per_bin_is_the_einsum_bitwise(lead):
+    """The per-bin product H F of rail_velocity_spectrum in real arithmetic (issue 32) against the einsum
+    it replaced, bitwise, for no, one and two leading axes of cases."""
+    from kernels.sound.rail_velocity import _apply
+
+    rng = np.random.default_rng(7)
+    H = rng.normal(size=(501, 2, 2)) + 1j * rng.normal(size=(501, 2, 2))
+    F = np.fft.rfft(rng.normal(size=lead + (1000, 2)) * 1e3, axis=-2)
+    np.testing.assert_array_equal(_apply(H, F), np.einsum("wij,...wj->...wi", H, F))
