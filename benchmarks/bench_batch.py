@@ -63,6 +63,8 @@ import time
 
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 os.environ.setdefault("CURVE_SQUEAL_TI_DEBUG", "0")
+# this tree's kernels, not an installed copy's (a worktree's run timed the main checkout's code before)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np  # noqa: E402
 
