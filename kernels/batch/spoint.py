@@ -273,13 +273,15 @@ def pack_parameters(cases, dynamics, friction):
     from .friction_table import pack_friction
 
     curve, ftab, itab, steps = pack_friction(friction)
-    rows = []
+    rows, g0s = [], {}
     for c, d, fr in zip(cases, dynamics, friction):
-        g11 = d.total.g0[1, 1]
-        if not g11 >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
-            raise ValueError(f"Dynamics.total.g0[1, 1] = {g11!r} is not allowed: the instantaneous vertical "
-                             "flexibility of wheel + rail must be >= 0 (a passive body)")
-        k = spoint_constants(c, d.total.g0, fr)
+        g0 = g0s.get(id(d))
+        if g0 is None:  # once per dynamics (cases sharing one share it)
+            g0 = g0s[id(d)] = d.total.g0
+            if not g0[1, 1] >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
+                raise ValueError(f"Dynamics.total.g0[1, 1] = {g0[1, 1]!r} is not allowed: the instantaneous "
+                                 "vertical flexibility of wheel + rail must be >= 0 (a passive body)")
+        k = spoint_constants(c, g0, fr)
         rows.append({"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
                      "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
                      "Fs3": k.F_static[2], "g00": k.g0[0, 0], "g01": k.g0[0, 1], "g10": k.g0[1, 0],

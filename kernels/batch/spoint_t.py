@@ -158,15 +158,17 @@ def pack_parameters(cases, dynamics, friction, calibrations):
     ftab = np.zeros((len(fr_tab) + len(cal_tab), max(fr_tab.shape[1], cal_tab.shape[1])))
     ftab[:len(fr_tab), :fr_tab.shape[1]] = fr_tab
     ftab[len(fr_tab):, :cal_tab.shape[1]] = cal_tab
-    rows, checked = [], set()
+    rows, checked, g0s = [], set(), {}
     for c, d, fr, cal in zip(cases, dynamics, friction, calibrations):
-        g11 = d.total.g0[1, 1]
-        if not g11 >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
-            raise ValueError(f"Dynamics.total.g0[1, 1] = {g11!r} is not allowed: the instantaneous vertical "
-                             "flexibility of wheel + rail must be >= 0 (a passive body)")
+        g0 = g0s.get(id(d))
+        if g0 is None:  # once per dynamics (cases sharing one share it)
+            g0 = g0s[id(d)] = d.total.g0
+            if not g0[1, 1] >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
+                raise ValueError(f"Dynamics.total.g0[1, 1] = {g0[1, 1]!r} is not allowed: the instantaneous "
+                                 "vertical flexibility of wheel + rail must be >= 0 (a passive body)")
         # the friction curve and the calibration checked against the case once per (curve, calibration, key)
         key = (id(fr), id(cal), c.friction_key)
-        k = constants(c, cal, d.total.g0, fr, checked=key in checked)
+        k = constants(c, cal, g0, fr, checked=key in checked)
         checked.add(key)
         rows.append({"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "N0": k.N0, "delta0": k.delta0,
                      "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1], "Fs3": k.F_static[2],
