@@ -137,10 +137,19 @@ def _rail_sound(cases, dyns, run, n_window, done) -> dict:
     out = {}
     for js in groups.values():
         i0 = done[js[0]]
-        m = rail_metrics_many(cases[i0], dyns[i0].rail, run.tail[done[js], -n_window:, 1:3])
+        m = rail_metrics_many(cases[i0], dyns[i0].rail, run.tail[_rows(done[js]), -n_window:, 1:3])
         for k, v in m.items():
             out.setdefault(k, np.full(len(done), np.nan))[js] = v
     return out
+
+
+def _rows(idx):
+    """``idx`` (increasing case indices) as a slice where they are consecutive, so that the rows of the run's
+    arrays are read as a view, not copied (every case done: every piece; issue 32)."""
+    idx = np.asarray(idx)
+    if len(idx) and idx[-1] - idx[0] == len(idx) - 1:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
 
 
 def _per_friction_key(of_case: Callable) -> Callable:
@@ -287,9 +296,11 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     out["histories"] = run.histories
     if not len(done):
         return out
-    # in pieces on the kernel's threads (numpy and scipy release the GIL in their FFTs and array loops); the
-    # first piece alone first, so that what the metrics cache (decay-rate tables ...) is computed once
-    pieces = [done[k:k + METRICS_PIECE] for k in range(0, len(done), METRICS_PIECE)]
+    # in pieces on the kernel's threads (numpy and scipy release the GIL in their FFTs and array loops); a
+    # few cases alone first, so that what the metrics cache (decay-rate tables ...) is computed once (a
+    # whole first piece alone left the other threads idle for its time, issue 32)
+    rest = done[METRICS_WARM:]
+    pieces = [done[:METRICS_WARM]] + (np.array_split(rest, -(-len(rest) // METRICS_PIECE)) if len(rest) else [])
     of = functools.partial(_metrics_of, cases, dyns, run, n_window, thresholds)
     parts = [of(pieces[0])]
     if len(pieces) > 1:
@@ -315,15 +326,18 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     return out
 
 
-#: done cases per piece of the metrics after the kernel (pieces stay in cache and share out over threads)
+#: done cases per piece of the metrics after the kernel (pieces stay in cache and share out over threads), at
+#: most
 METRICS_PIECE = 128
+#: done cases whose metrics run alone before the pieces (they fill the metrics' caches once)
+METRICS_WARM = 8
 
 
 def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:
     """The metrics of the done cases ``idx`` (indices into ``cases``), name -> array over them, and
     ``sound_power_mode`` (len(idx), n_modes), all cases at once (issue 32: case by case in Python they took
     as long as the kernel)."""
-    tb = run.tail[idx]
+    tb = run.tail[_rows(idx)]
     return (window_metrics_many(tb[:, :, 1], tb[:, :, 2], np.array([cases[i].dt for i in idx]), tb[:, :, 5],
                                 tb[:, :, 6], run.n_open[idx], n_window, state=run.state[idx], **thresholds)
             | _state_metrics(cases, run, n_window, idx)
