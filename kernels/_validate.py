@@ -31,13 +31,10 @@ def real(name: str, value, *, lo: float | None = None, hi: float | None = None,
         _fail(name, value, "must be a real number")
     if not math.isfinite(x):
         _fail(name, value, "must be a finite real number")
-    lo_txt = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
-    hi_txt = "" if hi is None else (f"< {hi:g}" if hi_open else f"<= {hi:g}")
-    allowed = "must be " + " and ".join(t for t in (lo_txt, hi_txt) if t)
-    if lo is not None and (x < lo or (lo_open and x == lo)):
-        _fail(name, value, allowed)
-    if hi is not None and (x > hi or (hi_open and x == hi)):
-        _fail(name, value, allowed)
+    if (lo is not None and (x < lo or (lo_open and x == lo))) or (hi is not None and (x > hi or (hi_open and x == hi))):
+        lo_txt = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
+        hi_txt = "" if hi is None else (f"< {hi:g}" if hi_open else f"<= {hi:g}")
+        _fail(name, value, "must be " + " and ".join(t for t in (lo_txt, hi_txt) if t))
     return x
 
 

@@ -65,7 +65,9 @@ for timing against it (``benchmarks/bench_contact.py``), still ten times more ac
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import dataclasses
 import itertools
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -101,13 +103,27 @@ _blas = None
 _state_ids = itertools.count()
 
 
+@contextlib.contextmanager
 def _one_blas_thread():
-    """Context that runs BLAS on one thread (two CONTACT processes on two cores oversubscribe otherwise)."""
+    """Context that runs BLAS on one thread (two CONTACT processes on two cores oversubscribe otherwise).
+
+    Reads and sets the thread counts of the BLAS libraries found at the first call directly (a few
+    microseconds): threadpoolctl's ``limit()`` context costs about 50 us per entry in its bookkeeping,
+    twice per CONTACT step."""
     global _blas
     if _blas is None:
         from threadpoolctl import ThreadpoolController
-        _blas = ThreadpoolController()
-    return _blas.limit(limits=1, user_api="blas")
+        _blas = ThreadpoolController().select(user_api="blas").lib_controllers
+    old = [lib.get_num_threads() for lib in _blas]
+    for lib, n in zip(_blas, old):
+        if n != 1:
+            lib.set_num_threads(1)
+    try:
+        yield
+    finally:
+        for lib, n in zip(_blas, old):
+            if n != 1:
+                lib.set_num_threads(n)
 
 
 @dataclass(frozen=True, eq=False)
@@ -334,6 +350,7 @@ class TransientContact:
         self.approach = 0.0
         self._normal_key = None
         self._mu_field = None  # a falling law's converged mu per element: the next solve's start
+        self._ahead = None  # (state, displacement of its tractions where known): the next step's memory
         self._new_state()
 
     def _new_state(self):
@@ -381,14 +398,24 @@ class TransientContact:
         W2 = (gy + a2 * gw) * d + shift2
         return np.stack([W1, W2])
 
-    def _tangential(self, W, prev, steady, start=None):
+    def _tangential(self, W, prev, steady, start=None, ahead=None):
         """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory;
-        ``start`` = (tractions, stick mask) to start from, default the state's."""
+        ``start`` = (tractions, stick mask) to start from, default the state's; ``ahead``: the displacement
+        (2, nx ny) of the state's tractions where known (NaN elsewhere), read one element ahead for the
+        memory of a rolling step (see :meth:`step`). Returns tau, S, stick, iterations and the next step's
+        ``ahead`` (None where the solver cannot give it)."""
         g = self.grid
         idx = np.flatnonzero(self.p.ravel() > 0)
         b = W.reshape(2, -1)[:, idx]
         if prev is not None:
-            b = b - self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
+            mem = None
+            if ahead is not None and idx.size and idx[-1] < (g.nx - 1) * g.ny:
+                mem = ahead[:, idx + g.ny]
+                if not np.isfinite(mem).all():
+                    mem = None  # the set grew by more than an element: the product afresh
+            if mem is None:
+                mem = self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
+            b = b - mem
         tau_s, stick_s = (self.tau, self.stick) if start is None else start
         tau0 = tau_s.reshape(2, -1)[:, idx]
         stick0 = stick_s.ravel()[idx]
@@ -401,7 +428,14 @@ class TransientContact:
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
         tau[:, idx], S[:, idx], stick[idx] = sol.tau, sol.S, sol.stick
-        return tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations
+        nxt = None
+        op = self.tang.restricted(idx) if sol.u is not None and not steady and idx.size else None
+        if op is not None and op.ahead is not None:
+            nxt = np.full((2, g.nx * g.ny), np.nan)
+            nxt[:, idx] = sol.u
+            nxt[:, op.ahead] = op.displacement_ahead(sol.tau)
+        return (tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations,
+                nxt)
 
     def _friction_iteration(self, idx, b, tau0, stick0, steady):
         r"""TANG with a falling friction law: the outer fixed-point iteration over the slip velocity.
@@ -437,7 +471,7 @@ class TransientContact:
                 field = np.full(self.grid.nx * self.grid.ny, law.mu_static)
                 field[idx] = mu_new
                 self._mu_field = field
-                return type(sol)(sol.tau, sol.S, sol.stick, its)
+                return dataclasses.replace(sol, iterations=its)
             if change > last:
                 omega *= 0.5
             last = change
@@ -497,13 +531,20 @@ class TransientContact:
         self.solve_normal(approach, load)
         W = self._rigid(gx, gy, gw, shift1, shift2, rolling)
         memory = shift_back(prev_tau) if rolling else prev_tau
+        # the memory C Sigma tau' is the previous displacement C tau' one element ahead (the kernels are
+        # translation invariant), exact where the previous solve gave it and no traction left the grid
+        # at its trailing row: then no product of the whole grid
+        ahead = None
+        if rolling and self._ahead is not None and self._ahead[0] == self._state and not prev_tau[:, 0].any():
+            ahead = self._ahead[1]
         # tractions of elements that lost their pressure are released
         start = self._trial[1:] if self._trial is not None and self._trial[0] == self._state else None
-        tau, S, stick, it = self._tangential(W, memory, steady=False, start=start)
+        tau, S, stick, it, nxt = self._tangential(W, memory, steady=False, start=start, ahead=ahead)
         trial = (self._state, tau, stick)
         self.tau, self.stick = tau, stick
         self._new_state()
         self._trial = trial
+        self._ahead = None if nxt is None else (self._state, nxt)
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
     def steady(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0) -> ContactResult:
@@ -512,7 +553,7 @@ class TransientContact:
             v.real(name, val)
         self.solve_normal(approach, load)
         W = self._rigid(gx, gy, gw, 0.0, 0.0)
-        tau, S, stick, it = self._tangential(W, None, steady=True)
+        tau, S, stick, it, _ = self._tangential(W, None, steady=True)
         self.tau, self.stick = tau, stick
         self._new_state()
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)

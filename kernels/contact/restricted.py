@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft as sfft
+from scipy import ndimage
 
 #: contact sets up to this many elements use dense restricted matrices (BLAS) instead of FFTs; measured
 #: (1 thread, us per product, float32 / preconditioner / float64): 296 elements dense 24/24/42 against
@@ -47,6 +48,10 @@ class RestrictedTangential:
     ----------
     diag : (float, float)
         :math:`C_{xx}`, :math:`C_{yy}` of an element on itself, m/Pa.
+    ahead : ndarray of int or None
+        Dense sets: the grid positions (flat) outside the set one element ahead (+x) of the set grown by
+        one element, where :meth:`displacement_ahead` gives the displacement (a rolling step's memory,
+        :class:`kernels.contact.contact.TransientContact`); None for FFT sets.
     """
 
     def __init__(self, hs, idx: np.ndarray, dense: bool | None = None):
@@ -71,6 +76,17 @@ class RestrictedTangential:
         off = (dx + nx - 1) * (2 * ny - 1) + (dy + ny - 1)
         C = _block(*(k.K.ravel().take(off) for k in (hs.xx, hs.xy, hs.yy)))
         self._C = C
+        # rows of the positions one element ahead (towards the leading edge, +x) of the set grown by one
+        # element, outside the set: there the next step reads this step's displacement (its memory)
+        mask = np.zeros((nx, ny), bool)
+        mask.flat[self.idx] = True
+        ahead = np.zeros_like(mask)
+        ahead[1:] = ndimage.binary_dilation(mask, np.ones((3, 3), bool))[:-1]
+        self.ahead = np.flatnonzero(ahead & ~mask)
+        ax, ay = np.divmod(self.ahead, ny)
+        aoff = (ax[:, None] - ix[None, :] + nx - 1) * (2 * ny - 1) + (ay[:, None] - iy[None, :] + ny - 1)
+        xx, xy, yy = (k.K.ravel().take(aoff) for k in (hs.xx, hs.xy, hs.yy))
+        self._Cahead = np.block([[xx, xy], [xy, yy]])
         self._C32 = C.astype(np.float32)
         # spatial kernels of the inverse Strang symbols, periodic on nx x ny
         pk = [sfft.irfft2(s, s=(nx, ny), workers=1) for s in hs._tangential_circulant_inverse]
@@ -79,6 +95,7 @@ class RestrictedTangential:
 
     # -- FFT (large sets) ---------------------------------------------------------------------------
     def _build_fft(self):
+        self.ahead = None
         hs = self.hs
         nx, ny = hs.nx, hs.ny
         kxx, kxy, kyy = hs._tangential_fft
@@ -114,16 +131,36 @@ class RestrictedTangential:
             return (self._C @ t.reshape(-1)).reshape(2, self.m)
         return self._fft_apply(t, np.float64, self._k64)
 
-    def apply_fast(self, t: np.ndarray) -> np.ndarray:
-        """:math:`C t` in float32 (relative error about 1e-7): the Krylov products of a Newton step."""
-        if self.dense:
-            return (self._C32 @ t.reshape(-1).astype(np.float32)).reshape(2, self.m).astype(float)
-        return self._fft_apply(t.astype(np.float32), np.float32, self._k32).astype(float)
+    def displacement_ahead(self, t: np.ndarray) -> np.ndarray:
+        """Exact displacement :math:`C t` (2, k), m, at the positions :attr:`ahead` (k, flat) of tractions
+        t (2, m), Pa, on the set (dense sets only)."""
+        return (self._Cahead @ t.reshape(-1)).reshape(2, -1)
 
-    def precondition(self, r: np.ndarray) -> np.ndarray:
-        """Restricted inverse Strang circulant :math:`P^{-1} r` (2, m) of r (2, m), float32."""
+    def apply_fast(self, t: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """:math:`C t` in float32 (relative error about 1e-7): the Krylov products of a Newton step.
+
+        Parameters
+        ----------
+        t : ndarray (2, m)
+            Tractions, Pa (any float dtype).
+        out : ndarray of float32 (2 m,), optional
+            Where the result goes (dense sets: no allocation; the Krylov loop passes its buffer).
+
+        Returns
+        -------
+        ndarray of float32 (2, m)
+            The slip, m (a view of ``out`` when given).
+        """
         if self.dense:
-            return (self._P32 @ r.reshape(-1).astype(np.float32)).reshape(2, self.m).astype(float)
+            return _gemv32(self._C32, t, out).reshape(2, self.m)
+        u = self._fft_apply(t.astype(np.float32), np.float32, self._k32)
+        return _into(u, out).reshape(2, self.m)
+
+    def precondition(self, r: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Restricted inverse Strang circulant :math:`P^{-1} r` (2, m), float32, of r (2, m); ``out`` as
+        :meth:`apply_fast`."""
+        if self.dense:
+            return _gemv32(self._P32, r, out).reshape(2, self.m)
         nx, ny = self.hs.nx, self.hs.ny
         grid = self._grid[np.float32]
         gflat = grid.reshape(2, -1)
@@ -136,7 +173,24 @@ class RestrictedTangential:
         R[0] += ixy * R[1]
         R[1] *= iyy
         R[1] += ixy * r0
-        return sfft.irfft2(R, s=(nx, ny), axes=(1, 2), workers=1).reshape(2, -1)[:, self.idx].astype(float)
+        z = sfft.irfft2(R, s=(nx, ny), axes=(1, 2), workers=1).reshape(2, -1)[:, self.idx]
+        return _into(z, out).reshape(2, self.m)
+
+
+def _gemv32(M32, v, out):
+    """float32 product M32 v of a (2, m) vector of any float dtype, into ``out`` (2 m,) when given."""
+    v = v.reshape(-1)
+    if v.dtype != np.float32:
+        v = v.astype(np.float32)
+    return np.matmul(M32, v, out=out)
+
+
+def _into(u, out):
+    """u (2, m) as float32 (2 m,), copied into ``out`` when given."""
+    if out is None:
+        return u.astype(np.float32).reshape(-1)
+    np.copyto(out.reshape(u.shape), u, casting="same_kind")
+    return out
 
 
 def _block(xx, xy, yy):

@@ -53,12 +53,16 @@ class TangSolution:
         Stick elements.
     iterations : int
         Newton iterations used, all active-set passes together.
+    u : ndarray (2, m) or None
+        The displacement :math:`C\tau` of the solution's tractions on the elements, m, where the solver
+        has it exactly (the matrix-free solver: its last residual's product); else None.
     """
 
     tau: np.ndarray
     S: np.ndarray
     stick: np.ndarray
     iterations: int
+    u: np.ndarray | None = None
 
 
 def warm_start(g: np.ndarray, tau0: np.ndarray | None, stick0: np.ndarray | None):
@@ -78,16 +82,18 @@ def warm_start(g: np.ndarray, tau0: np.ndarray | None, stick0: np.ndarray | None
     return tau, stick, np.arctan2(tau[1], tau[0])
 
 
-def set_violations(tau, theta, S, stick, g, slip_tol, traction_margin=0.0):
+def set_violations(tau, theta, S, stick, g, slip_tol, traction_margin=0.0, directions=None):
     r"""Elements in the wrong set: (over, wrong) masks.
 
     ``over``: stick elements whose traction exceeds the bound g (relative 1e-9, plus
     ``traction_margin``, Pa); ``wrong``: slip elements whose slip points along their traction
-    direction :math:`(\cos\theta, \sin\theta)` by more than ``slip_tol`` (m).
+    direction :math:`(\cos\theta, \sin\theta)` by more than ``slip_tol`` (m); ``directions``:
+    that ``(cos(theta), sin(theta))`` when the caller has it.
     """
-    mag = np.hypot(*tau)
+    mag = np.hypot(tau[0], tau[1])
     over = stick & (mag > g * (1.0 + 1e-9) + traction_margin)
-    Sd_all = S[0] * np.cos(theta) + S[1] * np.sin(theta)
+    c, s = (np.cos(theta), np.sin(theta)) if directions is None else directions
+    Sd_all = S[0] * c + S[1] * s
     return over, (~stick) & (Sd_all > slip_tol)
 
 

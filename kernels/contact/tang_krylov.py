@@ -71,14 +71,16 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         C must be symmetric positive definite (a transient step). It decides convergence.
     apply_fast : callable, optional
         An approximation of ``apply`` (e.g. float32, relative error about 1e-7) for the Krylov
-        iterations of the Newton steps; default ``apply``.
+        iterations of the Newton steps, ``apply_fast(t, out)`` with ``out`` a float32 (2 m,) buffer the
+        result may be written to (:meth:`kernels.contact.restricted.RestrictedTangential.apply_fast`);
+        default ``apply``.
     b : ndarray (2, m)
         Slip at zero traction, m.
     g : ndarray (m,)
         Traction bound :math:`\mu p`, Pa (> 0).
     precondition : callable, optional
-        ``precondition(r)``: an approximation of :math:`C^{-1}` applied to r (2, m) (the restricted
-        Strang-circulant inverse); default the inverse diagonal.
+        ``precondition(r, out)``: an approximation of :math:`C^{-1}` applied to r (2, m) (the restricted
+        Strang-circulant inverse), ``out`` as for ``apply_fast``; default the inverse diagonal.
     diag : (float, float)
         :math:`C_{xx}`, :math:`C_{yy}` of an element on itself, m/Pa (the slip-element preconditioner).
     tau0, stick0 : ndarray, optional
@@ -102,26 +104,34 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
     b = np.asarray(b, float).reshape(2, m)
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
-    apply_fast = apply if apply_fast is None else apply_fast
+    if apply_fast is None:
+        apply_fast = lambda t, out=None: apply(t)  # noqa: E731 (the exact product, buffer unused)
     tau, stick, theta = warm_start(g, tau0, stick0)
     scale = None
     cxx, cyy = diag
     it = 0
     early_left = EARLY_UPDATES
     fprev = np.inf
+    w = _Work(m)
+    ts = w.ts  # t = (-sin, cos) of each element: the direction across its traction
     while True:
-        H = np.flatnonzero(stick)
-        L = np.flatnonzero(~stick)
-        nh = H.size
-        c, s = np.cos(theta[L]), np.sin(theta[L])
-        tau[0, L] = g[L] * c
-        tau[1, L] = g[L] * s
-        S = apply(tau) + b
+        slip = ~stick
+        # directions of all elements (cheaper than gathering the slip ones); used on the slip elements
+        c, s = np.cos(theta), np.sin(theta)
+        np.negative(s, out=ts[0])
+        np.copyto(ts[1], c)
+        np.multiply(g, c, out=tau[0], where=slip)
+        np.multiply(g, s, out=tau[1], where=slip)
+        u = apply(tau)
+        S = u + b
         if scale is None:
             # the slip scale of the start (as solve_tang, there before the slip tractions follow the bound)
             scale = max(np.abs(b).max(), np.abs(S).max(), 1e-300)
-        F = np.concatenate([S[0, H], S[1, H], c * S[1, L] - s * S[0, L]])
-        fmax = np.abs(F).max()
+        # residual F: stick S_i (both components), slip t_i . S_i (the slip across the traction)
+        np.multiply(ts, S, out=w.tmp)
+        tS = w.tmp[0] + w.tmp[1]
+        np.abs(S, out=w.tmp)
+        fmax = float(np.where(stick, np.maximum(w.tmp[0], w.tmp[1]), np.abs(tS)).max())
         converged = fmax <= tol * scale
         # Newton on a wrong set may not converge (elements slipping along their traction): update the
         # sets once the residual is small or Newton stalls
@@ -131,7 +141,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
             # active-set update (as solve_tang); before convergence only the changes that the
             # residual cannot undo (margins of the residual's size), the rest once converged
             margin = 0.0 if converged else fmax
-            over, wrong = set_violations(tau, theta, S, stick, g, tol * scale + margin, margin / cxx)
+            over, wrong = set_violations(tau, theta, S, stick, g, tol * scale + margin, margin / cxx, (c, s))
             if over.any() or wrong.any():
                 update_sets(tau, theta, stick, over, wrong)
                 early_left -= not converged
@@ -143,91 +153,175 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         if it >= max_newton:
             break
         it += 1
-        DL = -(c * S[0, L] + s * S[1, L]) / g[L]
-        # scaled to O(1) (C ~ 1e-13 m/Pa): MINRES' stopping test is not scale-free
-        K = _newton_matrix(apply_fast, m, H, L, c, s, DL, 1.0 / cxx)
-        P = _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, cxx)
+        DL = c * S[0]
+        DL += s * S[1]
+        DL /= g
+        np.negative(DL, out=DL)
+        system = _NewtonSystem(apply_fast, precondition, stick, c, s, DL, cxx, cyy, w)
         # forcing term: Newton's error is quadratic, so no more accuracy than the residual (relative to
         # the slip scale) promises, and none beyond what the tolerance needs (in the spirit of
         # Eisenstat & Walker, SIAM J. Sci. Comput. 17, 1996)
         eta = max(min(ETA_MAX, fmax / scale), min(ETA_MAX, 0.1 * tol * scale / fmax), 1e-14)
-        rhs = -F / cxx
-        z, info = spla.cg(K, rhs, rtol=eta, atol=0.0, maxiter=10 * F.size + 50, M=P)
-        if info != 0 or not np.all(np.isfinite(z)):
+        # right-hand side -F / cxx in the full space: -S on stick, -(t . S) t on slip
+        rhs = np.where(stick, S, tS * ts)
+        rhs *= -1.0 / cxx
+        nh = int(np.count_nonzero(stick))
+        maxiter = 10 * (m + nh) + 50
+        x = system.cg(rhs, eta, maxiter)
+        if x is None:
             # K is indefinite where elements slip along their traction (DL < 0) and C does not
             # outweigh it: the symmetric indefinite solver
-            z, info = spla.minres(K, rhs, rtol=eta, maxiter=10 * F.size + 50, M=P)
-            if info < 0 or not np.all(np.isfinite(z)):
-                raise TangentialSolveError("TANG: the Krylov solve of a Newton step failed")
-        tau[0, H] += z[:nh]
-        tau[1, H] += z[nh:2 * nh]
+            x = system.minres(rhs, eta, maxiter)
+        np.add(tau, x, out=tau, where=stick)
         # damp large direction changes: the slip equation is only locally linear in theta
-        theta[L] += np.clip(z[2 * nh:] / g[L], -0.5, 0.5)
+        x *= ts
+        dth = x[0] + x[1]
+        dth /= g
+        np.add(theta, np.clip(dth, -0.5, 0.5, out=dth), out=theta, where=slip)
     if it >= max_newton:
         raise TangentialSolveError(f"TANG did not converge in {max_newton} Newton iterations")
     S[:, stick] = 0.0
-    return TangSolution(tau, S, stick, it)
+    return TangSolution(tau, S, stick, it, u)
 
 
-def _newton_matrix(apply, m, H, L, c, s, DL, f):
-    """f K z = f (Q^T C Q z + diag(0, DL) z) as a LinearOperator (one product with C per call).
+class _Work:
+    """Buffers of the Newton and Krylov loops for m contact elements (allocated once per solve)."""
 
-    Q and Q^T by one scatter and one gather over flat indices (few numpy calls: for the small sets of
-    the squeal loop their overhead is of the order of the product itself)."""
-    nh, nl = H.size, L.size
-    n = 2 * nh + nl
-    hi, li, tl = _flat_indices(m, H, L, c, s)
-    dt = np.zeros(2 * m)
-
-    def mv(z):
-        dt[hi] = z[:2 * nh]
-        zl = z[2 * nh:]
-        dt[li] = tl * np.concatenate([zl, zl])
-        w = apply(dt.reshape(2, m)).reshape(-1)
-        out = np.empty(n)
-        out[:2 * nh] = w[hi]
-        wl = w[li] * tl
-        out[2 * nh:] = wl[:nl] + wl[nl:] + DL * zl
-        out *= f
-        return out
-
-    return spla.LinearOperator((n, n), matvec=mv, dtype=float)
+    def __init__(self, m):
+        self.in32 = np.empty(2 * m, np.float32)
+        self.out32 = np.empty(2 * m, np.float32)
+        self.in32v = self.in32.reshape(2, m)
+        self.z, self.q, self.tmp, self.p, self.ts, self.A2 = (np.empty((2, m)) for _ in range(6))
+        self.B, self.L, self.dsc = (np.empty(m) for _ in range(3))
 
 
-def _flat_indices(m, H, L, c, s):
-    """Flat indices of (2, m) fields: stick components [H, m + H], slip [L, m + L], and t = (-s, c) on L."""
-    return np.concatenate([H, m + H]), np.concatenate([L, m + L]), np.concatenate([-s, c])
+class _NewtonSystem:
+    r"""The Newton step's system :math:`K z = -F` solved in the full (2, m) space of tractions.
 
-
-def _preconditioner(precondition, m, H, L, c, s, DL, cxx, cyy, f):
-    r"""Preconditioner of f K (SPD): the Strang inverse :math:`P^{-1} \approx C^{-1}` seen through Q.
-
-    :math:`D^{1/2} Q^T P^{-1} Q D^{1/2}` with :math:`D = 1` on the stick elements and
+    The reduced unknowns :math:`z = Q^T x` are the traction changes of the stick elements and
+    :math:`g_i\,\delta\theta_i` of the slip ones; with the orthonormal columns of Q,
+    :math:`x = Q z` lies in the range of the projector :math:`\Pi = QQ^T` (identity on a stick element,
+    :math:`t_it_i^T` on a slip one) and CG on :math:`Q K Q^T = \Pi C \Pi + \Lambda`
+    (:math:`\Lambda = DL_i` on the slip elements) in that range is CG on K: the same iterates, dot
+    products and norms. Each operation is then one elementwise expression over all elements
+    (no gathers of the stick and slip sets), per element i
+    :math:`(\Pi y)_i = (a_i y_{i1} + b_i y_{i2},\ b_i y_{i1} + c_i y_{i2})`.
+    Scaled by :math:`1/C_{xx}` (C ~ 1e-13 m/Pa: MINRES' stopping test is not scale-free).
+    The preconditioner: the restricted Strang inverse :math:`P^{-1}` seen through the projector,
+    :math:`\Pi_d P^{-1} \Pi_d` with :math:`\Pi_d = D^{1/2}\Pi`, :math:`D = 1` on the stick elements and
     :math:`t^TC_0t / (t^TC_0t + DL)` on the slip ones (their own flexibility :math:`t^TC_0t` against
     the direction term DL of K); without stick elements (full slip, K dominated by its diagonal) or
     without ``precondition``, the inverse diagonal of K.
     """
-    nh, n = H.size, 2 * H.size + L.size
-    t0 = s * s * cxx + c * c * cyy
-    if nh == 0 or precondition is None:
-        inv = np.concatenate([np.full(nh, 1.0 / cxx), np.full(nh, 1.0 / cyy), 1.0 / (t0 + np.abs(DL))]) * f
-        return spla.LinearOperator((n, n), matvec=lambda r: r * inv, dtype=float)
-    dh = np.sqrt(t0 / (t0 + np.abs(DL)))
-    nl = L.size
-    hi, li, tl = _flat_indices(m, H, L, c, s)
-    tdh = tl * np.concatenate([dh, dh])
-    r2 = np.zeros(2 * m)
 
-    def mv(r):
-        r2[hi] = r[:2 * nh]
-        rl = r[2 * nh:]
-        r2[li] = tdh * np.concatenate([rl, rl])
-        z = precondition(r2.reshape(2, m)).reshape(-1)
-        out = np.empty(n)
-        out[:2 * nh] = z[hi]
-        zl = z[li] * tdh
-        out[2 * nh:] = zl[:nl] + zl[nl:]
-        out *= f
-        return out
+    def __init__(self, fast, precondition, stick, c, s, DL, cxx, cyy, work):
+        self.fast, self.prec, self.w = fast, precondition, work
+        self.stick, self.c, self.s = stick, c, s
+        f = 1.0 / cxx
+        # projector coefficients per element: (a, c) in A2, b in B; Lambda in L; all times the scale f
+        A2, B, L = work.A2, work.B, work.L
+        np.multiply(s, s, out=A2[0])
+        np.multiply(c, c, out=A2[1])
+        t0 = A2[0] * cxx + A2[1] * cyy
+        np.copyto(A2, 1.0, where=stick)
+        A2 *= f
+        np.multiply(s, c, out=B)
+        B *= -f
+        np.copyto(B, 0.0, where=stick)
+        np.multiply(DL, f, out=L)
+        np.copyto(L, 0.0, where=stick)
+        self.A2, self.B, self.L = A2, B, L
+        aDL = np.abs(DL)
+        if precondition is None or not stick.any():
+            inv = 1.0 / (t0 + aDL)
+            self.diag = np.stack([np.where(stick, 1.0 / cxx, inv), np.where(stick, 1.0 / cyy, inv)]) * cxx
+        else:
+            self.diag = None
+            dsc = work.dsc
+            t0 /= t0 + aDL
+            np.sqrt(t0, out=dsc)
+            np.copyto(dsc, 1.0, where=stick)
+            self.dsc = dsc
+            self.PA2 = A2 * (dsc * (cxx * cxx))
+            self.PB = B * (dsc * (cxx * cxx))
 
-    return spla.LinearOperator((n, n), matvec=mv, dtype=float)
+    def matvec(self, p, q):
+        """q = f (Pi C Pi + Lambda) p for p in the range of Pi (float32 product)."""
+        w = self.w
+        np.copyto(w.in32v, p, casting="same_kind")
+        y = self.fast(w.in32v, w.out32)
+        np.multiply(self.A2, y, out=q)
+        np.multiply(self.B, y[::-1], out=w.tmp)
+        q += w.tmp
+        np.multiply(self.L, p, out=w.tmp)
+        q += w.tmp
+        return q
+
+    def psolve(self, r, z):
+        """z = the preconditioner applied to r (in the range of Pi)."""
+        if self.diag is not None:
+            return np.multiply(self.diag, r, out=z)
+        w = self.w
+        np.multiply(r, self.dsc, out=w.in32v)
+        y = self.prec(w.in32v, w.out32)
+        np.multiply(self.PA2, y, out=z)
+        np.multiply(self.PB, y[::-1], out=w.tmp)
+        z += w.tmp
+        return z
+
+    def cg(self, rhs, eta, maxiter):
+        """Preconditioned CG from zero to ``||r|| < eta ||rhs||``, the iteration of ``scipy.sparse.linalg.cg``
+        (same updates and stopping test) without its per-iteration wrappers; None if it did not converge."""
+        w = self.w
+        atol2 = (eta * eta) * float(np.vdot(rhs, rhs))
+        if atol2 == 0.0:
+            return np.zeros_like(rhs)
+        x = np.zeros_like(rhs)
+        r = rhs.copy()
+        p, q, z, tmp = w.p, w.q, w.z, w.tmp
+        rho_prev = None
+        for _ in range(maxiter):
+            if float(np.vdot(r, r)) < atol2:
+                break
+            self.psolve(r, z)
+            rho = float(np.vdot(r, z))
+            if rho_prev is None:
+                np.copyto(p, z)
+            else:
+                p *= rho / rho_prev
+                p += z
+            self.matvec(p, q)
+            alpha = rho / float(np.vdot(p, q))
+            np.multiply(p, alpha, out=tmp)
+            x += tmp
+            np.multiply(q, alpha, out=tmp)
+            r -= tmp
+            rho_prev = rho
+        else:
+            return None
+        return x if np.all(np.isfinite(x)) else None
+
+    def minres(self, rhs, eta, maxiter):
+        """MINRES (K indefinite) on the reduced unknowns :math:`z = Q^T x`; returns :math:`x = Q z`."""
+        H, L = np.flatnonzero(self.stick), np.flatnonzero(~self.stick)
+        nh, m = H.size, self.stick.size
+        t = np.stack([-self.s[L], self.c[L]])
+
+        def expand(z):
+            x = np.zeros((2, m))
+            x[:, H] = z[:2 * nh].reshape(2, nh)
+            x[:, L] = t * z[2 * nh:]
+            return x
+
+        def reduce(x):
+            return np.concatenate([x[0, H], x[1, H], (t * x[:, L]).sum(axis=0)])
+
+        n = 2 * nh + L.size
+        K = spla.LinearOperator((n, n), matvec=lambda z: reduce(self.matvec(expand(z), np.empty((2, m)))),
+                                dtype=float)
+        M = spla.LinearOperator((n, n), matvec=lambda r: reduce(self.psolve(expand(r), np.empty((2, m)))),
+                                dtype=float)
+        z, info = spla.minres(K, reduce(rhs), rtol=eta, maxiter=maxiter, M=M)
+        if info < 0 or not np.all(np.isfinite(z)):
+            raise TangentialSolveError("TANG: the Krylov solve of a Newton step failed")
+        return expand(z)
