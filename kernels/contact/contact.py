@@ -65,7 +65,6 @@ for timing against it (``benchmarks/bench_contact.py``), still ten times more ac
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import dataclasses
 import itertools
@@ -97,33 +96,33 @@ TANG_TOL = 1e-10
 #: most outer (slip-velocity) iterations of a falling friction law per TANG solve
 MAX_FRICTION_ITERATIONS = 200
 
-_blas = None
 #: identities of solver states (unique over all solvers of a process): a trial repeated from a restored
 #: state is recognised by it
 _state_ids = itertools.count()
 
 
-@contextlib.contextmanager
-def _one_blas_thread():
+class _one_blas_thread:
     """Context that runs BLAS on one thread (two CONTACT processes on two cores oversubscribe otherwise).
 
-    Reads and sets the thread counts of the BLAS libraries found at the first call directly (a few
+    Reads and sets the thread counts of the BLAS libraries found at the first use directly (a few
     microseconds): threadpoolctl's ``limit()`` context costs about 50 us per entry in its bookkeeping,
     twice per CONTACT step."""
-    global _blas
-    if _blas is None:
-        from threadpoolctl import ThreadpoolController
-        _blas = ThreadpoolController().select(user_api="blas").lib_controllers
-    old = [lib.get_num_threads() for lib in _blas]
-    for lib, n in zip(_blas, old):
-        if n != 1:
+
+    libs = None
+
+    def __enter__(self):
+        if _one_blas_thread.libs is None:
+            from threadpoolctl import ThreadpoolController
+            _one_blas_thread.libs = ThreadpoolController().select(user_api="blas").lib_controllers
+        self.old = [(lib, n) for lib in _one_blas_thread.libs if (n := lib.get_num_threads()) != 1]
+        for lib, _ in self.old:
             lib.set_num_threads(1)
-    try:
-        yield
-    finally:
-        for lib, n in zip(_blas, old):
-            if n != 1:
-                lib.set_num_threads(n)
+        return self
+
+    def __exit__(self, *exc):
+        for lib, n in self.old:
+            lib.set_num_threads(n)
+        return False
 
 
 @dataclass(frozen=True, eq=False)
@@ -488,7 +487,7 @@ class TransientContact:
         if self.solver == "krylov" and not steady:
             op = self.tang.restricted(idx)
             try:
-                sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
+                sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast, apply_columns=op.apply_columns,
                                         precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
                                         tol=self.tang_tol)
             except TangentialSolveError:

@@ -131,6 +131,14 @@ class RestrictedTangential:
             return (self._C @ t.reshape(-1)).reshape(2, self.m)
         return self._fft_apply(t, np.float64, self._k64)
 
+    def apply_columns(self, d: np.ndarray, elems: np.ndarray) -> np.ndarray:
+        """Exact :math:`C d` (2, m), m, of tractions d (2, m), Pa, that vanish outside the elements ``elems``
+        (indices into the set): dense sets from those columns of C, else :meth:`apply`."""
+        if not self.dense:
+            return self.apply(d)
+        cols = np.concatenate([elems, self.m + elems])
+        return (self._C.take(cols, axis=1) @ d.reshape(-1).take(cols)).reshape(2, self.m)
+
     def displacement_ahead(self, t: np.ndarray) -> np.ndarray:
         """Exact displacement :math:`C t` (2, k), m, at the positions :attr:`ahead` (k, flat) of tractions
         t (2, m), Pa, on the set (dense sets only)."""

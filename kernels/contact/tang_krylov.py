@@ -59,7 +59,7 @@ EARLY_UPDATES = 10
 
 
 def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fast: Callable | None = None,
-                      precondition: Callable | None = None,
+                      precondition: Callable | None = None, apply_columns: Callable | None = None,
                       diag: tuple[float, float] = (1.0, 1.0), tau0: np.ndarray | None = None,
                       stick0: np.ndarray | None = None, tol: float = 1e-10, max_newton: int = 200) -> TangSolution:
     r"""Solve :math:`S = C\tau + b`, :math:`|\tau_i| \le g_i` (module docstring) without a matrix.
@@ -78,6 +78,10 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         Slip at zero traction, m.
     g : ndarray (m,)
         Traction bound :math:`\mu p`, Pa (> 0).
+    apply_columns : callable, optional
+        ``apply_columns(d, elems)``: :math:`C d` (2, m) exactly (as ``apply``) for d (2, m) that vanishes
+        outside the elements ``elems`` (from their columns of C); used after a set update, which moves
+        few elements; default ``apply``.
     precondition : callable, optional
         ``precondition(r, out)``: an approximation of :math:`C^{-1}` applied to r (2, m) (the restricted
         Strang-circulant inverse), ``out`` as for ``apply_fast``; default the inverse diagonal.
@@ -114,6 +118,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
     fprev = np.inf
     w = _Work(m)
     ts = w.ts  # t = (-sin, cos) of each element: the direction across its traction
+    changed = None  # elements whose traction a set update changed (the others' did not)
     while True:
         slip = ~stick
         # directions of all elements (cheaper than gathering the slip ones); used on the slip elements
@@ -122,7 +127,14 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         np.copyto(ts[1], c)
         np.multiply(g, c, out=tau[0], where=slip)
         np.multiply(g, s, out=tau[1], where=slip)
-        u = apply(tau)
+        if changed is not None and apply_columns is not None:
+            # after a set update only the moved elements' tractions changed: C tau = u + C (tau - tau_u)
+            # from their columns (float64, exact as the whole product)
+            u = u + apply_columns(tau - tau_u, changed)
+        else:
+            u = apply(tau)
+        tau_u = tau.copy()
+        changed = None
         S = u + b
         if scale is None:
             # the slip scale of the start (as solve_tang, there before the slip tractions follow the bound)
@@ -144,6 +156,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
             over, wrong = set_violations(tau, theta, S, stick, g, tol * scale + margin, margin / cxx, (c, s))
             if over.any() or wrong.any():
                 update_sets(tau, theta, stick, over, wrong)
+                changed = np.flatnonzero(over | wrong)
                 early_left -= not converged
                 fprev = np.inf
                 if it < max_newton:
@@ -191,7 +204,7 @@ class _Work:
         self.in32 = np.empty(2 * m, np.float32)
         self.out32 = np.empty(2 * m, np.float32)
         self.in32v = self.in32.reshape(2, m)
-        self.z, self.q, self.tmp, self.p, self.ts, self.A2 = (np.empty((2, m)) for _ in range(6))
+        self.z, self.q, self.tmp, self.p, self.ts, self.A2, self.diag = (np.empty((2, m)) for _ in range(7))
         self.B, self.L, self.dsc = (np.empty(m) for _ in range(3))
 
 
@@ -233,8 +246,11 @@ class _NewtonSystem:
         self.A2, self.B, self.L = A2, B, L
         aDL = np.abs(DL)
         if precondition is None or not stick.any():
-            inv = 1.0 / (t0 + aDL)
-            self.diag = np.stack([np.where(stick, 1.0 / cxx, inv), np.where(stick, 1.0 / cyy, inv)]) * cxx
+            diag = self.diag = work.diag
+            np.divide(cxx, t0 + aDL, out=diag[0])
+            np.copyto(diag[1], diag[0])
+            np.copyto(diag[0], 1.0, where=stick)
+            np.copyto(diag[1], cxx / cyy, where=stick)
         else:
             self.diag = None
             dsc = work.dsc
