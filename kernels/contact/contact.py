@@ -406,12 +406,16 @@ class TransientContact:
         g = self.grid
         idx = np.flatnonzero(self.p.ravel() > 0)
         b = W.reshape(2, -1)[:, idx]
+        b_err = 0.0
         if prev is not None:
             mem = None
             if ahead is not None and idx.size and idx[-1] < (g.nx - 1) * g.ny:
-                mem = ahead[:, idx + g.ny]
-                if not np.isfinite(mem).all():
-                    mem = None  # the set grew by more than an element: the product afresh
+                mem = ahead[0][:, idx + g.ny]
+                b_err = ahead[1]
+                # the set grew by more than an element, or the memory's certified error is not far inside
+                # the tolerance (tang_tol of the slip scale, which is at least max |b|): the product afresh
+                if not np.isfinite(mem).all() or 15.0 * b_err > self.tang_tol * np.abs(b - mem).max():
+                    mem, b_err = None, 0.0
             if mem is None:
                 mem = self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
             b = b - mem
@@ -420,9 +424,9 @@ class TransientContact:
         stick0 = stick_s.ravel()[idx]
         with _one_blas_thread():
             if self.law is None:
-                sol = self._solve_tang(idx, b, self.mu * self.p.ravel()[idx], tau0, stick0, steady)
+                sol = self._solve_tang(idx, b, self.mu * self.p.ravel()[idx], tau0, stick0, steady, b_err)
             else:
-                sol = self._friction_iteration(idx, b, tau0, stick0, steady)
+                sol = self._friction_iteration(idx, b, tau0, stick0, steady, b_err)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
@@ -433,10 +437,11 @@ class TransientContact:
             nxt = np.full((2, g.nx * g.ny), np.nan)
             nxt[:, idx] = sol.u
             nxt[:, op.ahead] = op.displacement_ahead(sol.tau)
+            nxt = (nxt, sol.u_err)
         return (tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations,
                 nxt)
 
-    def _friction_iteration(self, idx, b, tau0, stick0, steady):
+    def _friction_iteration(self, idx, b, tau0, stick0, steady, b_err=0.0):
         r"""TANG with a falling friction law: the outer fixed-point iteration over the slip velocity.
 
         As Vollebregt's CONTACT does it (``m_stang.f90``, "outer loop for velocity-dependent friction"):
@@ -462,7 +467,7 @@ class TransientContact:
         mu_e = np.full(idx.size, law.mu_static) if self._mu_field is None else self._mu_field[idx]
         omega, last, its = 1.0, np.inf, 0
         for _ in range(MAX_FRICTION_ITERATIONS):
-            sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady)
+            sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady, b_err)
             its += sol.iterations
             mu_new = law.mu(rate * np.hypot(*sol.S))
             change = float(np.max(np.abs(mu_new - mu_e), initial=0.0))
@@ -481,15 +486,16 @@ class TransientContact:
                                    f"did not converge in {MAX_FRICTION_ITERATIONS} passes (last change of mu "
                                    f"{last:.3g}); the law may be too steep for a unique solution")
 
-    def _solve_tang(self, idx, b, bound, tau0, stick0, steady):
-        """One TANG solve with the fixed traction bound ``bound`` (Pa) on the contact elements ``idx``."""
+    def _solve_tang(self, idx, b, bound, tau0, stick0, steady, b_err=0.0):
+        """One TANG solve with the fixed traction bound ``bound`` (Pa) on the contact elements ``idx``;
+        ``b_err``: a bound on the error of b (m, a memory from a certified float32 product)."""
         sol = None
         if self.solver == "krylov" and not steady:
             op = self.tang.restricted(idx)
             try:
                 sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast, apply_columns=op.apply_columns,
                                         precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
-                                        tol=self.tang_tol)
+                                        tol=self.tang_tol, row_abs=op.row_abs, b_err=b_err)
             except TangentialSolveError:
                 sol = None  # the dense Newton below is the fallback
         if sol is None:

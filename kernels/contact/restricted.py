@@ -48,6 +48,9 @@ class RestrictedTangential:
     ----------
     diag : (float, float)
         :math:`C_{xx}`, :math:`C_{yy}` of an element on itself, m/Pa.
+    row_abs : float or None
+        Dense sets: :math:`\max_i \sum_j |C_{ij}|`, m/Pa, for the error bound of :meth:`apply_fast`
+        (:func:`kernels.contact.tang_krylov.solve_tang_krylov`); None for FFT sets.
     ahead : ndarray of int or None
         Dense sets: the grid positions (flat) outside the set one element ahead (+x) of the set grown by
         one element, where :meth:`displacement_ahead` gives the displacement (a rolling step's memory,
@@ -88,6 +91,7 @@ class RestrictedTangential:
         xx, xy, yy = (k.K.ravel().take(aoff) for k in (hs.xx, hs.xy, hs.yy))
         self._Cahead = np.block([[xx, xy], [xy, yy]])
         self._C32 = C.astype(np.float32)
+        self.row_abs = float(np.abs(C).sum(axis=1).max())
         # spatial kernels of the inverse Strang symbols, periodic on nx x ny
         pk = [sfft.irfft2(s, s=(nx, ny), workers=1) for s in hs._tangential_circulant_inverse]
         poff = (dx % nx) * ny + (dy % ny)
@@ -95,7 +99,7 @@ class RestrictedTangential:
 
     # -- FFT (large sets) ---------------------------------------------------------------------------
     def _build_fft(self):
-        self.ahead = None
+        self.ahead = self.row_abs = None
         hs = self.hs
         nx, ny = hs.nx, hs.ny
         kxx, kxy, kyy = hs._tangential_fft

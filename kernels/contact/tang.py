@@ -55,7 +55,9 @@ class TangSolution:
         Newton iterations used, all active-set passes together.
     u : ndarray (2, m) or None
         The displacement :math:`C\tau` of the solution's tractions on the elements, m, where the solver
-        has it exactly (the matrix-free solver: its last residual's product); else None.
+        has it (the matrix-free solver: its last residual's product); else None.
+    u_err : float
+        A bound on the error of ``u``, m (0: exact to round-off).
     """
 
     tau: np.ndarray
@@ -63,6 +65,7 @@ class TangSolution:
     stick: np.ndarray
     iterations: int
     u: np.ndarray | None = None
+    u_err: float = 0.0
 
 
 def warm_start(g: np.ndarray, tau0: np.ndarray | None, stick0: np.ndarray | None):

@@ -56,12 +56,18 @@ EARLY = 1e-4
 STALL = 0.5
 #: at most this many such early updates per solve (then Kalker's: converge on each set first)
 EARLY_UPDATES = 10
+#: unit round-off of float32
+U32 = 2.0 ** -24
+#: float32 updates of the residual are taken while their error bound stays below this fraction of the
+#: tolerance (tol times the slip scale)
+BUDGET = 0.1
 
 
 def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fast: Callable | None = None,
                       precondition: Callable | None = None, apply_columns: Callable | None = None,
                       diag: tuple[float, float] = (1.0, 1.0), tau0: np.ndarray | None = None,
-                      stick0: np.ndarray | None = None, tol: float = 1e-10, max_newton: int = 200) -> TangSolution:
+                      stick0: np.ndarray | None = None, tol: float = 1e-10, max_newton: int = 200,
+                      row_abs: float | None = None, b_err: float = 0.0) -> TangSolution:
     r"""Solve :math:`S = C\tau + b`, :math:`|\tau_i| \le g_i` (module docstring) without a matrix.
 
     Parameters
@@ -93,11 +99,19 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         Convergence: largest residual below ``tol`` times the slip scale (as ``solve_tang``).
     max_newton : int
         Limit on the Newton steps over all active-set passes.
+    row_abs : float, optional
+        :math:`\max_i \sum_j |C_{ij}|`, m/Pa, when ``apply_fast`` is a float32 matrix-vector product
+        (BLAS, the float32 matrix of C): then a small traction change updates the residual by it, within a
+        certified error bound (module docstring); default: every residual by ``apply``.
+    b_err : float
+        A bound on the error of b, m (a memory taken from an earlier certified product); counted in the
+        convergence test.
 
     Returns
     -------
     TangSolution
-        ``iterations`` = Newton steps.
+        ``iterations`` = Newton steps; ``u`` the product :math:`C\tau` of the last residual and
+        ``u_err`` its error bound, m (0 when exact).
 
     Raises
     ------
@@ -119,6 +133,10 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
     w = _Work(m)
     ts = w.ts  # t = (-sin, cos) of each element: the direction across its traction
     changed = None  # elements whose traction a set update changed (the others' did not)
+    tau_u, e_u, exact = None, 0.0, False  # tractions of the product u = C tau_u, u's error bound (m)
+    if row_abs is not None:
+        n32 = 2 * m
+        kfac = 1.01 * (n32 + 3) * U32 / (1.0 - n32 * U32) * row_abs
     while True:
         slip = ~stick
         # directions of all elements (cheaper than gathering the slip ones); used on the slip elements
@@ -131,10 +149,21 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
             # after a set update only the moved elements' tractions changed: C tau = u + C (tau - tau_u)
             # from their columns (float64, exact as the whole product)
             u = u + apply_columns(tau - tau_u, changed)
+        elif tau_u is not None and row_abs is not None and not exact:
+            # a small change of the tractions: its product in float32 is certified by Higham's bound,
+            # |fl(C d) - C d| <= (n + 3) u32 / (1 - n u32) * max_i sum_j |C_ij| * max |d| (n = 2m terms,
+            # the rounding of C and d to float32 included); taken while the bound stays inside the budget
+            d = tau - tau_u
+            bound = kfac * float(np.abs(d).max())
+            if e_u + bound <= BUDGET * tol * scale:
+                u = u + apply_fast(d, w.out32)
+                e_u += bound
+            else:
+                u, e_u = apply(tau), 0.0
         else:
-            u = apply(tau)
+            u, e_u = apply(tau), 0.0
         tau_u = tau.copy()
-        changed = None
+        changed, exact = None, False
         S = u + b
         if scale is None:
             # the slip scale of the start (as solve_tang, there before the slip tractions follow the bound)
@@ -144,7 +173,12 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         tS = w.tmp[0] + w.tmp[1]
         np.abs(S, out=w.tmp)
         fmax = float(np.where(stick, np.maximum(w.tmp[0], w.tmp[1]), np.abs(tS)).max())
-        converged = fmax <= tol * scale
+        # the residual's error bound: |S - S_true| <= e componentwise, |t.S - t.S_true| <= sqrt(2) e
+        e = 1.5 * (e_u + b_err)
+        if e_u > 0.0 and fmax - e <= tol * scale < fmax + e:
+            exact = True  # convergence undecided within the bound: the exact product decides
+            continue
+        converged = fmax + e <= tol * scale
         # Newton on a wrong set may not converge (elements slipping along their traction): update the
         # sets once the residual is small or Newton stalls
         stalled = fmax > STALL * fprev
@@ -153,6 +187,12 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
             # active-set update (as solve_tang); before convergence only the changes that the
             # residual cannot undo (margins of the residual's size), the rest once converged
             margin = 0.0 if converged else fmax
+            if e_u > 0.0:
+                # a slip element's direction test undecided within the bound: the exact product decides
+                Sd = c * S[0] + s * S[1]
+                if np.any(slip & (np.abs(Sd - (tol * scale + margin)) <= e)):
+                    exact = True
+                    continue
             over, wrong = set_violations(tau, theta, S, stick, g, tol * scale + margin, margin / cxx, (c, s))
             if over.any() or wrong.any():
                 update_sets(tau, theta, stick, over, wrong)
@@ -194,7 +234,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
     if it >= max_newton:
         raise TangentialSolveError(f"TANG did not converge in {max_newton} Newton iterations")
     S[:, stick] = 0.0
-    return TangSolution(tau, S, stick, it, u)
+    return TangSolution(tau, S, stick, it, u, e_u)
 
 
 class _Work:
