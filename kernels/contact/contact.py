@@ -393,9 +393,14 @@ class TransientContact:
     def _rigid(self, gx, gy, gw, shift1, shift2, rolling=True):
         d = self.grid.dx if rolling else 0.0
         a1, a2 = self._arm_roll if rolling else self._arm_shift
-        W1 = (gx + a1 * gw) * d + shift1
-        W2 = (gy + a2 * gw) * d + shift2
-        return np.stack([W1, W2])
+        W = np.empty((2,) + a1.shape)
+        for Wk, a, gk, sk in ((W[0], a1, gx, shift1), (W[1], a2, gy, shift2)):
+            # (g + a gw) d + shift, in place
+            np.multiply(a, gw, out=Wk)
+            Wk += gk
+            Wk *= d
+            Wk += sk
+        return W
 
     def _tangential(self, W, prev, steady, start=None, ahead=None):
         """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory;

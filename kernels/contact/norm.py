@@ -272,7 +272,7 @@ class NormalSolver:
         else:
             delta = v.real("approach", approach)
         p0 = None if p_start is None else np.asarray(p_start, float).ravel()
-        if p0 is not None and np.any(p0 > 0):
+        if p0 is not None and (p0 > 0).any():
             inset = p0 > 0
         elif delta_free:
             # Hertz-like start: elements below the level that would enclose the right area roughly
@@ -298,13 +298,13 @@ class NormalSolver:
             p[:] = 0.0
             p[I] = pI
             neg = pI < 0
-            if np.any(neg):
+            if neg.any():
                 inset[I[neg]] = False
                 continue
             e = (e_v + delta * e_u) if self.method == "pcg" else self.h - delta + self.displacement(p)
             # relative tolerance on the gap: round-off of C p near the contact edge
             pen = (~inset) & (e < -1e-10 * max(abs(delta), 1e-300))
-            if not np.any(pen):
+            if not pen.any():
                 break
             inset |= pen
         else:

@@ -33,7 +33,7 @@ DENSE_MAX = 520
 
 
 class RestrictedTangential:
-    """Products of TANG on the contact elements ``idx`` (flat ``ix * ny + iy``) of a half-space grid.
+    r"""Products of TANG on the contact elements ``idx`` (flat ``ix * ny + iy``) of a half-space grid.
 
     Parameters
     ----------

@@ -40,6 +40,7 @@ The tolerance policy in force terms is stated in :mod:`kernels.contact.contact`.
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -327,7 +328,10 @@ class _NewtonSystem:
 
     def cg(self, rhs, eta, maxiter):
         """Preconditioned CG from zero to ``||r|| < eta ||rhs||``, the iteration of ``scipy.sparse.linalg.cg``
-        (same updates and stopping test) without its per-iteration wrappers; None if it did not converge."""
+        (same updates and stopping test) without its per-iteration wrappers; None if it did not converge.
+
+        :meth:`matvec` and :meth:`psolve` inlined on local names (a few microseconds of Python per
+        iteration, against some 20 us of products at the squeal loop's sizes)."""
         w = self.w
         atol2 = (eta * eta) * float(np.vdot(rhs, rhs))
         if atol2 == 0.0:
@@ -335,27 +339,49 @@ class _NewtonSystem:
         x = np.zeros_like(rhs)
         r = rhs.copy()
         p, q, z, tmp = w.p, w.q, w.z, w.tmp
+        in32, in32v, out32 = w.in32, w.in32v, w.out32
+        fast, prec, A2, B, L = self.fast, self.prec, self.A2, self.B, self.L
+        diag = self.diag
+        if diag is None:
+            dsc, PA2, PB = self.dsc, self.PA2, self.PB
+        vdot, mul, copyto = np.vdot, np.multiply, np.copyto
         rho_prev = None
         for _ in range(maxiter):
-            if float(np.vdot(r, r)) < atol2:
+            if float(vdot(r, r)) < atol2:
                 break
-            self.psolve(r, z)
-            rho = float(np.vdot(r, z))
+            # z = preconditioner r
+            if diag is not None:
+                mul(diag, r, out=z)
+            else:
+                mul(r, dsc, out=in32v)
+                y = prec(in32v, out32)
+                mul(PA2, y, out=z)
+                mul(PB, y[::-1], out=tmp)
+                z += tmp
+            rho = float(vdot(r, z))
             if rho_prev is None:
-                np.copyto(p, z)
+                copyto(p, z)
             else:
                 p *= rho / rho_prev
                 p += z
-            self.matvec(p, q)
-            alpha = rho / float(np.vdot(p, q))
-            np.multiply(p, alpha, out=tmp)
+            # q = f (Pi C Pi + Lambda) p
+            copyto(in32v, p, casting="same_kind")
+            y = fast(in32v, out32)
+            mul(A2, y, out=q)
+            mul(B, y[::-1], out=tmp)
+            q += tmp
+            mul(L, p, out=tmp)
+            q += tmp
+            alpha = rho / float(vdot(p, q))
+            mul(p, alpha, out=tmp)
             x += tmp
-            np.multiply(q, alpha, out=tmp)
+            mul(q, alpha, out=tmp)
             r -= tmp
             rho_prev = rho
         else:
             return None
-        return x if np.all(np.isfinite(x)) else None
+        # a non-finite iterate shows in the scalars it went through
+        return x if rho_prev is None or (math.isfinite(rho_prev) and math.isfinite(alpha)) else None
 
     def minres(self, rhs, eta, maxiter):
         """MINRES (K indefinite) on the reduced unknowns :math:`z = Q^T x`; returns :math:`x = Q z`."""
