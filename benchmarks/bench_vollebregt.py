@@ -1,7 +1,7 @@
 """Issue 26's rows timed against Vollebregt's CONTACT built with MKL FFTs (benchmarks/build_vollebregt.sh).
 
     python benchmarks/bench_vollebregt.py [--exe build/vollebregt/bin/contact_linux64] [--repeats 3]
-        [--rows 0,1,2] [--eps 1e-6] [--profile]
+        [--rows 0,1,2] [--eps 1e-6] [--profile] [--against OTHER_TREE]
 
 Both codes run the same sequence as whole processes, 1 thread each (OMP_NUM_THREADS = MKL_NUM_THREADS =
 OPENBLAS_NUM_THREADS = 1, and this project's threadpoolctl limit), on the issue's rows: 24 x 22 elements
@@ -19,9 +19,12 @@ Counted the same way for both codes, from the child processes' CPU time (``getru
 
 The runs alternate (his, ours at the default ``tang_tol``, ours at ``tang_tol = 1e-6``, the next repeat
 in the reverse order) so that each code sees the same machine state; the median over the repeats is
-printed. Forces: one untimed run of his code with traction files (6 significant digits per element,
-as ``tests/data/make_contact_vollebregt.py``) against ours, per step; printed: the largest
-|F1|, |F2| difference over all steps of mu F3 and the largest relative F3 difference.
+printed, and the same from the minima over the repeats (the least disturbed runs on a shared
+machine). ``--against TREE``: another source tree of this project (e.g. ``git worktree add /tmp/old
+HEAD~3``) timed as "previous" in the same alternation, so that old and new are compared in one run.
+Forces: one untimed run of his code with traction files (6 significant digits per element, as
+``tests/data/make_contact_vollebregt.py``) against ours, per step; printed: the largest |F1|, |F2|
+difference over all steps of mu F3 and the largest relative F3 difference.
 ``--profile``: where our time goes, per step: NORM, TANG and the rest (own timers), and cProfile's top
 functions for each row.
 """
@@ -140,12 +143,14 @@ def worker(nx, ny, load, gy, n, tol, forces_path):
         np.save(forces_path, np.array(F))
 
 
-def run_ours(row, n, tol, forces_path="-"):
+def run_ours(row, n, tol, forces_path="-", tree=HERE):
+    """CPU seconds of one whole process of this project's CONTACT (source tree ``tree``) on the first n
+    steps of ``row``, and its in-process CPU time of steps 2..n."""
     _, nx, ny, load, gy, _ = row
-    cmd = [sys.executable, os.path.abspath(__file__), "--ours", str(nx), str(ny), repr(load), repr(gy), str(n),
-           repr(tol), forces_path]
+    cmd = [sys.executable, os.path.join(tree, "benchmarks", "bench_vollebregt.py"), "--ours", str(nx), str(ny),
+           repr(load), repr(gy), str(n), repr(tol), forces_path]
     c0 = _children_cpu()
-    p = subprocess.run(cmd, cwd=HERE, check=True, env=ENV, capture_output=True, text=True)
+    p = subprocess.run(cmd, cwd=tree, check=True, env=dict(ENV, PYTHONPATH=tree), capture_output=True, text=True)
     cpu = _children_cpu() - c0
     return cpu, json.loads(p.stdout.strip().splitlines()[-1])["steps_2_n_cpu"]
 
@@ -217,6 +222,8 @@ def main():
     ap.add_argument("--eps", type=float, default=1e-6, help="his EPS")
     ap.add_argument("--steps", type=int, help="steps of the 24 x 22 rows instead of 2000 (a loaded machine)")
     ap.add_argument("--profile", action="store_true", help="only: where our time goes (see above)")
+    ap.add_argument("--against", help="another source tree of this project (e.g. the previous commit's worktree), "
+                    "timed in the same alternation as 'previous'")
     args = ap.parse_args()
     rows = [ROWS[int(i)] for i in args.rows.split(",")]
     if args.steps:
@@ -228,24 +235,26 @@ def main():
         return
     if not os.path.exists(args.exe):
         raise SystemExit(f"--exe {args.exe}: no such file; build it with benchmarks/build_vollebregt.sh")
-    codes = (("Vollebregt MKL", None), ("ours", None), ("ours tang_tol 1e-6", 1e-6))
+    codes = (("Vollebregt MKL", None, None), ("ours", None, HERE), ("ours tang_tol 1e-6", 1e-6, HERE))
+    if args.against:
+        codes += (("previous", None, os.path.abspath(args.against)),)
     t_start = time.time()
     loads = [os.getloadavg()[0]]
     results = []
     for row in rows:
         n = row[5]
-        T = {name: {1: [], n: [], "in-process": []} for name, _ in codes}
+        T = {name: {1: [], n: [], "in-process": []} for name, _, _ in codes}
         timers = []
         for rep in range(args.repeats):
             order = codes if rep % 2 == 0 else codes[::-1]
-            for name, tol in order:
+            for name, tol, tree in order:
                 for k in (1, n):
                     if name.startswith("Vollebregt"):
                         cpu, out = run_vollebregt(args.exe, row, k, args.eps)
                         if k == n:
                             timers.append(his_timers(out))
                     else:
-                        cpu, inproc = run_ours(row, k, tol)
+                        cpu, inproc = run_ours(row, k, tol, tree=tree)
                         if k == n:
                             T[name]["in-process"].append(inproc)
                     T[name][k].append(cpu)
@@ -253,17 +262,18 @@ def main():
         # forces, untimed
         Fh = his_forces(args.exe, row, args.eps)
         res = {"row": row[0], "n": n, "codes": {}}
-        for name, tol in codes:
+        for name, tol, tree in codes:
             whole = 1e3 * np.median(T[name][n]) / n
             marg = 1e3 * (np.median(T[name][n]) - np.median(T[name][1])) / (n - 1)
             margs = [1e3 * (a - b) / (n - 1) for a, b in zip(T[name][n], T[name][1])]
-            entry = {"whole_ms": whole, "marginal_ms": marg, "marginal_pairs_ms": margs}
+            entry = {"whole_ms": whole, "marginal_ms": marg, "marginal_pairs_ms": margs,
+                     "marginal_min_ms": 1e3 * (min(T[name][n]) - min(T[name][1])) / (n - 1)}
             if T[name]["in-process"]:
                 entry["in_process_ms"] = 1e3 * float(np.median(T[name]["in-process"])) / (n - 1)
             if not name.startswith("Vollebregt"):
                 with tempfile.TemporaryDirectory() as tmp:
                     p = os.path.join(tmp, "F.npy")
-                    run_ours(row, n, tol, p)
+                    run_ours(row, n, tol, p, tree=tree)
                     Fo = np.load(p)
                 scale = MU * Fh[:, 2]
                 entry["dF12_muF3"] = float((np.abs(Fo[:, :2] - Fh[:, :2]) / scale[:, None]).max())
@@ -276,7 +286,7 @@ def main():
         _print_row(res)
     load = os.getloadavg()
     print(f"ms of CPU per step (child processes' user + system); median over {args.repeats} alternated "
-          f"repeats; whole: the whole process over its n steps; marginal: (T(n) - T(1)) / (n - 1); ratio: "
+          f"repeats; whole: the whole process over its n steps; marginal: (T(n) - T(1)) / (n - 1); min: the same from the minima over the repeats; ratio: "
           f"ours / his, marginal; in-proc: ours, the CPU time of steps 2..n inside the process (median); dF: largest |F1|, |F2| difference from his forces over all steps, of mu F3 "
           f"(his: 6 printed digits per element); his EPS {args.eps:g}")
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, load average "
@@ -288,13 +298,16 @@ def main():
 def _print_row(res):
     his = res["codes"]["Vollebregt MKL"]
     print(f"\n{res['row']}")
-    print(f"  {'code':<20} {'marginal':>9} {'whole':>8} {'ratio':>6} {'in-proc':>8} {'dF/muF3':>8} {'dF3/F3':>8}  pairs")
+    print(f"  {'code':<20} {'marginal':>9} {'whole':>8} {'ratio':>6} {'min':>6} {'ratio':>6} {'in-proc':>8} "
+          f"{'dF/muF3':>8} {'dF3/F3':>8}  pairs")
     for name, e in res["codes"].items():
         ratio = e["marginal_ms"] / his["marginal_ms"]
+        rmin = e["marginal_min_ms"] / his["marginal_min_ms"]
         dF = f"{e['dF12_muF3']:8.1e} {e['dF3_rel']:8.1e}" if "dF12_muF3" in e else f"{'':8} {'':8}"
         pairs = " ".join(f"{m:.2f}" for m in e["marginal_pairs_ms"])
         inproc = f"{e['in_process_ms']:8.2f}" if "in_process_ms" in e else f"{'':8}"
-        print(f"  {name:<20} {e['marginal_ms']:9.2f} {e['whole_ms']:8.2f} {ratio:6.2f} {inproc} {dF}  {pairs}")
+        print(f"  {name:<20} {e['marginal_ms']:9.2f} {e['whole_ms']:8.2f} {ratio:6.2f} {e['marginal_min_ms']:6.2f} "
+              f"{rmin:6.2f} {inproc} {dF}  {pairs}")
     t = his.get("his_timers_ms_per_step", {})
     if t:
         print("  his own timers, ms/step over all steps: " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))

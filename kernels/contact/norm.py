@@ -90,15 +90,19 @@ class Grid:
         xc, yc = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
         return cls(xc - 0.5 * (nx - 1) * dx, yc - 0.5 * (ny - 1) * dy, dx, dy, nx, ny)
 
-    @property
+    @cached_property
     def x(self) -> np.ndarray:
-        """Element-centre x coordinates (nx,), m."""
-        return self.x0 + self.dx * np.arange(self.nx)
+        """Element-centre x coordinates (nx,), m (built once per grid, read-only: every result shares it)."""
+        x = self.x0 + self.dx * np.arange(self.nx)
+        x.flags.writeable = False
+        return x
 
-    @property
+    @cached_property
     def y(self) -> np.ndarray:
-        """Element-centre y coordinates (ny,), m."""
-        return self.y0 + self.dy * np.arange(self.ny)
+        """Element-centre y coordinates (ny,), m (built once per grid, read-only)."""
+        y = self.y0 + self.dy * np.arange(self.ny)
+        y.flags.writeable = False
+        return y
 
     @cached_property
     def XY(self) -> tuple[np.ndarray, np.ndarray]:

@@ -141,7 +141,8 @@ class RestrictedTangential:
         if not self.dense:
             return self.apply(d)
         cols = np.concatenate([elems, self.m + elems])
-        return (self._C.take(cols, axis=1) @ d.reshape(-1).take(cols)).reshape(2, self.m)
+        # C is symmetric: its rows are its columns, and rows are contiguous to gather
+        return (d.reshape(-1).take(cols) @ self._C.take(cols, axis=0)).reshape(2, self.m)
 
     def displacement_ahead(self, t: np.ndarray) -> np.ndarray:
         """Exact displacement :math:`C t` (2, k), m, at the positions :attr:`ahead` (k, flat) of tractions

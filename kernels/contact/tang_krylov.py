@@ -231,7 +231,8 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
         x *= ts
         dth = x[0] + x[1]
         dth /= g
-        np.add(theta, np.clip(dth, -0.5, 0.5, out=dth), out=theta, where=slip)
+        np.minimum(dth, 0.5, out=dth)
+        np.add(theta, np.maximum(dth, -0.5, out=dth), out=theta, where=slip)
     if it >= max_newton:
         raise TangentialSolveError(f"TANG did not converge in {max_newton} Newton iterations")
     S[:, stick] = 0.0
