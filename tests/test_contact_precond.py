@@ -49,6 +49,58 @@ def test_restricted_products_equal_the_dense_matrix(nx, ny, dense):
     assert op.diag == (hs.xx.K[nx - 1, ny - 1], hs.yy.K[nx - 1, ny - 1])
 
 
+def test_column_and_ahead_products_equal_the_dense_matrix():
+    """A dense set's products from a few columns (after a set update) and at the positions ahead of the
+    grown set (the next rolling step's memory) against the element-by-element influence matrix, to 1e-13."""
+    nx, ny = 24, 22
+    hs, idx = _set(nx, ny)
+    op = RestrictedTangential(hs, idx, dense=True)
+    D = hs.dense_tangential()
+    sel = np.concatenate([idx, nx * ny + idx])
+    rng = np.random.default_rng(3)
+    elems = np.array([0, 7, idx.size - 1])
+    d = np.zeros((2, idx.size))
+    d[:, elems] = rng.normal(size=(2, 3)) * 1e8
+    ref = (D[np.ix_(sel, sel)] @ d.ravel()).reshape(2, -1)
+    assert np.abs(op.apply_columns(d, elems) - ref).max() <= 1e-13 * np.abs(ref).max()
+    # ahead: outside the set, one row towards +x of the set grown by one element
+    mask = np.zeros((nx, ny), bool)
+    mask.flat[idx] = True
+    ahead = np.zeros((nx, ny), bool)
+    ahead.flat[op.ahead] = True
+    assert not (ahead & mask).any() and ahead[0].sum() == 0
+    for i in np.flatnonzero(mask):
+        ix, iy = divmod(i, ny)
+        for jy in range(max(iy - 1, 0), min(iy + 2, ny)):
+            for jx in range(max(ix - 1, 0), min(ix + 1, nx - 2) + 1):
+                assert mask[jx + 1, jy] or ahead[jx + 1, jy]
+    t = rng.normal(size=(2, idx.size)) * 1e8
+    rows = np.concatenate([op.ahead, nx * ny + op.ahead])
+    ref = (D[np.ix_(rows, sel)] @ t.ravel()).reshape(2, -1)
+    assert np.abs(op.displacement_ahead(t) - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("signs", ["random", "alternating", "uniform"])
+def test_float32_product_within_its_certified_bound(signs):
+    """The float32 product that updates TANG's residual after a small change stays inside the bound the
+    solver counts, (2m + 3) u32 / (1 - 2m u32) max_i sum_j |C_ij| max|d| (Higham, with the rounding of C
+    and d), for random, sign-alternating and uniform tractions; and that bound is not vacuous (below 1e-4
+    of max_i sum_j |C_ij| max|d| on 296 elements)."""
+    from kernels.contact.tang_krylov import U32
+
+    hs, idx = _set(24, 22)
+    op = RestrictedTangential(hs, idx, dense=True)
+    m = idx.size
+    rng = np.random.default_rng(5)
+    t = {"random": rng.normal(size=(2, m)), "alternating": np.where(np.arange(2 * m) % 2, 1.0, -1.0).reshape(2, m),
+         "uniform": np.ones((2, m))}[signs] * 3.3e7
+    bound = (2 * m + 3) * U32 / (1 - 2 * m * U32) * op.row_abs * np.abs(t).max()
+    err = np.abs(op.apply_fast(t, np.empty(2 * m, np.float32)) - op.apply(t)).max()
+    assert err <= bound
+    assert bound <= 1e-4 * op.row_abs * np.abs(t).max()
+    assert op.row_abs == pytest.approx(np.abs(op._C).sum(axis=1).max(), rel=1e-15)
+
+
 def test_fft_preconditioner_clusters_the_spectrum():
     """On the contact set of 24 x 22 the restricted Strang inverse P^-1 is symmetric positive definite and
     makes the spectrum of P^-1 C at least 5 times narrower than that of the diagonally scaled C (measured:

@@ -146,3 +146,93 @@ def test_cattaneo_mindlin_shift_same_with_both_solvers():
     for _ in range(40):
         a, b = new.step(load=N, gy=-2e-3), old.step(load=N, gy=-2e-3)
         assert abs(a.F2 - b.F2) <= SOLVER_TOL * MU * N and np.array_equal(a.stick, b.stick)
+
+
+def test_lean_cg_is_scipys_cg():
+    """TANG's own PCG loop (full traction space, projector per element) against ``scipy.sparse.linalg.cg``
+    on the reduced Newton matrix K = Q^T C Q + diag(0, DL) built densely, with and without the Strang
+    preconditioner: with float64 products the same solution to 1e-10 (the two orders of summation), and
+    with the solver's float32 products a residual of the float64 K below the requested eta plus 1e-6."""
+    import scipy.sparse.linalg as spla
+
+    from kernels.contact.restricted import RestrictedTangential
+    from kernels.contact.tang_krylov import _NewtonSystem, _Work
+
+    nx, ny = 24, 22
+    hs = HalfSpace(G, NU, 12e-3 / nx, 11e-3 / ny, nx, ny)
+    X, Y = np.meshgrid(np.linspace(-1, 1, nx), np.linspace(-1, 1, ny), indexing="ij")
+    idx = np.flatnonzero((X ** 2 + Y ** 2 < 0.8).ravel())
+    op = RestrictedTangential(hs, idx, dense=True)
+    m = idx.size
+    rng = np.random.default_rng(7)
+    stick = X.ravel()[idx] < 0.2  # stick at the leading side, slip behind
+    theta = rng.uniform(-np.pi, np.pi, m)
+    c, s = np.cos(theta), np.sin(theta)
+    cxx, cyy = op.diag
+    DL = rng.uniform(0.05, 0.5, m) * cxx
+    H, L = np.flatnonzero(stick), np.flatnonzero(~stick)
+    Q = np.zeros((2 * m, 2 * H.size + L.size))
+    Q[H, np.arange(H.size)] = Q[m + H, H.size + np.arange(H.size)] = 1.0
+    Q[L, 2 * H.size + np.arange(L.size)] = -s[L]
+    Q[m + L, 2 * H.size + np.arange(L.size)] = c[L]
+    F = rng.normal(size=Q.shape[1]) * 1e-7
+    rhs_full = (Q @ (-F / cxx)).reshape(2, m)
+    P64 = op._P32.astype(float)
+    K = (Q.T @ op._C @ Q + np.diag(np.r_[np.zeros(2 * H.size), DL[L]])) / cxx
+    t0 = s[L] ** 2 * cxx + c[L] ** 2 * cyy
+    # the diagonally preconditioned CG takes 23 iterations to 1e-6 here, where round-off alone (scipy on K
+    # against scipy on K^T, equal to 3e-16) moves the solution by 5e-8: compared at 1e-3
+    for strang, eta in ((True, 1e-6), (False, 1e-3)):
+        if strang:
+            Dh = np.diag(np.r_[np.ones(2 * H.size), np.sqrt(t0 / (t0 + DL[L]))])
+            Pm = cxx * Dh @ Q.T @ P64 @ Q @ Dh
+        else:
+            Pm = np.diag(cxx / np.r_[np.full(H.size, cxx), np.full(H.size, cyy), t0 + DL[L]])
+        z_ref, info = spla.cg(K, -F / cxx, rtol=eta, atol=0.0, maxiter=10000, M=Pm)
+        assert info == 0
+        exact = _NewtonSystem(lambda t, out: op.apply(t), (lambda r, out: (P64 @ r.ravel()).reshape(2, m))
+                              if strang else None, stick, c, s, DL, cxx, cyy, _Work(m, np.float64))
+        z = Q.T @ exact.cg(rhs_full, eta, 10000).ravel()
+        assert np.abs(z - z_ref).max() <= 1e-10 * np.abs(z_ref).max()
+        fast = _NewtonSystem(op.apply_fast, op.precondition if strang else None, stick, c, s, DL, cxx, cyy, _Work(m))
+        z = Q.T @ fast.cg(rhs_full, eta, 10000).ravel()
+        assert np.linalg.norm(K @ z + F / cxx) <= (eta + 1e-6) * np.linalg.norm(F / cxx)
+
+
+@pytest.mark.parametrize("gy", [-0.002, -0.01])
+def test_memory_ahead_and_certified_float32_updates_keep_the_forces(monkeypatch, gy):
+    """The rolling memory read from the previous solve's displacement one element ahead and the certified
+    float32 residual updates against the plain path (memory by the whole-grid FFT, every residual by the
+    float64 product): 80 steps with the approach changing (the contact set changes with it; the kept
+    sets are dropped every 20 steps, so they are rebuilt) and a random lateral shift, forces within the
+    tolerance policy's 0.5 tang_tol of mu F3 for each of the two converged solutions (1e-10 of mu F3;
+    measured about 1e-12). Both shortcuts must have been taken."""
+    import kernels.contact.restricted as restricted
+
+    plain = TransientContact(A, B, G, NU, MU, 0.5e-3, 0.5e-3, WINDOW)
+    fast = TransientContact(A, B, G, NU, MU, 0.5e-3, 0.5e-3, WINDOW)
+    build = restricted.RestrictedTangential._build_dense
+
+    def no_shortcuts(self):
+        build(self)
+        self.ahead = self.row_abs = None
+
+    rng = np.random.default_rng(11)
+    used = certified = 0
+    for k in range(80):
+        kw = dict(approach=H.delta * (1 + 0.01 * np.sin(0.3 * k)), gy=gy, shift2=rng.normal(0, 1e-7))
+        a = fast.step(**kw)
+        used += fast._ahead is not None
+        certified += fast._ahead[1][1] > 0.0  # the last residual by a certified float32 update
+        with monkeypatch.context() as mp:
+            mp.setattr(restricted.RestrictedTangential, "_build_dense", no_shortcuts)
+            plain.tang._restricted.clear()
+            b = plain.step(**kw)
+            assert plain._ahead is None
+        if k % 20 == 19:
+            fast.tang._restricted.clear()
+        scale = MU * b.F3
+        assert a.F3 == pytest.approx(b.F3, rel=1e-12)
+        assert abs(a.F1 - b.F1) <= 1e-10 * scale and abs(a.F2 - b.F2) <= 1e-10 * scale
+        assert np.array_equal(a.stick, b.stick)
+    assert used == 80 and certified > 0

@@ -349,7 +349,7 @@ class TransientContact:
         self.approach = 0.0
         self._normal_key = None
         self._mu_field = None  # a falling law's converged mu per element: the next solve's start
-        self._ahead = None  # (state, displacement of its tractions where known): the next step's memory
+        self._ahead = None  # (state, (displacement of its tractions where known, its error bound)): memory
         self._new_state()
 
     def _new_state(self):

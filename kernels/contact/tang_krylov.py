@@ -123,6 +123,7 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
     b = np.asarray(b, float).reshape(2, m)
     if m == 0:
         return TangSolution(np.zeros((2, 0)), b.copy(), np.zeros(0, bool), 0)
+    w = _Work(m, np.float64 if apply_fast is None else np.float32)
     if apply_fast is None:
         apply_fast = lambda t, out=None: apply(t)  # noqa: E731 (the exact product, buffer unused)
     tau, stick, theta = warm_start(g, tau0, stick0)
@@ -131,7 +132,6 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
     it = 0
     early_left = EARLY_UPDATES
     fprev = np.inf
-    w = _Work(m)
     ts = w.ts  # t = (-sin, cos) of each element: the direction across its traction
     changed = None  # elements whose traction a set update changed (the others' did not)
     tau_u, e_u, exact = None, 0.0, False  # tractions of the product u = C tau_u, u's error bound (m)
@@ -240,11 +240,13 @@ def solve_tang_krylov(apply: Callable, b: np.ndarray, g: np.ndarray, *, apply_fa
 
 
 class _Work:
-    """Buffers of the Newton and Krylov loops for m contact elements (allocated once per solve)."""
+    """Buffers of the Newton and Krylov loops for m contact elements (allocated once per solve); the
+    products' input and output buffers in ``dtype`` (float32 for the fast products, float64 with the
+    exact ones)."""
 
-    def __init__(self, m):
-        self.in32 = np.empty(2 * m, np.float32)
-        self.out32 = np.empty(2 * m, np.float32)
+    def __init__(self, m, dtype=np.float32):
+        self.in32 = np.empty(2 * m, dtype)
+        self.out32 = np.empty(2 * m, dtype)
         self.in32v = self.in32.reshape(2, m)
         self.z, self.q, self.tmp, self.p, self.ts, self.A2, self.diag = (np.empty((2, m)) for _ in range(7))
         self.B, self.L, self.dsc = (np.empty(m) for _ in range(3))
