@@ -61,6 +61,14 @@ so the default (:data:`TANG_TOL` = 1e-10) holds the forces to about 1e-10 of :ma
 orders below what Vollebregt's CONTACT reaches at its EPS = 1e-6 (about 1e-6 of :math:`\mu F_3`, the
 accuracy of ``tests/test_contact_vollebregt.py``); ``tang_tol = 1e-6`` is the like-for-like setting
 for timing against it (``benchmarks/bench_contact.py``), still ten times more accurate.
+
+A rolling step's memory :math:`C\Sigma\tau'` is the previous displacement :math:`C\tau'` one element
+ahead (the kernels are translation invariant; exact while no traction sits in the grid's trailing row):
+on the previous set the previous solve's last residual product, ahead of it
+:meth:`kernels.contact.restricted.RestrictedTangential.displacement_ahead`; the whole-grid FFT product
+only where the set grew by more than an element, on FFT sets, or when that product's certified error
+(:mod:`kernels.contact.tang_krylov`) is not below 1/15 of the tolerance, and that error is counted in
+the next solve's convergence test (issue 26).
 """
 
 from __future__ import annotations

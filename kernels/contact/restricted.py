@@ -18,6 +18,11 @@ kernel of the inverse symbol; a matrix-vector product (BLAS) is then 2-3 times c
 of the padded grid (the matrices stay in the cache). Large sets use FFTs: the exact product on the ``2nx x 2ny`` circulant embedding,
 pruned (the input vanishes outside the first ``nx`` rows, the output is read there only, so the
 y-transforms of the other rows are skipped), the fast product the same in float32.
+
+Dense sets also give (issue 26) the exact product of tractions on a few elements from their columns
+(:meth:`RestrictedTangential.apply_columns`, after a set update), the displacement at the positions
+ahead of the set (:meth:`RestrictedTangential.displacement_ahead`, the next rolling step's memory)
+and :math:`\max_i \sum_j |C_{ij}|` (``row_abs``, the error bound of the float32 product).
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ With the unknowns :math:`z = (\delta\tau_H, g_L\,\delta\theta_L)` the Newton mat
 symmetric, and positive definite because C is (elastic energy) and :math:`-d_i\cdot S_i = |S_i| > 0`
 when element i slips against its traction (a negative value, met while the sets or directions are
 still wrong, can make K indefinite: then the step is solved by MINRES). So each Newton step is solved by
-conjugate gradients (``scipy.sparse.linalg.cg``) with the products :math:`C v` by FFT and a
-preconditioner: the restricted Strang-circulant inverse of C (Vollebregt, J. Comput. Phys. 257, 2014)
+conjugate gradients (the iteration of ``scipy.sparse.linalg.cg``, written out: :class:`_NewtonSystem`)
+with the products :math:`C v` and a preconditioner: the restricted Strang-circulant inverse of C (Vollebregt, J. Comput. Phys. 257, 2014)
 seen through Q, or the diagonal of K in full slip. The Newton steps are inexact (forcing term below);
 the residual that decides convergence is always the true one, to the same tolerance as
 :func:`kernels.contact.tang.solve_tang`, whose dense Newton stays as the cross-check and fallback.
@@ -36,6 +36,25 @@ below the forcing term); the residual that decides convergence stays float64, so
 solution does not depend on it (forces within 5e-11 of mu F3 of the previous float64 solver over
 2000 steps of 24 x 22, measured with ``benchmarks/bench_contact.py --issue26``).
 The tolerance policy in force terms is stated in :mod:`kernels.contact.contact`.
+
+Issue 26, the partial-slip step as fast as Vollebregt's (profiled: Python around scipy's ``cg`` and the
+gathers of the stick and slip sets were a third of TANG). The CG runs in the full (2, m) space of
+tractions with a per-element projector (:class:`_NewtonSystem`): every operation one elementwise numpy
+expression into buffers, no gathers, no ``LinearOperator`` wrappers; the same iterates as scipy's
+(``tests/test_contact_solvers.py``). The residual :math:`S = C\tau + b` is updated instead of recomputed
+where that is exact or certified:
+
+* after a set update only the moved elements' tractions change: :math:`C\tau` plus their columns'
+  product (float64);
+* after a Newton step whose traction change d is small, by the float32 product :math:`\tilde C d` with
+  Higham's bound :math:`|\tilde C d - Cd| \le (n+3)u_{32}/(1 - n u_{32}) \max_i\sum_j|C_{ij}|
+  \max|d|` (n = 2m, the rounding of C and d to float32 included; ``row_abs``), taken while the
+  accumulated bound stays below :data:`BUDGET` of the tolerance. Convergence is then declared only
+  when the residual plus 1.5 times the bound (:math:`\sqrt 2` for the slip component) is below the
+  tolerance, and where that, or a slip element's direction test, is undecided within the bound, the
+  exact product decides: the stopping criterion keeps its meaning (the true residual below
+  ``tol`` times the slip scale). In the squeal loop's partial-slip step this takes the last
+  verification product of most steps.
 """
 
 from __future__ import annotations
