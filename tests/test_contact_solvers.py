@@ -222,13 +222,13 @@ def test_memory_ahead_and_certified_float32_updates_keep_the_forces(monkeypatch,
     for k in range(80):
         kw = dict(approach=H.delta * (1 + 0.01 * np.sin(0.3 * k)), gy=gy, shift2=rng.normal(0, 1e-7))
         a = fast.step(**kw)
-        used += fast._ahead is not None
-        certified += fast._ahead[1][1] > 0.0  # the last residual by a certified float32 update
+        used += fast._state in fast._ahead
+        certified += fast._ahead[fast._state][1] > 0.0  # the last residual by a certified float32 update
         with monkeypatch.context() as mp:
             mp.setattr(restricted.RestrictedTangential, "_build_dense", no_shortcuts)
             plain.tang._restricted.clear()
             b = plain.step(**kw)
-            assert plain._ahead is None
+            assert not plain._ahead
         if k % 20 == 19:
             fast.tang._restricted.clear()
         scale = MU * b.F3
@@ -236,3 +236,26 @@ def test_memory_ahead_and_certified_float32_updates_keep_the_forces(monkeypatch,
         assert abs(a.F1 - b.F1) <= 1e-10 * scale and abs(a.F2 - b.F2) <= 1e-10 * scale
         assert np.array_equal(a.stick, b.stick)
     assert used == 80 and certified > 0
+
+
+def test_trials_repeated_from_a_state_read_its_memory_ahead(monkeypatch):
+    """The implicit coupling's trials: steps repeated from a restored state take their memory from the
+    displacement ahead kept for that state (no whole-grid product), and give the forces of a fresh
+    solver that takes the same step with the whole-grid product, to 1e-10 of mu F3 (tolerance policy)."""
+    from kernels.contact.halfspace import HalfSpace as HS
+
+    s = TransientContact(A, B, G, NU, MU, 0.5e-3, 0.5e-3, WINDOW)
+    for k in range(5):
+        s.step(approach=H.delta * (1 + 0.01 * np.sin(0.3 * k)), gy=-0.002)
+    state = s.snapshot()
+    ref = s.copy()
+    ref._ahead = {}  # the reference computes the memory by the whole-grid product
+    b = ref.step(approach=H.delta, gy=-0.002, shift2=3e-8)
+    calls = []
+    full = HS.apply_tangential
+    monkeypatch.setattr(HS, "apply_tangential", lambda self, q: calls.append(1) or full(self, q))
+    for shift in (1e-8, 3e-8, 3e-8):
+        s.restore(state)
+        a = s.step(approach=H.delta, gy=-0.002, shift2=shift)
+    assert not calls
+    assert abs(a.F1 - b.F1) <= 1e-10 * MU * b.F3 and abs(a.F2 - b.F2) <= 1e-10 * MU * b.F3

@@ -357,7 +357,9 @@ class TransientContact:
         self.approach = 0.0
         self._normal_key = None
         self._mu_field = None  # a falling law's converged mu per element: the next solve's start
-        self._ahead = None  # (state, (displacement of its tractions where known, its error bound)): memory
+        # state -> (displacement of its tractions where known, its error bound): the next step's memory,
+        # kept for the state stepped from too (the implicit coupling's trials repeat a step from it)
+        self._ahead = {}
         self._new_state()
 
     def _new_state(self):
@@ -552,9 +554,8 @@ class TransientContact:
         # the memory C Sigma tau' is the previous displacement C tau' one element ahead (the kernels are
         # translation invariant), exact where the previous solve gave it and no traction left the grid
         # at its trailing row: then no product of the whole grid
-        ahead = None
-        if rolling and self._ahead is not None and self._ahead[0] == self._state and not prev_tau[:, 0].any():
-            ahead = self._ahead[1]
+        old = self._state
+        ahead = self._ahead.get(old) if rolling and not prev_tau[:, 0].any() else None
         # tractions of elements that lost their pressure are released
         start = self._trial[1:] if self._trial is not None and self._trial[0] == self._state else None
         tau, S, stick, it, nxt = self._tangential(W, memory, steady=False, start=start, ahead=ahead)
@@ -562,7 +563,9 @@ class TransientContact:
         self.tau, self.stick = tau, stick
         self._new_state()
         self._trial = trial
-        self._ahead = None if nxt is None else (self._state, nxt)
+        self._ahead = {old: self._ahead[old]} if old in self._ahead else {}
+        if nxt is not None:
+            self._ahead[self._state] = nxt
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
     def steady(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0) -> ContactResult:
