@@ -61,11 +61,20 @@ so the default (:data:`TANG_TOL` = 1e-10) holds the forces to about 1e-10 of :ma
 orders below what Vollebregt's CONTACT reaches at its EPS = 1e-6 (about 1e-6 of :math:`\mu F_3`, the
 accuracy of ``tests/test_contact_vollebregt.py``); ``tang_tol = 1e-6`` is the like-for-like setting
 for timing against it (``benchmarks/bench_contact.py``), still ten times more accurate.
+
+A rolling step's memory :math:`C\Sigma\tau'` is the previous displacement :math:`C\tau'` one element
+ahead (the kernels are translation invariant; exact while no traction sits in the grid's trailing row):
+on the previous set the previous solve's last residual product, ahead of it
+:meth:`kernels.contact.restricted.RestrictedTangential.displacement_ahead`; the whole-grid FFT product
+only where the set grew by more than an element, on FFT sets, or when that product's certified error
+(:mod:`kernels.contact.tang_krylov`) is not below 1/15 of the tolerance, and that error is counted in
+the next solve's convergence test (issue 26).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -97,19 +106,33 @@ MAX_FRICTION_ITERATIONS = 200
 #: bounds of the outer iteration's Aitken relaxation factor (:meth:`TransientContact._friction_iteration`)
 FRICTION_OMEGA = (0.2, 4.0)
 
-_blas = None
 #: identities of solver states (unique over all solvers of a process): a trial repeated from a restored
 #: state is recognised by it
 _state_ids = itertools.count()
 
 
-def _one_blas_thread():
-    """Context that runs BLAS on one thread (two CONTACT processes on two cores oversubscribe otherwise)."""
-    global _blas
-    if _blas is None:
-        from threadpoolctl import ThreadpoolController
-        _blas = ThreadpoolController()
-    return _blas.limit(limits=1, user_api="blas")
+class _one_blas_thread:
+    """Context that runs BLAS on one thread (two CONTACT processes on two cores oversubscribe otherwise).
+
+    Reads and sets the thread counts of the BLAS libraries found at the first use directly (a few
+    microseconds): threadpoolctl's ``limit()`` context costs about 50 us per entry in its bookkeeping,
+    twice per CONTACT step."""
+
+    libs = None
+
+    def __enter__(self):
+        if _one_blas_thread.libs is None:
+            from threadpoolctl import ThreadpoolController
+            _one_blas_thread.libs = ThreadpoolController().select(user_api="blas").lib_controllers
+        self.old = [(lib, n) for lib in _one_blas_thread.libs if (n := lib.get_num_threads()) != 1]
+        for lib, _ in self.old:
+            lib.set_num_threads(1)
+        return self
+
+    def __exit__(self, *exc):
+        for lib, n in self.old:
+            lib.set_num_threads(n)
+        return False
 
 
 @dataclass(frozen=True, eq=False)
@@ -336,6 +359,9 @@ class TransientContact:
         self.approach = 0.0
         self._normal_key = None
         self._mu_field = None  # a falling law's converged mu per element: the next solve's start
+        # state -> (displacement of its tractions where known, its error bound): the next step's memory,
+        # kept for the state stepped from too (the implicit coupling's trials repeat a step from it)
+        self._ahead = {}
         self._new_state()
 
     def _new_state(self):
@@ -379,33 +405,60 @@ class TransientContact:
     def _rigid(self, gx, gy, gw, shift1, shift2, rolling=True):
         d = self.grid.dx if rolling else 0.0
         a1, a2 = self._arm_roll if rolling else self._arm_shift
-        W1 = (gx + a1 * gw) * d + shift1
-        W2 = (gy + a2 * gw) * d + shift2
-        return np.stack([W1, W2])
+        W = np.empty((2,) + a1.shape)
+        for Wk, a, gk, sk in ((W[0], a1, gx, shift1), (W[1], a2, gy, shift2)):
+            # (g + a gw) d + shift, in place
+            np.multiply(a, gw, out=Wk)
+            Wk += gk
+            Wk *= d
+            Wk += sk
+        return W
 
-    def _tangential(self, W, prev, steady, start=None):
+    def _tangential(self, W, prev, steady, start=None, ahead=None):
         """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory;
-        ``start`` = (tractions, stick mask) to start from, default the state's."""
+        ``start`` = (tractions, stick mask) to start from, default the state's; ``ahead``: the displacement
+        (2, nx ny) of the state's tractions where known (NaN elsewhere), read one element ahead for the
+        memory of a rolling step (see :meth:`step`). Returns tau, S, stick, iterations and the next step's
+        ``ahead`` (None where the solver cannot give it)."""
         g = self.grid
         idx = np.flatnonzero(self.p.ravel() > 0)
         b = W.reshape(2, -1)[:, idx]
+        b_err = 0.0
         if prev is not None:
-            b = b - self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
+            mem = None
+            if ahead is not None and idx.size and idx[-1] < (g.nx - 1) * g.ny:
+                mem = ahead[0][:, idx + g.ny]
+                b_err = ahead[1]
+                # the set grew by more than an element, or the memory's certified error is not far inside
+                # the tolerance (tang_tol of the slip scale, which is at least max |b|): the product afresh
+                if not np.isfinite(mem).all() or 15.0 * b_err > self.tang_tol * np.abs(b - mem).max():
+                    mem, b_err = None, 0.0
+            if mem is None:
+                mem = self.hs.apply_tangential(prev).reshape(2, -1)[:, idx]
+            b = b - mem
         tau_s, stick_s = (self.tau, self.stick) if start is None else start
         tau0 = tau_s.reshape(2, -1)[:, idx]
         stick0 = stick_s.ravel()[idx]
         with _one_blas_thread():
             if self.law is None:
-                sol = self._solve_tang(idx, b, self.mu * self.p.ravel()[idx], tau0, stick0, steady)
+                sol = self._solve_tang(idx, b, self.mu * self.p.ravel()[idx], tau0, stick0, steady, b_err)
             else:
-                sol = self._friction_iteration(idx, b, tau0, stick0, steady)
+                sol = self._friction_iteration(idx, b, tau0, stick0, steady, b_err)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
         tau[:, idx], S[:, idx], stick[idx] = sol.tau, sol.S, sol.stick
-        return tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations
+        nxt = None
+        op = self.tang.restricted(idx) if sol.u is not None and not steady and idx.size else None
+        if op is not None and op.ahead is not None:
+            nxt = np.full((2, g.nx * g.ny), np.nan)
+            nxt[:, idx] = sol.u
+            nxt[:, op.ahead] = op.displacement_ahead(sol.tau)
+            nxt = (nxt, sol.u_err)
+        return (tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations,
+                nxt)
 
-    def _friction_iteration(self, idx, b, tau0, stick0, steady):
+    def _friction_iteration(self, idx, b, tau0, stick0, steady, b_err=0.0):
         r"""TANG with a falling friction law: the outer fixed-point iteration over the slip velocity.
 
         As Vollebregt's CONTACT does it (``m_stang.f90``, "outer loop for velocity-dependent friction"):
@@ -444,7 +497,7 @@ class TransientContact:
         mu_e = np.full(idx.size, law.mu_static) if self._mu_field is None else self._mu_field[idx]
         omega, r_prev, change, its = 1.0, None, np.inf, 0
         for _ in range(MAX_FRICTION_ITERATIONS):
-            sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady)
+            sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady, b_err)
             its += sol.iterations
             mu_new = law.mu(rate * np.hypot(*sol.S))
             r = mu_new - mu_e
@@ -453,7 +506,7 @@ class TransientContact:
                 field = np.full(self.grid.nx * self.grid.ny, law.mu_static)
                 field[idx] = mu_new
                 self._mu_field = field
-                return type(sol)(sol.tau, sol.S, sol.stick, its)
+                return dataclasses.replace(sol, iterations=its)
             if r_prev is not None:
                 dr = r - r_prev
                 den = float(dr @ dr)
@@ -467,15 +520,16 @@ class TransientContact:
                                    f"did not converge in {MAX_FRICTION_ITERATIONS} passes (last change of mu "
                                    f"{change:.3g}); the law may be too steep for a unique solution")
 
-    def _solve_tang(self, idx, b, bound, tau0, stick0, steady):
-        """One TANG solve with the fixed traction bound ``bound`` (Pa) on the contact elements ``idx``."""
+    def _solve_tang(self, idx, b, bound, tau0, stick0, steady, b_err=0.0):
+        """One TANG solve with the fixed traction bound ``bound`` (Pa) on the contact elements ``idx``;
+        ``b_err``: a bound on the error of b (m, a memory from a certified float32 product)."""
         sol = None
         if self.solver == "krylov" and not steady:
             op = self.tang.restricted(idx)
             try:
-                sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast,
+                sol = solve_tang_krylov(op.apply, b, bound, apply_fast=op.apply_fast, apply_columns=op.apply_columns,
                                         precondition=op.precondition, diag=op.diag, tau0=tau0, stick0=stick0,
-                                        tol=self.tang_tol)
+                                        tol=self.tang_tol, row_abs=op.row_abs, b_err=b_err)
             except TangentialSolveError:
                 sol = None  # the dense Newton below is the fallback
         if sol is None:
@@ -516,13 +570,21 @@ class TransientContact:
         self.solve_normal(approach, load)
         W = self._rigid(gx, gy, gw, shift1, shift2, rolling)
         memory = shift_back(prev_tau) if rolling else prev_tau
+        # the memory C Sigma tau' is the previous displacement C tau' one element ahead (the kernels are
+        # translation invariant), exact where the previous solve gave it and no traction left the grid
+        # at its trailing row: then no product of the whole grid
+        old = self._state
+        ahead = self._ahead.get(old) if rolling and not prev_tau[:, 0].any() else None
         # tractions of elements that lost their pressure are released
         start = self._trial[1:] if self._trial is not None and self._trial[0] == self._state else None
-        tau, S, stick, it = self._tangential(W, memory, steady=False, start=start)
+        tau, S, stick, it, nxt = self._tangential(W, memory, steady=False, start=start, ahead=ahead)
         trial = (self._state, tau, stick)
         self.tau, self.stick = tau, stick
         self._new_state()
         self._trial = trial
+        self._ahead = {old: self._ahead[old]} if old in self._ahead else {}
+        if nxt is not None:
+            self._ahead[self._state] = nxt
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 
     def steady(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0) -> ContactResult:
@@ -531,7 +593,7 @@ class TransientContact:
             v.real(name, val)
         self.solve_normal(approach, load)
         W = self._rigid(gx, gy, gw, 0.0, 0.0)
-        tau, S, stick, it = self._tangential(W, None, steady=True)
+        tau, S, stick, it, _ = self._tangential(W, None, steady=True)
         self.tau, self.stick = tau, stick
         self._new_state()
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)

@@ -90,15 +90,19 @@ class Grid:
         xc, yc = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
         return cls(xc - 0.5 * (nx - 1) * dx, yc - 0.5 * (ny - 1) * dy, dx, dy, nx, ny)
 
-    @property
+    @cached_property
     def x(self) -> np.ndarray:
-        """Element-centre x coordinates (nx,), m."""
-        return self.x0 + self.dx * np.arange(self.nx)
+        """Element-centre x coordinates (nx,), m (built once per grid, read-only: every result shares it)."""
+        x = self.x0 + self.dx * np.arange(self.nx)
+        x.flags.writeable = False
+        return x
 
-    @property
+    @cached_property
     def y(self) -> np.ndarray:
-        """Element-centre y coordinates (ny,), m."""
-        return self.y0 + self.dy * np.arange(self.ny)
+        """Element-centre y coordinates (ny,), m (built once per grid, read-only)."""
+        y = self.y0 + self.dy * np.arange(self.ny)
+        y.flags.writeable = False
+        return y
 
     @cached_property
     def XY(self) -> tuple[np.ndarray, np.ndarray]:
@@ -272,7 +276,7 @@ class NormalSolver:
         else:
             delta = v.real("approach", approach)
         p0 = None if p_start is None else np.asarray(p_start, float).ravel()
-        if p0 is not None and np.any(p0 > 0):
+        if p0 is not None and (p0 > 0).any():
             inset = p0 > 0
         elif delta_free:
             # Hertz-like start: elements below the level that would enclose the right area roughly
@@ -298,13 +302,13 @@ class NormalSolver:
             p[:] = 0.0
             p[I] = pI
             neg = pI < 0
-            if np.any(neg):
+            if neg.any():
                 inset[I[neg]] = False
                 continue
             e = (e_v + delta * e_u) if self.method == "pcg" else self.h - delta + self.displacement(p)
             # relative tolerance on the gap: round-off of C p near the contact edge
             pen = (~inset) & (e < -1e-10 * max(abs(delta), 1e-300))
-            if not np.any(pen):
+            if not pen.any():
                 break
             inset |= pen
         else:
