@@ -402,7 +402,7 @@ def batch_kernel(model):
                         e_s1[l] += x
                         e_s2[l] += x * x
                         y0 = e_prev[l]
-                        if k > 0 and (y0 < 0.0) != (x < 0.0):
+                        if k > 0 and (y0 < 0.0) != (x < 0.0) and ti.abs(y0 - x) > st.CROSSING_JUMP:
                             tc = ti.cast(k - 1, ti.f64) + y0 / (y0 - x)
                             if e_nc[l] == 0:
                                 e_tc0[l] = tc
@@ -680,7 +680,7 @@ class KernelOutputs:
         # whose first touch is slow; the ring is touched already)
         n_tail = self.tail.shape[1]
         tail = self.tail
-        for c, r in enumerate((self.stop % n_tail).tolist()):
+        for c, r in enumerate((self.stop % n_tail).tolist() if n_tail else ()):
             if r:
                 head = tail[c, :r].copy()
                 tail[c, :n_tail - r] = tail[c, r:]

@@ -16,7 +16,8 @@ The envelope
     the log of the rms about the window mean (N; :math:`20 a_j/\ln 10` is the window's L_F2) and the
     window's angular frequency from its :math:`n_j` zero crossings, each at the step
     :math:`t = k - 1 + x_{k-1}/(x_{k-1} - x_k)` linearly interpolated between samples of opposite sign (0
-    where a window has fewer than two). Successive zero crossings of a sinusoid about the static state,
+    where a window has fewer than two; a step across zero smaller than ``CROSSING_JUMP`` is round-off, not a
+    crossing). Successive zero crossings of a sinusoid about the static state,
     growing or decaying alike, are half a period apart, so the estimate is exact up to the interpolation
     (:math:`(\omega\Delta t)^2/12` of a step at each end: 6e-5 at 2.2 kHz); for a mixture it is the
     frequency of the largest component wherever that one's amplitude exceeds the others' sum (their
@@ -102,6 +103,10 @@ EXP_END_DB = 10.0
 #: a level below this is numerical silence, dB re 1 N (1e-5 N rms: far below anything audible, far above
 #: the round-off of a 20 kN creep force, -154 dB); the growth of a decaying case is fitted above it
 QUIET_FLOOR_DB = -100.0
+#: smallest step across zero that counts as a crossing, N (-130 dB re 1 N: eight times the round-off of a
+#: 20 kN creep force, -154 dB, so that a case decayed to numerical silence, whose force change is round-off
+#: around zero, has no frequency; 30 dB below QUIET_FLOOR_DB, so that anything audible keeps its crossings)
+CROSSING_JUMP = 10.0 ** (-130.0 / 20.0)
 #: floor of a window's variance, N^2 (-300 dB: an exactly constant force has no logarithm)
 VAR_FLOOR = 1e-30
 
@@ -226,7 +231,7 @@ class StateMonitor:
         self._s1 += x
         self._s2 += x * x
         y0 = self._prev
-        if k > 0 and (y0 < 0.0) != (x < 0.0):
+        if k > 0 and (y0 < 0.0) != (x < 0.0) and abs(y0 - x) > CROSSING_JUMP:
             tc = (k - 1) + y0 / (y0 - x)
             if self._nc == 0:
                 self._tc0 = tc
