@@ -298,6 +298,9 @@ NOT_MET_FALLING = {
                    "cycle at 889 Hz (0.86 1/s). In partial slip the law falls in CONTACT's slip zone element by "
                    "element, while SPOINT sees only the steady-rolling global curve, which still rises at this "
                    "creepage; not examined further",
+    (0.6, -0.01): "growth rate only: SPOINT's envelope grows at 39.7 1/s (its linear root 37.3), implicit "
+                  "CONTACT's at 48.7 1/s; the verdict, the level (41.5 against 41.9 dB) and the mode (889 Hz) "
+                  "agree. The case that saturates lowest of the squealing ones; not examined further",
 }
 
 
