@@ -34,22 +34,38 @@ DEMO_GY = [0.0, -0.0025, -0.005, -0.0075, -0.01, -0.0125, -0.015, -0.02, -0.025,
 _CHILD = r"""
 import json, sys, time, os
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+import dataclasses
+import numpy as np
 from kernels import default_case, simulate_batch
+from kernels.params import Case
 args = json.loads(sys.argv[1])
-cases = [default_case(mu=mu, gy=gy, duration=args["duration"]) for mu in args["mu"] for gy in args["gy"]]
-simulate_batch(cases[:8], args["model"], threads=args["threads"])  # compile
-out = []
-for _ in range(args["repeats"]):
-    t0 = time.process_time()
-    simulate_batch(cases, args["model"], threads=args["threads"])
-    out.append(time.process_time() - t0)
+out = {}
+for ru in ("decided", "duration"):
+    # a tree from before issue 25 has no run_until: every case runs to the cap
+    if "run_until" not in {f.name for f in dataclasses.fields(Case)}:
+        if ru == "decided":
+            continue
+        extra = {}
+    else:
+        extra = {"run_until": ru}
+    cases = [default_case(mu=mu, gy=gy, duration=args["duration"], **extra)
+             for mu in args["mu"] for gy in args["gy"]] * args["copies"]
+    simulate_batch(cases[:8], args["model"], threads=args["threads"])  # compile
+    best, steps = float("inf"), 0.0
+    for _ in range(args["repeats"]):
+        t0 = time.process_time()
+        r = simulate_batch(cases, args["model"], threads=args["threads"])
+        best = min(best, time.process_time() - t0)
+        steps = float(np.sum(np.round(np.asarray(r["simulated_time"]) / cases[0].dt)))
+    out[ru] = [best, steps]
 print(json.dumps(out))
 """
 
 
-def _cases(duration, run_until):
+def _cases(duration, run_until, copies=1):
     from kernels import default_case
-    return [default_case(mu=mu, gy=gy, duration=duration, run_until=run_until) for mu in DEMO_MU for gy in DEMO_GY]
+    return [default_case(mu=mu, gy=gy, duration=duration, run_until=run_until)
+            for mu in DEMO_MU for gy in DEMO_GY] * copies
 
 
 def main():
@@ -59,12 +75,13 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cap", type=float, default=3.0)
     ap.add_argument("--baseline-tree", default=None)
+    ap.add_argument("--copies", type=int, default=1, help="the demo grid this many times over (a larger batch)")
     args = ap.parse_args()
 
     from kernels import simulate_batch
     from kernels.squeal.state import STATE_NAMES
 
-    decided, fixed = _cases(args.cap, "decided"), _cases(args.cap, "duration")
+    decided, fixed = _cases(args.cap, "decided", args.copies), _cases(args.cap, "duration", args.copies)
     simulate_batch(decided[:8], args.model, threads=args.threads)  # compile
     t_dec, t_fix, t_base = [], [], []
     for r in range(args.repeats):
@@ -76,12 +93,12 @@ def main():
         t_fix.append(time.process_time() - t0)
         if args.baseline_tree:
             child = json.dumps({"mu": DEMO_MU, "gy": DEMO_GY, "duration": args.cap, "model": args.model,
-                                "threads": args.threads, "repeats": 1})
+                                "threads": args.threads, "repeats": 1, "copies": args.copies})
             res = subprocess.run([sys.executable, "-c", _CHILD, child], cwd=args.baseline_tree, text=True,
                                  capture_output=True, env={**os.environ, "PYTHONPATH": args.baseline_tree})
             if res.returncode:
                 sys.exit(f"baseline tree failed:\n{res.stderr[-2000:]}")
-            t_base.append(json.loads(res.stdout.strip().splitlines()[-1])[0])
+            t_base.append(json.loads(res.stdout.strip().splitlines()[-1]))
 
     n = len(decided)
     dt = decided[0].dt
@@ -101,10 +118,15 @@ def main():
           f"simulated case-steps per CPU-second: decided {cps_dec / 1e6:.2f} M, to the cap {cps_fix / 1e6:.2f} M "
           f"(decided / cap {cps_dec / cps_fix:.2f}: lanes idle after they stop)")
     if t_base:
-        print(f"baseline tree, to the cap: {min(t_base):.2f} s CPU, {steps_fix / min(t_base) / 1e6:.2f} M "
-              f"case-steps per CPU-second; this tree / baseline per case-step (to the cap): "
-              f"{min(t_fix) / min(t_base):.3f}")
-
+        fix_b = min(t["duration"][0] for t in t_base)
+        line = (f"baseline tree: to the cap {fix_b:.2f} s CPU, {steps_fix / fix_b / 1e6:.2f} M case-steps per CPU-second; "
+                f"this tree / baseline per case-step to the cap {min(t_fix) / fix_b:.3f}")
+        if all("decided" in t for t in t_base):
+            dec_b = min(t["decided"][0] for t in t_base)
+            steps_b = t_base[0]["decided"][1]
+            line += (f"; decided {dec_b:.2f} s CPU, {steps_b / dec_b / 1e6:.2f} M, decided / cap "
+                     f"{(steps_b / dec_b) / (steps_fix / fix_b):.2f}")
+        print(line)
 
 if __name__ == "__main__":
     main()

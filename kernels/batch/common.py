@@ -310,11 +310,16 @@ def batch_kernel(model):
             ring = ti.Vector.zero(ti.f64, 2 * st.STATE_WINDOWS * W)  # the last 2 K levels per lane
             fresh = ti.Matrix.zero(ti.f64, 2, W)
             ms_new = ti.Vector.zero(ti.f64, ti.static(model.STATE(dims) if W > 1 else 1))
+            fresh_lane = ti.Vector([0] * W)
+            more = 1
             while True:
+                # a lane whose case has stopped (decided and its window done, at its cap, or failed) hands
+                # its results over and takes its group's next case. Unrolled per lane: the vectors the step
+                # reads (constants, static forces, history, sound sums) keep static indices, so that they
+                # stay in registers (a dynamic index puts a vector in memory: measured 30 % slower per step)
                 running = 0
-                for l in range(W):  # a dynamic loop: the hand-over is too large to unroll per lane
+                for l in ti.static(range(W)):
                     if busy[l] == 1 and (alive[l] == 0 or kl[l] >= kstop[l]):
-                        # the lane's case has stopped (or failed): its results, then the lane is free
                         c = case[l]
                         n_open[c] = opened[l]
                         status[c] = 1 if alive[l] == 1 else 2
@@ -328,29 +333,33 @@ def batch_kernel(model):
                                 vel[b, W * m + l] = 0.0
                         busy[l] = 0
                         alive[l] = 0
-                    if busy[l] == 0:
+                    if busy[l] == 0 and more == 1:
                         i = ti.atomic_add(group_next[gi], 1)
-                        if i < group_end[gi]:
+                        if i >= group_end[gi]:
+                            more = 0
+                        else:
                             c = queue[i]
                             case[l] = c
                             for j in ti.static(range(len(C))):
                                 cst[j, l] = prm[c, j]
                             for j in ti.static(range(len(IC))):
                                 icst[j, l] = iprm[c, j]
-                            # the lane's static start (the model's init of every lane from a zero state,
-                            # this lane's taken)
+                            # the lane's static start: the model's init of every lane from a zero state,
+                            # this lane's taken
                             if ti.static(W == 1):
                                 for j in range(ti.static(model.STATE(dims))):
                                     ms[j] = 0.0
                                 fresh = model.init(cst, icst, ms, ftab, itab, dims)
+                                static[0, l] = fresh[0, l]
+                                static[1, l] = fresh[1, l]
                             else:
                                 for j in range(ti.static(model.STATE(dims))):
                                     ms_new[j] = 0.0
                                 fresh = model.init(cst, icst, ms_new, ftab, itab, dims)
-                                for j in range(ti.static(model.STATE(dims) // W)):
+                                static[0, l] = fresh[0, l]
+                                static[1, l] = fresh[1, l]
+                                for j in ti.static(range(model.STATE(dims) // W)):
                                     ms[j * W + l] = ms_new[j * W + l]
-                            static[0, l] = fresh[0, l]
-                            static[1, l] = fresh[1, l]
                             for m in range(2 * nt):
                                 q[m * W + l] = 0.0
                             h[0, l] = 0.0
@@ -364,30 +373,35 @@ def batch_kernel(model):
                             up3[l] = 0.0
                             wk[l] = 0.0
                             dt[l] = cst[C.dt, l]
-                            Mv[l] = env_steps[c]
-                            dec[l] = decide[c]
-                            kstop[l] = n_steps[c]
-                            kcap[l] = n_steps[c] - n_window - 1
-                            wstart[l] = n_steps[c] - n_window
-                            kdec[l] = -1
-                            lstate[l] = st.UNDECIDED
-                            rough[l] = 0
-                            calm[l] = 0
-                            e_cnt[l] = 0
-                            e_j[l] = 0
-                            e_s1[l] = 0.0
-                            e_s2[l] = 0.0
-                            e_prev[l] = 0.0
-                            e_nc[l] = 0
-                            e_tc0[l] = 0.0
-                            e_tc1[l] = 0.0
-                            amin[l] = ti.math.inf
-                            amax[l] = -ti.math.inf
-                            for j in range(2 * st.STATE_WINDOWS):
-                                ring[j * W + l] = 0.0
+                            fresh_lane[l] = 1
                     running += busy[l]
                 if running == 0:
                     break
+                for l in range(W):  # the decision's state of a lane just started (too large to unroll)
+                    if fresh_lane[l] == 1:
+                        c = case[l]
+                        Mv[l] = env_steps[c]
+                        dec[l] = decide[c]
+                        kstop[l] = n_steps[c]
+                        kcap[l] = n_steps[c] - n_window - 1
+                        wstart[l] = n_steps[c] - n_window
+                        kdec[l] = -1
+                        lstate[l] = st.UNDECIDED
+                        rough[l] = 0
+                        calm[l] = 0
+                        e_cnt[l] = 0
+                        e_j[l] = 0
+                        e_s1[l] = 0.0
+                        e_s2[l] = 0.0
+                        e_prev[l] = 0.0
+                        e_nc[l] = 0
+                        e_tc0[l] = 0.0
+                        e_tc1[l] = 0.0
+                        amin[l] = ti.math.inf
+                        amax[l] = -ti.math.inf
+                        for j in range(2 * st.STATE_WINDOWS):
+                            ring[j * W + l] = 0.0
+                        fresh_lane[l] = 0
                 active = busy
                 r = model.step(cst, icst, ms, h, active, ftab, itab, dims)
                 d2 = ti.Vector([r[1, l] - static[0, l] for l in ti.static(range(W))])
