@@ -255,6 +255,19 @@ def test_decided_references_are_stored(rail):
         assert r["run_until"] == "decided" and r["simulated_time"] <= r["duration"] and len(r["envelope_db"]) > 1
 
 
+def _assert_agrees_at_the_decided_state(res, i, ref):
+    """Case ``i`` of the point model's batch ``res`` against CONTACT's decided row ``ref``: the same state and
+    verdict; where they squeal, L_F2 within 1 dB, the same wheel mode and the growth rate within 5 %."""
+    assert res["status"][i] == 1, res["reason"][i]
+    got = {k: float(res[k][i]) for k in ("L_F2", "dominant_frequency", "state", "growth_rate")}
+    assert got["state"] == ref["state"], (got, ref["state"], ref["L_F2"])
+    assert bool(res["squeal"][i]) == ref["squeal"], (got, ref["L_F2"])
+    if ref["squeal"]:
+        assert abs(got["L_F2"] - ref["L_F2"]) <= 1.0, (got, ref["L_F2"])
+        assert same_mode(got["dominant_frequency"], ref["dominant_frequency"]), (got, ref["dominant_frequency"])
+        assert got["growth_rate"] == pytest.approx(ref["growth_rate"], rel=0.05), (got, ref["growth_rate"])
+
+
 @pytest.mark.parametrize("model, rail, mu, gy", _decided_params())
 def test_point_model_agrees_with_implicit_contact_at_the_decided_state(model, rail, mu, gy):
     """Issue 25's targets against implicit CONTACT run to its decided state: the same state and verdict; where
@@ -265,14 +278,7 @@ def test_point_model_agrees_with_implicit_contact_at_the_decided_state(model, ra
                     "`python -m references.contact_references limit`")
     res = _point_decided(model, rail)
     i = GRID.index((mu, gy))
-    assert res["status"][i] == 1, res["reason"][i]
-    got = {k: float(res[k][i]) for k in ("L_F2", "dominant_frequency", "state", "growth_rate")}
-    assert got["state"] == ref["state"], (got, ref["state"], ref["L_F2"])
-    assert bool(res["squeal"][i]) == ref["squeal"], (got, ref["L_F2"])
-    if ref["squeal"]:
-        assert abs(got["L_F2"] - ref["L_F2"]) <= 1.0, (got, ref["L_F2"])
-        assert same_mode(got["dominant_frequency"], ref["dominant_frequency"]), (got, ref["dominant_frequency"])
-        assert got["growth_rate"] == pytest.approx(ref["growth_rate"], rel=0.05), (got, ref["growth_rate"])
+    _assert_agrees_at_the_decided_state(res, i, ref)
 
 
 # -- falling friction (issue 28): SPOINT's global curve derived from CONTACT with the local law ---------------
@@ -330,11 +336,4 @@ def test_spoint_agrees_with_implicit_contact_with_falling_friction(mu, gy):
         pytest.fail(f"no falling-law CONTACT row for mu={mu} gy={gy}: run `python -m references.contact_references falling`")
     res = _point_falling("spoint")
     i = GRID.index((mu, gy))
-    assert res["status"][i] == 1, res["reason"][i]
-    got = {k: float(res[k][i]) for k in ("L_F2", "dominant_frequency", "state", "growth_rate")}
-    assert got["state"] == ref["state"], (got, ref["state"], ref["L_F2"])
-    assert bool(res["squeal"][i]) == ref["squeal"], (got, ref["L_F2"])
-    if ref["squeal"]:
-        assert abs(got["L_F2"] - ref["L_F2"]) <= 1.0, (got, ref["L_F2"])
-        assert same_mode(got["dominant_frequency"], ref["dominant_frequency"]), (got, ref["dominant_frequency"])
-        assert got["growth_rate"] == pytest.approx(ref["growth_rate"], rel=0.05), (got, ref["growth_rate"])
+    _assert_agrees_at_the_decided_state(res, i, ref)

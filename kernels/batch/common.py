@@ -350,16 +350,14 @@ def batch_kernel(model):
                                 for j in range(ti.static(model.STATE(dims))):
                                     ms[j] = 0.0
                                 fresh = model.init(cst, icst, ms, ftab, itab, dims)
-                                static[0, l] = fresh[0, l]
-                                static[1, l] = fresh[1, l]
                             else:
                                 for j in range(ti.static(model.STATE(dims))):
                                     ms_new[j] = 0.0
                                 fresh = model.init(cst, icst, ms_new, ftab, itab, dims)
-                                static[0, l] = fresh[0, l]
-                                static[1, l] = fresh[1, l]
                                 for j in ti.static(range(model.STATE(dims) // W)):
                                     ms[j * W + l] = ms_new[j * W + l]
+                            static[0, l] = fresh[0, l]
+                            static[1, l] = fresh[1, l]
                             for m in range(2 * nt):
                                 q[m * W + l] = 0.0
                             h[0, l] = 0.0

@@ -265,6 +265,19 @@ def step(cst: ti.template(), icst: ti.template(), ms: ti.template(), h, active, 
 
 # -- packer ------------------------------------------------------------------------------------------
 
+def checked_g0(dynamics, seen: dict):
+    """``dynamics.total.g0``, checked once per dynamics (``seen``: id -> g0 of those already checked; cases
+    sharing one dynamics share it): its vertical term must be >= 0, as :func:`solve_jacobian` divides by
+    1 + 1.5 C_H sqrt(delta) g11."""
+    g0 = seen.get(id(dynamics))
+    if g0 is None:
+        g0 = seen[id(dynamics)] = dynamics.total.g0
+        if not g0[1, 1] >= 0.0:
+            raise ValueError(f"Dynamics.total.g0[1, 1] = {g0[1, 1]!r} is not allowed: the instantaneous "
+                             "vertical flexibility of wheel + rail must be >= 0 (a passive body)")
+    return g0
+
+
 def pack_parameters(cases, dynamics, friction):
     """The per-case parameter arrays (columns :data:`PRM` from :func:`kernels.contact.spoint.spoint_constants`,
     :data:`IPRM`), the friction tables and their look-up's forward steps."""
@@ -275,12 +288,7 @@ def pack_parameters(cases, dynamics, friction):
     curve, ftab, itab, steps = pack_friction(friction)
     rows, g0s = [], {}
     for c, d, fr in zip(cases, dynamics, friction):
-        g0 = g0s.get(id(d))
-        if g0 is None:  # once per dynamics (cases sharing one share it)
-            g0 = g0s[id(d)] = d.total.g0
-            if not g0[1, 1] >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
-                raise ValueError(f"Dynamics.total.g0[1, 1] = {g0[1, 1]!r} is not allowed: the instantaneous "
-                                 "vertical flexibility of wheel + rail must be >= 0 (a passive body)")
+        g0 = checked_g0(d, g0s)
         k = spoint_constants(c, g0, fr)
         rows.append({"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
                      "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],

@@ -160,12 +160,7 @@ def pack_parameters(cases, dynamics, friction, calibrations):
     ftab[len(fr_tab):, :cal_tab.shape[1]] = cal_tab
     rows, checked, g0s = [], set(), {}
     for c, d, fr, cal in zip(cases, dynamics, friction, calibrations):
-        g0 = g0s.get(id(d))
-        if g0 is None:  # once per dynamics (cases sharing one share it)
-            g0 = g0s[id(d)] = d.total.g0
-            if not g0[1, 1] >= 0.0:  # solve_jacobian divides by 1 + 1.5 C_H sqrt(delta) g11
-                raise ValueError(f"Dynamics.total.g0[1, 1] = {g0[1, 1]!r} is not allowed: the instantaneous "
-                                 "vertical flexibility of wheel + rail must be >= 0 (a passive body)")
+        g0 = sp.checked_g0(d, g0s)
         # the friction curve and the calibration checked against the case once per (curve, calibration, key)
         key = (id(fr), id(cal), c.friction_key)
         k = constants(c, cal, g0, fr, checked=key in checked)
