@@ -290,14 +290,20 @@ def test_effective_rate_of_beam_waves_is_line_integral():
 @pytest.mark.slow
 def test_shipped_decay_table_equals_a_recomputation():
     """The default waveguide rail's shipped decay-rate table is what its wave solutions give (so a change of
-    the rail or of the decay rate shows here; regenerate with kernels.sound.rail.write_default_decay_table)."""
+    the rail or of the decay rate shows here; regenerate with kernels.sound.rail.write_default_decay_table).
+
+    To 1e-5 in log beta (relative in beta: 4e-5 dB in the rail's sound power), not bitwise: the table's
+    nodes are the same (1e-12), but a recomputation with another LAPACK build differs by up to 2.9e-7 in
+    log beta (measured 2026-12-25, AMD EPYC, numpy 2.4.6 / scipy 1.17.1, against the shipped file; the
+    evanescent waves' eigenvectors carry the build's rounding). A change of the rail or of the decay-rate
+    formula moves it by orders of magnitude more."""
     from kernels.dynamics.rail_wfe import WFERail
     from kernels.sound.rail import _computed_decay_table, _wfe_decay_table
 
     f, log_beta = _wfe_decay_table(WFERail())
     f2, log_beta2 = _computed_decay_table(WFERail())
     np.testing.assert_allclose(f, f2, rtol=1e-12)
-    np.testing.assert_allclose(log_beta, log_beta2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(log_beta, log_beta2, rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize("lead", [(), (3,), (2, 5)])
