@@ -225,6 +225,18 @@ def squeal_boundary(status: np.ndarray, squeal: np.ndarray) -> list:
     return pairs
 
 
+def panel_groups(ds: xr.Dataset, keys, cases) -> list[tuple[tuple, np.ndarray]]:
+    """The cases where ``cases`` (bool per case) holds, grouped by their values of the parameters ``keys``:
+    ``(values, case indices)`` per map panel, panels in sorted order of their values."""
+    key_cols = [_values(ds, k) for k in keys]
+    groups = {}
+    for c in np.flatnonzero(cases):
+        groups.setdefault(tuple(col[c].item() if hasattr(col[c], "item") else col[c] for col in key_cols),
+                          []).append(int(c))
+    order = sorted(groups, key=lambda t: tuple(str(x) if isinstance(x, str) else x for x in t))
+    return [(combo, np.array(groups[combo])) for combo in order]
+
+
 def map_panels(ds: xr.Dataset, var: str = "L_F2", rows: str = "mu", cols: str = "gy") -> list[MapPanel]:
     """Grid the cases of ``ds`` into ``rows`` x ``cols`` panels of ``var`` (no drawing)."""
     for name in (rows, cols, var):
@@ -236,14 +248,9 @@ def map_panels(ds: xr.Dataset, var: str = "L_F2", rows: str = "mu", cols: str = 
     val_all = _values(ds, var).astype(float)
     sq_all = flags(ds)
     keys = panel_keys(ds, (rows, cols))
-    key_cols = [_values(ds, k) for k in keys]
-    combos = {}
-    for c in np.flatnonzero(time_cases(ds)):  # the pre-screen's linear cases have a figure of their own
-        combos.setdefault(tuple(col[c].item() if hasattr(col[c], "item") else col[c]
-                                for col in key_cols), []).append(c)
     panels = []
-    for combo in sorted(combos, key=lambda t: tuple(str(x) if isinstance(x, str) else x for x in t)):
-        idx = np.array(combos[combo])
+    # the pre-screen's linear cases have a figure of their own
+    for combo, idx in panel_groups(ds, keys, time_cases(ds)):
         y, x = np.unique(y_all[idx]), np.unique(x_all[idx])
         shape = (len(y), len(x))
         p = MapPanel(key=dict(zip(keys, combo)), y=y, x=x, rows=rows, cols=cols,

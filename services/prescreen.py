@@ -149,23 +149,12 @@ def prescreen_panels(ds: xr.Dataset, rows: str = "mu", cols: str = "gy") -> list
     y_all, x_all = _values(ds, rows).astype(float), _values(ds, cols).astype(float)
     g_all = _values(ds, "linear_growth_rate").astype(float)
     keys = fg.panel_keys(ds, (rows, cols), cases=lin)
-    key_cols = [_values(ds, k) for k in keys]
-
-    def key_of(c):
-        return tuple(col[c].item() if hasattr(col[c], "item") else col[c] for col in key_cols)
-
-    combos = {}
-    for c in np.flatnonzero(lin):
-        combos.setdefault(key_of(c), []).append(int(c))
-    timed = {}
-    for c in np.flatnonzero(~lin):
-        timed.setdefault(key_of(c), []).append(int(c))
+    timed = {combo: idx.tolist() for combo, idx in fg.panel_groups(ds, keys, ~lin)}
     sq = flags(ds)
     state = _values(ds, "state").astype(float) if "state" in ds else np.full(len(status), np.nan)
     env = _values(ds, "growth_rate").astype(float) if "growth_rate" in ds else np.full(len(status), np.nan)
     panels = []
-    for combo in sorted(combos, key=lambda t: tuple(str(x) if isinstance(x, str) else x for x in t)):
-        idx = np.array(combos[combo])
+    for combo, idx in fg.panel_groups(ds, keys, lin):
         y, x = np.unique(y_all[idx]), np.unique(x_all[idx])
         shape = (len(y), len(x))
         p = PrescreenPanel(key=dict(zip(keys, combo)), y=y, x=x, rows=rows, cols=cols,
