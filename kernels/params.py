@@ -15,12 +15,15 @@ import functools
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass, field
 
 from . import _validate as v
 from . import registry
 
 KMH = 1.0 / 3.6  # m/s per km/h
+#: the shipped wheel (kernels/data/wheel_c20_modes.npz); Case.wheel may name a section file instead
+DEFAULT_WHEEL = "c20"
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
 DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
 #: the seed's rail pad (kernels.dynamics.rail_beam.RailPad): Young's modulus, Pa, and loss factor
@@ -202,6 +205,10 @@ class Case:
     wheel_damper_family : str
         Which modes of n >= ``wheel_damper_n_min`` it acts on: ``"all"`` (default), ``"axial"``
         (out of plane) or ``"radial"`` (in plane, radial and circumferential).
+    wheel : str
+        The wheel: ``"c20"`` (default, the shipped 780 mm wheel) or the path of a wheel section file
+        (:mod:`kernels.dynamics.wheel_section`; read and checked when the case is made, its FE modes solved
+        once per file content and cached). Its contents, not its path, enter the case key.
     material : Material
         Wheel and rail material (identical bodies).
     geometry : ContactGeometry
@@ -247,6 +254,7 @@ class Case:
     wheel_damper_zeta: float = _field(0.0, "1", "damping ratio added by the wheel damper")
     wheel_damper_n_min: int = _field(2, "1", "lowest number of nodal diameters the wheel damper acts on")
     wheel_damper_family: str = _field("all", "1", "wheel mode family the wheel damper acts on")
+    wheel: str = _field(DEFAULT_WHEEL, "1", "wheel: the shipped default or a wheel section file")
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
     friction_law: str = _field("coulomb", "1", "local friction law")
@@ -291,6 +299,14 @@ class Case:
             n_min = int(n_min)
         object.__setattr__(self, "wheel_damper_n_min", v.integer("Case.wheel_damper_n_min", n_min, lo=0, hi=20))
         v.choice("Case.wheel_damper_family", self.wheel_damper_family, DAMPER_FAMILIES)
+        if self.wheel != DEFAULT_WHEEL:
+            if not isinstance(self.wheel, str) or not self.wheel:
+                raise ValueError(f"Case.wheel = {self.wheel!r} is not allowed: must be {DEFAULT_WHEEL!r} or the "
+                                 "path of a wheel section file (TOML)")
+            try:  # a bad file, or a contact point off its tread, fails here, before any work
+                _section(self.wheel).profile.contact_point(self.contact_offset)
+            except ValueError as e:
+                raise ValueError(f"Case.wheel = {self.wheel!r}: {e}") from None
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
@@ -360,8 +376,17 @@ class Case:
         resolves = registry.RAIL_MODELS[self.rail_model].resolves_contact_offset
         damper = ((self.wheel_damper_zeta, self.wheel_damper_n_min, self.wheel_damper_family)
                   if self.wheel_damper_zeta > 0 else ())
-        return (self.rail_model, self.dx, self.speed, self.contact_offset,
-                self.rail_contact_offset if resolves else 0.0, (self.pad_modulus, self.pad_loss_factor), damper)
+        key = (self.rail_model, self.dx, self.speed, self.contact_offset,
+               self.rail_contact_offset if resolves else 0.0, (self.pad_modulus, self.pad_loss_factor), damper)
+        return key if self.wheel == DEFAULT_WHEEL else key + (self.wheel_identity,)
+
+    @property
+    def wheel_identity(self) -> tuple:
+        """``()`` for the default wheel, else (section digest, path): what the wheel is (its file's
+        parsed contents, :func:`kernels.dynamics.wheel_section.section_digest`) and where to read it."""
+        if self.wheel == DEFAULT_WHEEL:
+            return ()
+        return (_section_digest(self.wheel), str(self.wheel))
 
     @property
     def local_friction(self):
@@ -379,6 +404,37 @@ class Case:
         key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
         law = self.local_friction
         return key if law.is_constant else key + (law.key,)
+
+
+def _stat(path) -> tuple:
+    st = os.stat(path)
+    return (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+
+
+def _section(path):
+    """The :class:`kernels.dynamics.wheel_section.WheelSection` of a section file, read once per file
+    state (every case of a sweep checks its wheel)."""
+    try:
+        return _read_section(_stat(path))
+    except OSError:
+        from .dynamics.wheel_section import read_section  # noqa: PLC0415  (names the missing file)
+        return read_section(path)
+
+
+def _section_digest(path) -> str:
+    return _digest(_stat(path))
+
+
+@functools.lru_cache(maxsize=64)
+def _read_section(stat: tuple):
+    from .dynamics.wheel_section import read_section  # noqa: PLC0415  (the FE wheel imports params)
+    return read_section(stat[0])
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(stat: tuple) -> str:
+    from .dynamics.wheel_section import section_digest  # noqa: PLC0415
+    return section_digest(stat[0])
 
 
 @functools.lru_cache(maxsize=1024)
@@ -434,6 +490,7 @@ UNUSED_OPTIONS = (
      lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
     (("analysis",), lambda c: c.analysis == "time"),
+    (("wheel",), lambda c: c.wheel == DEFAULT_WHEEL),
 )
 
 
@@ -445,6 +502,8 @@ def case_key(case: Case) -> str:
         if unused(case):
             for f in fields_:
                 del rec[f]
+    if "wheel" in rec:  # what the wheel is, not where its file lies
+        rec["wheel"] = case.wheel_identity[0]
     text = json.dumps(rec, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

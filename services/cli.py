@@ -137,10 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-partial", action="store_true", help="copy a store with pending cases too")
     p.set_defaults(handler=_delegate("export"))
 
-    p = sub.add_parser("wheel-modes", help="compute and save the default wheel's FE modes (a .npz)")
-    p.add_argument("--out", metavar="PATH", help="file to write (default: wheel_c20_modes.npz in the cache "
-                   "folder, $CURVE_SQUEAL_CACHE or ~/.cache/curve-squeal; the shipped file in the "
-                   "package is never overwritten)")
+    p = sub.add_parser("wheel-modes", help="compute a wheel's FE modes: print them, plot them, save them (.npz)")
+    p.add_argument("--section", metavar="FILE", help="a wheel section file (TOML; the default wheel's is "
+                   "kernels/data/wheel_c20_section.toml, the example to copy); default: the default wheel")
+    p.add_argument("--out", metavar="PATH", help="file to write (default: in the cache folder, "
+                   "$CURVE_SQUEAL_CACHE or ~/.cache/curve-squeal, wheel_modes/wheel_c20_modes.npz or "
+                   "<name>-<digest>.npz for a section; the shipped file in the package is never overwritten)")
+    p.add_argument("--plot", metavar="PNG", help="figure of the section and its modes (default: beside the "
+                   ".npz, same name, .png; its data as .csv)")
     p.set_defaults(handler=_wheel_modes)
     for p in sub.choices.values():  # also after the subcommand: `squeal sweep demo -v`
         _add_logging_options(p, argparse.SUPPRESS)
@@ -756,20 +760,34 @@ def _delegate(module):
 
 
 def _wheel_modes(args):
-    """Write the default wheel's modes to ``--out`` or the cache folder: never into the installed
-    package (whose shipped file every run reads)."""
+    """Solve a wheel's modes (``--section`` or the default wheel), print their table, write them to
+    ``--out`` or the cache folder (never into the installed package, whose shipped file every run
+    reads) and draw the section and its modes."""
     from pathlib import Path  # noqa: PLC0415
 
     from kernels.cache import cache_dir  # noqa: PLC0415
-    from kernels.dynamics import wheel_fe  # noqa: PLC0415
-    path = Path(args.out) if args.out else cache_dir() / "wheel_modes" / Path(wheel_fe.DEFAULT_MODES_PATH).name
+    from kernels.dynamics import wheel_fe, wheel_section  # noqa: PLC0415
+    section = wheel_section.read_section(args.section) if args.section else wheel_section.WheelSection()
+    stem = (f"{section.name.replace(' ', '_')}-{wheel_section.section_digest(args.section)}" if args.section
+            else Path(wheel_fe.DEFAULT_MODES_PATH).stem)
+    path = Path(args.out) if args.out else cache_dir() / "wheel_modes" / f"{stem}.npz"
     if path.is_dir():
         raise ValueError(f"--out {str(path)!r} is not allowed: it is a folder; give the .npz file to write")
     if path.resolve() == Path(wheel_fe.DEFAULT_MODES_PATH).resolve() and args.out:
+        if args.section:
+            raise ValueError(f"--out {str(path)!r} is not allowed with --section: it is the shipped default "
+                             "wheel's file, which every run reads")
         print(f"squeal wheel-modes: note: --out is the shipped file {path}: it is replaced", file=sys.stderr)
     path.parent.mkdir(parents=True, exist_ok=True)
-    written = wheel_fe.write_default_modes(path)
+    written = wheel_fe.write_modes(path, section, args.section or "")
+    fe = section.fe()
+    print(f"wheel {section.name!r}: {len(fe.n)} modes up to {section.f_max:g} Hz (hub bore clamped)")
+    print(fe.table())
+    from services import figures  # noqa: PLC0415  (matplotlib only for this command)
+    plot = Path(args.plot) if args.plot else path.with_suffix(".png")
+    figures.wheel_section_modes(fe, plot, title=f"wheel {section.name!r}")
     print(f"wheel modes: {written}")
+    print(f"figure: {plot} (data: {plot.with_suffix('.csv')})")
     return 0
 
 

@@ -1214,3 +1214,45 @@ def friction_curves(ds: xr.Dataset, path) -> list[CurveDrawn]:
                        "source": d.curve.source, "s [m/s]": s, "mu(s)": m}
                       for k, d in enumerate(drawn) for s, m in zip(d.curve.s, d.curve.mu)])
     return drawn
+
+
+# --------------------------------------------------------------------------------------------------
+# a wheel's section and modes (``squeal wheel-modes``)
+
+def wheel_section_modes(fe, path, title: str = "") -> dict:
+    """The wheel's FE section (its mesh, the contact point) and its natural frequencies against nodal
+    diameters, one marker per mode family; returns ``{"n", "frequency_hz", "kind"}`` of the modes drawn.
+
+    ``fe`` is a :class:`kernels.dynamics.wheel_fe.WheelFE`.
+    """
+    from kernels.dynamics.wheel_fe import KINDS  # noqa: PLC0415  (the CLI draws this without a store)
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": (1, 1.6)})
+    nodes, el = fe.mesh.nodes, fe.mesh.elements
+    for q in el:  # element outlines through the corner nodes; the section as people draw it: z across, r up
+        c = nodes[q[[0, 4, 1, 5, 2, 6, 3, 7, 0]]]
+        ax0.plot(1e3 * c[:, 1], 1e3 * c[:, 0], color="0.55", lw=0.4)
+    r, z = fe.profile.contact_point(0.0)
+    ax0.plot(1e3 * z, 1e3 * r, "v", color="C3", ms=8, label="contact point")
+    ax0.set_aspect("equal")
+    ax0.set_xlabel("z (mm), towards the flange")
+    ax0.set_ylabel("r (mm)")
+    ax0.set_title(f"section: {len(el)} elements", fontsize=9)
+    ax0.legend(fontsize=7, loc="lower right")
+    markers = {"radial": "s", "circumferential": "^", "axial": "o"}
+    for k, kind in enumerate(KINDS):
+        sel = fe.kind == k
+        ax1.plot(fe.n[sel], fe.frequency_hz[sel], markers[kind], ls="none", label=kind, alpha=0.85)
+    ax1.set_xlabel("nodal diameters n")
+    ax1.set_ylabel("natural frequency (Hz)")
+    ax1.set_title("modes (hub bore clamped)", fontsize=9)
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    kinds = [KINDS[k] for k in fe.kind]
+    _write_csv(path, [{"n": int(n), "nodal circles": int(m), "kind": kd, "frequency [Hz]": f}
+                      for n, m, kd, f in zip(fe.n, fe.circles, kinds, fe.frequency_hz)])
+    return {"n": np.asarray(fe.n), "frequency_hz": np.asarray(fe.frequency_hz), "kind": kinds}

@@ -11,9 +11,13 @@ the mean. Rows are ranked by the fraction still squealing, then by the change of
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from . import store as st
+
+log = logging.getLogger(__name__)
 
 #: the levels compared, with their table headings
 LEVELS = {"L_WA": "ΔL_WA (dB(A))", "L_pA": "ΔL_pA at 7.5 m (dB(A))"}
@@ -34,7 +38,12 @@ def mitigation_rows(ds) -> list[dict]:
     text = str(ds.attrs.get("spec_text", ""))
     if "[[measure]]" not in text:
         return []
-    pairs = parse_spec(text, "the store's spec_text").measure_pairs()
+    source = str(ds.attrs.get("spec_source", "the store's spec_text"))
+    try:
+        pairs = parse_spec(text, source).measure_pairs()
+    except ValueError as e:  # e.g. a measure's wheel section file is not on this machine: no table, said why
+        log.warning("no mitigation table: the store's spec (%s) cannot be read again here: %s", source, e)
+        return []
     keys = {k: i for i, k in enumerate(st.values(ds, "case_key").tolist())}
     done = st.case_status(ds) == st.DONE
     flags = st.flags(ds)

@@ -65,13 +65,15 @@ def green_sets_text(keys) -> str:
     from kernels.params import KMH, SEED_PAD_LOSS_FACTOR, SEED_PAD_MODULUS  # noqa: PLC0415  (lazy: Taichi)
     keys = sorted(set(keys))
     sets = []
-    for rail, dx, speed, offset, rail_offset, (pad_e, pad_eta), damper in keys:
+    for rail, dx, speed, offset, rail_offset, (pad_e, pad_eta), damper, *own in keys:
         extra = "".join(f", {n} {v * 1e3:g} mm" for n, v in (("wheel offset", offset),
                                                              ("rail offset", rail_offset)) if v)
         if (pad_e, pad_eta) != (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR):
             extra += f", pad {pad_e / 1e6:g} MPa, loss factor {pad_eta:g}"
         if damper:
             extra += f", wheel damper zeta {damper[0]:g} on {damper[2]} n >= {damper[1]}"
+        if own:
+            extra += f", wheel {own[0][1]}"
         sets.append(f"{rail} {speed / KMH:.4g} km/h, dx {dx * 1e3:g} mm{extra}")
     rails = sorted({k[0] for k in keys})
     expect = ", ".join(f"{r} {hms(GREEN_SECONDS[r][0])}-{hms(GREEN_SECONDS[r][1])}" for r in rails

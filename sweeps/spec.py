@@ -318,6 +318,8 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
             err.fail("axes", k, v, f"{name_} is already an axis (as {written[name_]}); give it once")
         given = _with_unit(err, "axes", k, v) if k in TEXT_UNITS else v
         axes[name_], written[name_] = _axis(err, k, given, max_cases, factor), k
+        if name_ == "wheel":
+            axes[name_] = tuple(_wheel_path(err, w) for w in axes[name_])
     size = math.prod(len(a) for a in axes.values())
     if size > max_cases:
         shape = " x ".join(f"{written[k]} {len(a)}" for k, a in axes.items())
@@ -421,6 +423,20 @@ def _string(err, section, key, value, required=False):
     return value
 
 
+def _wheel_path(err, value: str) -> str:
+    """A ``wheel`` value: the default wheel's name, or a section file's path made absolute, a relative one
+    taken from the spec file's folder (so a spec and its wheel travel together, and the store records
+    where the file was)."""
+    from kernels.params import DEFAULT_WHEEL  # noqa: PLC0415
+    if value == DEFAULT_WHEEL:
+        return value
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        spec_file = Path(err.source)
+        path = (spec_file.parent if spec_file.is_file() else Path.cwd()) / path
+    return str(path.resolve())
+
+
 def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
@@ -512,7 +528,8 @@ def _fixed_value(err, key, value, factor: float = 1.0):
             err.fail("fixed", key, value, str(e))
         return out
     if key in STRING_FIELDS:
-        return _string(err, "fixed", key, value)
+        return _wheel_path(err, _string(err, "fixed", key, value)) if key == "wheel" else _string(err, "fixed", key,
+                                                                                                    value)
     if not _is_number(value) or not math.isfinite(value):
         err.fail("fixed", key, value, "must be a finite number")
     return float(value) * factor

@@ -29,7 +29,8 @@ from ..errors import SolveError
 from ..params import Case
 from ..registry import CONTACT_MODELS, load
 from .runtime import taichi_config
-from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
+from ..sound.radiation import default_radiation
+from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB, case_radiation,
                               rail_metrics_many, sound_metrics_many, state_metrics, window_metrics_many)
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
@@ -342,7 +343,28 @@ def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:
                                 tb[:, :, 6], run.n_open[idx], n_window, state=run.state[idx], **thresholds)
             | _state_metrics(cases, run, n_window, idx)
             | {"P_wheel": run.P_wheel[idx], "P_wheel_damping": run.P_wheel_damping[idx]}
-            | sound_metrics_many(run.modal_velocity_ms[idx]) | _rail_sound(cases, dyns, run, n_window, idx))
+            | _wheel_sound(cases, run, idx) | _rail_sound(cases, dyns, run, n_window, idx))
+
+
+def _wheel_sound(cases, run, idx) -> dict:
+    """:func:`kernels.squeal.metrics.sound_metrics_many` of the done cases ``idx``, one call per wheel; a
+    case with its own wheel gets its sound from its own radiation data and no ``sound_power_mode`` (NaN:
+    the store's per-mode axis is the default wheel's modes)."""
+    idx = np.asarray(idx)
+    wheels = [cases[i].wheel_identity for i in idx]
+    if not any(wheels):
+        return sound_metrics_many(run.modal_velocity_ms[idx])
+    out = None
+    for w in dict.fromkeys(wheels):
+        sel = np.array([x == w for x in wheels])
+        part = sound_metrics_many(run.modal_velocity_ms[idx[sel]], case_radiation(cases[idx[sel][0]]))
+        if w:
+            part["sound_power_mode"] = np.full((int(sel.sum()), default_radiation().n_modes), np.nan)
+        if out is None:
+            out = {k: np.full((len(idx),) + np.shape(a)[1:], np.nan) for k, a in part.items()}
+        for k, a in part.items():
+            out[k][sel] = a
+    return out
 
 
 def _state_metrics(cases, run, n_window, idx) -> dict:

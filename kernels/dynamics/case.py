@@ -65,21 +65,25 @@ def _case_dynamics(key: tuple) -> Dynamics:
     from .wheel_damper import with_damper
     from .wheel_fe import default_wheel
 
-    rail_model, dx, speed, contact_offset, rail_contact_offset, (pad_modulus, pad_loss), damper = key
+    rail_model, dx, speed, contact_offset, rail_contact_offset, (pad_modulus, pad_loss), damper, *own = key
     case = Case(rail_model=rail_model, dx=dx, speed=speed, contact_offset=contact_offset,
                 rail_contact_offset=rail_contact_offset, pad_modulus=pad_modulus, pad_loss_factor=pad_loss)
     dt = case.dt
     rail = rail_for(case).moving_exponential(speed, dt)
-    wheel = default_wheel(contact_offset)
+    if own:  # a wheel section file (kernels.dynamics.wheel_section)
+        from .wheel_section import case_wheel
+        wheel = case_wheel(own[0], contact_offset)
+    else:
+        wheel = default_wheel(contact_offset)
     if damper:
         wheel = with_damper(wheel, *damper)
     return Dynamics(wheel.exponential(dt, (2, 3)), rail)
 
 
 def case_dynamics(case: Case) -> Dynamics:
-    """Default wheel (FE modes of the 780 mm wheel, with the case's wheel damper) and the case's rail on its
-    time grid; one object per :attr:`kernels.params.Case.dynamics_key` (cached in memory; the rail's Green's
-    function on disk)."""
+    """The case's wheel (FE modes of the default 780 mm wheel or of its section file, with the case's wheel
+    damper) and the case's rail on its time grid; one object per :attr:`kernels.params.Case.dynamics_key`
+    (cached in memory; the rail's Green's function and an own wheel's modes on disk)."""
     return _case_dynamics(case.dynamics_key)
 
 

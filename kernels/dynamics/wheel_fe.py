@@ -373,26 +373,51 @@ def wheel_modes(profile=None, *, n_max=None, f_max: float = 6000.0, contact_offs
 def write_default_modes(path=None) -> Path:
     """Generate the default wheel's modal data (contact_offset = 0) and write it as ``.npz``.
 
-    Default path :data:`DEFAULT_MODES_PATH`. The file holds ``frequency_hz``, ``damping_ratio``,
-    ``shape`` (directions 1, 2, 3), ``residual_flexibility`` (zero) and descriptive attributes,
-    including per-mode ``mode_n``, ``mode_symmetry``, ``mode_kind``, ``mode_circles`` (JSON lists).
+    Default path :data:`DEFAULT_MODES_PATH`; the file's contents as :func:`write_modes`.
     """
-    path = DEFAULT_MODES_PATH if path is None else Path(path)
-    fe = wheel_fe()
+    return write_modes(DEFAULT_MODES_PATH if path is None else path)
+
+
+def write_modes(path, section=None, source: str = "") -> Path:
+    """Solve a wheel section's FE modes (contact_offset = 0) and write them as ``.npz``.
+
+    Parameters
+    ----------
+    path : path-like
+        File to write.
+    section : WheelSection, optional
+        Default: the default wheel (:class:`~kernels.dynamics.wheel_section.WheelSection` ()).
+    source : str
+        Where the section came from (its file), recorded in the attributes.
+
+    The file holds ``frequency_hz``, ``damping_ratio``, ``shape`` (directions 1, 2, 3),
+    ``residual_flexibility`` (zero) and descriptive attributes, including per-mode ``mode_n``,
+    ``mode_symmetry``, ``mode_kind``, ``mode_circles`` (JSON lists).
+    """
+    from .wheel_section import WheelSection  # noqa: PLC0415  (wheel_section builds on this module)
+    section = WheelSection() if section is None else section
+    path = Path(path)
+    fe = section.fe()
     n, sym, _ = fe.contact_shapes(0.0)
-    wheel = wheel_modes()
+    wheel = section.modes()
     rep = np.where(fe.n == 0, 1, 2)
+    default = section == WheelSection()
     attrs = {
-        "description": "780 mm C20 metro wheel, axisymmetric FE modes at the contact point (curve-squeal)",
-        "generator": "kernels.dynamics.wheel_fe.write_default_modes",
+        "description": ("780 mm C20 metro wheel, axisymmetric FE modes at the contact point (curve-squeal)"
+                        if default else f"wheel {section.name!r}{' from ' + source if source else ''}, "
+                        "axisymmetric FE modes at the contact point (curve-squeal)"),
+        "generator": ("kernels.dynamics.wheel_fe.write_default_modes" if default
+                      else "kernels.dynamics.wheel_fe.write_modes"),
         "profile": repr(fe.profile),
         "material": repr(fe.material),
         "boundary_condition": "hub bore clamped",
-        "contact_point": "contact_offset = 0 m (nominal rolling circle, r = 0.39 m), theta = 0",
+        "contact_point": (f"contact_offset = 0 m (nominal rolling circle, r = {fe.profile.rolling_radius:g} m), "
+                          "theta = 0"),
         "directions": "1 = longitudinal (u_theta), 2 = lateral (u_z, towards the flange), 3 = vertical up (-u_r)",
-        "damping": f"modal damping ratios (n=0, n=1, n>=2) = {DEFAULT_DAMPING} (assumption)",
-        "f_max_hz": "6000",
-        "element_size_m": str(DEFAULT_ELEMENT_SIZE),
+        "damping": (f"modal damping ratios (n=0, n=1, n>=2) = {section.damping}"
+                    + (" (assumption)" if section.damping == DEFAULT_DAMPING else "")),
+        "f_max_hz": f"{section.f_max:g}",
+        "element_size_m": str(section.element_size),
         "mode_symmetry": json.dumps(sym.tolist()),
         "mode_circles": json.dumps(np.repeat(fe.circles, rep).tolist()),
     }

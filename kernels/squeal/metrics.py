@@ -135,16 +135,28 @@ def state_metrics(state: int, k_decided: int, envelope, envelope_frequency, M: i
             "window_start": (n_run - n) * dt, "simulated_time": n_run * dt}
 
 
-def sound_metrics(modal_velocity_ms) -> dict:
-    """The wheel's sound metrics (:data:`kernels.sound.power.SOUND_METRICS`) of one case from its mean-square
-    modal velocities (n_modes,) kg m^2/s^2, in the order of the shipped wheel modes, and its sound power per
-    mode ``sound_power_mode`` (n_modes,) W (:func:`kernels.sound.power.wheel_sound`). None, or another number
-    of modes than the default wheel's (a wheel without modal data or another wheel, whose radiation data the
-    model does not have): every metric NaN and no ``sound_power_mode``."""
+def case_radiation(case):
+    """The radiation data of a case's wheel: the shipped default's, or its own section's
+    (:func:`kernels.dynamics.wheel_section.case_radiation`)."""
     from ..sound.radiation import default_radiation
-    if modal_velocity_ms is None or len(modal_velocity_ms) != len(default_radiation().frequency_hz):
-        return {k: np.nan for k in SOUND_METRICS}  # the radiation data is the default wheel's
-    out = wheel_sound(np.asarray(modal_velocity_ms, float))
+    if not case.wheel_identity:
+        return default_radiation()
+    from ..dynamics.wheel_section import case_radiation as own
+    return own(case.wheel_identity)
+
+
+def sound_metrics(modal_velocity_ms, radiation=None) -> dict:
+    """The wheel's sound metrics (:data:`kernels.sound.power.SOUND_METRICS`) of one case from its mean-square
+    modal velocities (n_modes,) kg m^2/s^2, in the order of its wheel's modes, and its sound power per
+    mode ``sound_power_mode`` (n_modes,) W (:func:`kernels.sound.power.wheel_sound`); ``radiation`` is the
+    wheel's radiation data (default: the default wheel's, :func:`case_radiation`). None, or another number
+    of modes than the radiation data has (a wheel without modal data): every metric NaN and no
+    ``sound_power_mode``."""
+    from ..sound.radiation import default_radiation
+    rad = default_radiation() if radiation is None else radiation
+    if modal_velocity_ms is None or len(modal_velocity_ms) != rad.n_modes:
+        return {k: np.nan for k in SOUND_METRICS}
+    out = wheel_sound(np.asarray(modal_velocity_ms, float), rad)
     res = {k: float(out[k]) for k in SOUND_METRICS}
     res["sound_power_mode"] = np.asarray(out["W_mode"], float)
     return res
@@ -253,24 +265,26 @@ def window_metrics_many(F2, F3, dt, full_slip, contact_open, n_openings, n: int 
     }
 
 
-def sound_metrics_many(modal_velocity_ms) -> dict:
-    """:func:`sound_metrics` of many cases: ``modal_velocity_ms`` (n_cases, n_modes) kg m^2/s^2, NaN where a
-    case has no value for a mode (its finite entries are its modes, as :func:`sound_metrics` gets them).
-    Returns each metric as an array over the cases (NaN for a case without the default wheel's modes) and
-    ``sound_power_mode`` (n_cases, n_modes of the default wheel) W, NaN for those cases; one
+def sound_metrics_many(modal_velocity_ms, radiation=None) -> dict:
+    """:func:`sound_metrics` of many cases of one wheel: ``modal_velocity_ms`` (n_cases, n_modes)
+    kg m^2/s^2, NaN where a case has no value for a mode (its finite entries are its modes, as
+    :func:`sound_metrics` gets them); ``radiation`` that wheel's radiation data (default: the default
+    wheel's). Returns each metric as an array over the cases (NaN for a case without the wheel's modes)
+    and ``sound_power_mode`` (n_cases, n_modes of the wheel) W, NaN for those cases; one
     :func:`kernels.sound.power.wheel_sound` call for the cases that have them."""
     from ..sound.radiation import default_radiation
+    rad = default_radiation() if radiation is None else radiation
     ms = np.asarray(modal_velocity_ms, dtype=float)
     if ms.ndim != 2:
         raise ValueError(f"modal_velocity_ms has shape {ms.shape}, not allowed: must be (n_cases, n_modes)")
-    k = len(default_radiation().frequency_hz)
+    k = rad.n_modes
     fin = np.isfinite(ms)
     # the cases whose finite entries are exactly the first k columns
     ok = (fin.sum(axis=1) == k) & (fin[:, :k].all(axis=1) if ms.shape[1] >= k else False)
     out = {name: np.full(len(ms), np.nan) for name in SOUND_METRICS}
     out["sound_power_mode"] = np.full((len(ms), k), np.nan)
     if np.any(ok):
-        res = wheel_sound(ms[ok, :k])
+        res = wheel_sound(ms[ok, :k], rad)
         for name in SOUND_METRICS:
             out[name][ok] = res[name]
         out["sound_power_mode"][ok] = res["W_mode"]

@@ -26,8 +26,8 @@ import numpy as np
 
 from ..dynamics.case import Dynamics, case_dynamics
 from ..dynamics.greens import RecursiveConvolution
-from .metrics import (N_WINDOW, RAIL_SOUND_METRICS, count_openings, rail_metrics, sound_metrics, state_metrics,
-                      window_metrics)
+from .metrics import (N_WINDOW, RAIL_SOUND_METRICS, case_radiation, count_openings, rail_metrics, sound_metrics,
+                      state_metrics, window_metrics)
 from .state import UNDECIDED, StateMonitor
 from .wheel_power import WheelTerms, WindowPower, check_window, no_wheel_modes
 from ..contact.global_friction import check_friction, friction_curve_for
@@ -104,7 +104,9 @@ class TimeHistory:
         same = n == self.n_window
         out["P_wheel"] = self.P_wheel if same else np.nan
         out["P_wheel_damping"] = self.P_wheel_damping if same else np.nan
-        out.update(sound_metrics(self.modal_velocity_ms if same else None))
+        out.update(sound_metrics(self.modal_velocity_ms if same else None, case_radiation(self.case)))
+        if self.case.wheel_identity:  # the store's per-mode axis is the default wheel's modes
+            out.pop("sound_power_mode", None)
         if self.rail_green is not None:
             out.update(rail_metrics(self.case, self.rail_green, self.F2, self.F3, n))
         else:

@@ -216,6 +216,8 @@ def _provenance(spec) -> dict:
         "spec_name": spec.name,
         "spec_description": spec.description,
         "spec_text": spec.text,
+        # where the spec was read: relative paths in it (a wheel section file) are resolved from there
+        "spec_source": str(spec.source),
         "spec_hash": spec.hash,
         "spec_history": "[]",
         "axes": json.dumps(list(spec.axes)),

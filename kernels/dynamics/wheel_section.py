@@ -1,0 +1,250 @@
+r"""A user's own wheel: its cross-section, material, damping and mesh read from a TOML file.
+
+The file describes the parametric section of :class:`~kernels.dynamics.wheel_profile.WheelProfile`
+(rim, flange, bowed web, hub; dimensions in mm, the unit in every key's name), the material, the modal
+damping per family and the mesh, and is solved by the axisymmetric FE wheel
+(:func:`~kernels.dynamics.wheel_fe.wheel_modes`, hub bore clamped). :func:`write_section` writes any
+section, :data:`DEFAULT_SECTION_PATH` is the default wheel written that way: the example a user copies
+and edits. Every profile key is required (a wheel's geometry is never filled in silently); the
+material, damping and mesh tables may be left out and then take the defaults of the shipped wheel.
+
+Too coarse: the mesh needs two quadratic elements across the thinnest web or rim part (the mesh's own
+limit). At that limit the default wheel's frequencies below 6 kHz lie within 0.6 % of a mesh of half
+the element size (measured: 11 mm against 5.5 mm); the shortest wave there, the web's bending wave
+(190 mm at 6 kHz), spans 17 such elements, so below :data:`F_MAX_LIMIT` the thickness is what binds.
+A free polygon section is not offered: the
+FE mesh is mapped blocks of the parametric section, and an unstructured quadrilateral mesher is not
+part of the project.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from .. import _validate as v
+from ..params import Material
+from .wheel_fe import DEFAULT_DAMPING, DEFAULT_ELEMENT_SIZE, KINDS, wheel_fe, wheel_modes
+from .wheel_profile import WheelProfile
+
+#: the default wheel's section as a section file (written by :func:`write_section`; the user's example)
+DEFAULT_SECTION_PATH = Path(__file__).parents[1] / "data" / "wheel_c20_section.toml"
+
+#: highest f_max, Hz: the radiation model holds below about 6 kHz (:mod:`kernels.sound.radiation`) and
+#: squeal lies below 10 kHz; at 10 kHz the web's bending wave still spans 13 elements of the coarsest mesh
+F_MAX_LIMIT = 10e3
+
+_PROFILE_KEYS = tuple(f"{f.name}_mm" for f in fields(WheelProfile))
+_MATERIAL_KEYS = ("youngs_modulus_gpa", "poisson_ratio", "density_kg_m3")
+_DAMPING_KEYS = ("n0", "n1", "n2_and_above")
+_MESH_KEYS = ("element_size_mm", "f_max_hz")
+_SECTIONS = {"wheel": ("name", "description"), "profile": _PROFILE_KEYS, "material": _MATERIAL_KEYS,
+             "damping": _DAMPING_KEYS, "mesh": _MESH_KEYS}
+
+
+@dataclass(frozen=True)
+class WheelSection:
+    """A wheel as the FE model solves it: section, material, modal damping and mesh.
+
+    Parameters
+    ----------
+    profile : WheelProfile
+        Cross-section, m.
+    material : Material
+        Isotropic material (E in Pa, nu, rho in kg/m^3).
+    damping : tuple of float
+        Modal damping ratios (n = 0, n = 1, n >= 2 nodal diameters), -.
+    element_size : float
+        Target element size, m.
+    f_max : float
+        Highest natural frequency kept, Hz.
+    name : str
+        A short name for figures and tables.
+    """
+
+    profile: WheelProfile = WheelProfile()
+    material: Material = Material()
+    damping: tuple = DEFAULT_DAMPING
+    element_size: float = DEFAULT_ELEMENT_SIZE
+    f_max: float = 6000.0
+    name: str = "c20"
+
+    def __post_init__(self):
+        if not isinstance(self.profile, WheelProfile):
+            raise ValueError(f"WheelSection.profile = {self.profile!r} is not allowed: must be a WheelProfile")
+        if not isinstance(self.material, Material):
+            raise ValueError(f"WheelSection.material = {self.material!r} is not allowed: must be a Material")
+        d = tuple(float(v.real(f"damping.{k}", z, lo=0.0, hi=1.0, hi_open=True))
+                  for k, z in zip(_DAMPING_KEYS, self.damping, strict=True))
+        object.__setattr__(self, "damping", d)
+        f_max = v.real("mesh.f_max_hz", self.f_max, lo=100.0, hi=F_MAX_LIMIT)
+        h = v.positive("mesh.element_size_mm", self.element_size)
+        thin = min(self.profile.web_thickness_rim, self.profile.rim_thickness)
+        if h > 0.5 * thin:
+            raise ValueError(f"mesh.element_size_mm = {1e3 * h:g} is not allowed: too coarse; must be <= "
+                             f"{500 * thin:g} mm, two elements across the thinnest web or rim part "
+                             f"({1e3 * thin:g} mm)")
+        object.__setattr__(self, "element_size", float(h))
+        object.__setattr__(self, "f_max", float(f_max))
+
+    def modes(self, contact_offset: float = 0.0):
+        """The section's :class:`~kernels.dynamics.wheel_modal.ModalWheel` at a contact point on the tread
+        (``contact_offset`` m from the rolling circle, positive towards the flange)."""
+        return wheel_modes(self.profile, contact_offset=contact_offset, damping=self.damping,
+                           material=self.material, element_size=self.element_size, f_max=self.f_max)
+
+    def fe(self):
+        """The solved axisymmetric FE wheel (:class:`~kernels.dynamics.wheel_fe.WheelFE`)."""
+        return wheel_fe(self.profile, material=self.material, element_size=self.element_size, f_max=self.f_max)
+
+
+def _unknown(source: str, where: str, table: dict, allowed) -> None:
+    for k in table:
+        if k not in allowed:
+            raise ValueError(f"{source}: unknown key {k!r} in [{where}]; allowed: {', '.join(allowed)}")
+
+
+def _number(source: str, where: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{source}: [{where}] {key} = {value!r} is not allowed: must be a number")
+    return float(value)
+
+
+def parse_section(doc: dict, source: str = "section") -> WheelSection:
+    """A :class:`WheelSection` from a section file's tables (see :func:`read_section`).
+
+    Every error names the file, the table and key, the value and what is allowed.
+    """
+    _unknown(source, "top level", doc, tuple(_SECTIONS))
+    for name, allowed in _SECTIONS.items():
+        table = doc.get(name, {})
+        if not isinstance(table, dict):
+            raise ValueError(f"{source}: {name} = {table!r} is not allowed: must be a table [{name}]")
+        _unknown(source, name, table, allowed)
+    prof = doc.get("profile", {})
+    missing = [k for k in _PROFILE_KEYS if k not in prof]
+    if missing:
+        raise ValueError(f"{source}: [profile] lacks {', '.join(missing)}: every dimension of the section is "
+                         f"required (mm); copy {DEFAULT_SECTION_PATH.name} and edit it")
+    try:
+        profile = WheelProfile(**{k[:-3]: _number(source, "profile", k, prof[k]) / 1e3 for k in _PROFILE_KEYS})
+    except ValueError as e:  # the profile's checks name its fields in m: say which key of the file
+        raise ValueError(f"{source}: [profile] {e} (the file gives mm: key '<field>_mm')") from None
+    mat = doc.get("material", {})
+    base = Material()
+    gpa, nu, rho = (_number(source, "material", k, mat.get(k, d))
+                    for k, d in zip(_MATERIAL_KEYS, (1e-9 * base.E, base.nu, base.rho)))
+    try:
+        material = Material(E=1e9 * gpa, nu=nu, rho=rho)
+    except ValueError as e:
+        raise ValueError(f"{source}: [material] youngs_modulus_gpa = {gpa!r}, poisson_ratio = {nu!r}, "
+                         f"density_kg_m3 = {rho!r}: {e} (E in Pa = 1e9 x youngs_modulus_gpa)") from None
+    default = WheelSection()
+    damp = doc.get("damping", {})
+    damping = tuple(_number(source, "damping", k, damp.get(k, d)) for k, d in zip(_DAMPING_KEYS, default.damping))
+    mesh = doc.get("mesh", {})
+    wheel = doc.get("wheel", {})
+    name = wheel.get("name", "own wheel")
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"{source}: [wheel] name = {name!r} is not allowed: must be a non-empty string")
+    try:
+        return WheelSection(profile, material, damping,
+                            _number(source, "mesh", "element_size_mm",
+                                    mesh.get("element_size_mm", _mm(default.element_size))) / 1e3,
+                            _number(source, "mesh", "f_max_hz", mesh.get("f_max_hz", default.f_max)), name)
+    except ValueError as e:
+        raise ValueError(f"{source}: {e}") from None
+
+
+def read_section(path) -> WheelSection:
+    """Read a wheel section file (TOML).
+
+    Tables: ``[wheel]`` name, description; ``[profile]`` every :class:`WheelProfile` field as
+    ``<field>_mm`` (required); ``[material]`` youngs_modulus_gpa, poisson_ratio, density_kg_m3;
+    ``[damping]`` n0, n1, n2_and_above (modal damping ratios); ``[mesh]`` element_size_mm, f_max_hz.
+    The shipped example is :data:`DEFAULT_SECTION_PATH`.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"wheel section {str(path)!r} is not allowed: no such file (a TOML section file, "
+                         f"e.g. a copy of {DEFAULT_SECTION_PATH})")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"wheel section {str(path)!r}: not valid TOML: {e}") from None
+    return parse_section(doc, str(path))
+
+
+def section_digest(path) -> str:
+    """SHA-256 (16 hex digits) of what a section file means, not of its bytes: the parsed section, so
+    comments and formatting leave cached modes and case keys alone."""
+    return hashlib.sha256(repr(read_section(path)).encode()).hexdigest()[:16]
+
+
+def _mm(x: float) -> float:
+    # m to mm without the product's last-digit noise, so a written file reads back to the same metres
+    return round(1e3 * x, 9)
+
+
+def write_section(section: WheelSection, path, description: str = "") -> Path:
+    """Write ``section`` as a section file that :func:`read_section` reads back equal."""
+    path = Path(path)
+    p, m = section.profile, section.material
+    lines = ["# A wheel for curve-squeal (kernels.dynamics.wheel_section): copy, edit, and give the file as",
+             "# `wheel` in a sweep's [fixed] table or to `squeal wheel-modes --section FILE`.",
+             "# z is axial from the nominal rolling circle, positive towards the flange; r from the axle.",
+             "", "[wheel]", f"name = {section.name!r}".replace("'", '"'),
+             f"description = {description!r}".replace("'", '"'), "",
+             "[profile]  # mm; every key required (kernels.dynamics.wheel_profile.WheelProfile)"]
+    lines += [f"{f.name}_mm = {_mm(getattr(p, f.name))!r}" for f in fields(WheelProfile)]
+    lines += ["", "[material]", f"youngs_modulus_gpa = {1e-9 * m.E!r}", f"poisson_ratio = {m.nu!r}",
+              f"density_kg_m3 = {m.rho!r}", "", "[damping]  # modal damping ratios by nodal diameters"]
+    lines += [f"{k} = {z!r}" for k, z in zip(_DAMPING_KEYS, section.damping)]
+    lines += ["", "[mesh]", f"element_size_mm = {_mm(section.element_size)!r}", f"f_max_hz = {section.f_max!r}", ""]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines))
+    return path
+
+
+# -- a case's wheel: solved once per section content, cached on disk ------------------------------------
+
+def _solved(section: WheelSection, contact_offset: float) -> dict:
+    from ..sound.radiation import _FIELDS, wheel_radiation  # noqa: PLC0415  (sound builds on dynamics)
+    fe = section.fe()
+    wheel, rad = section.modes(contact_offset), wheel_radiation(fe)
+    return {"frequency_hz": wheel.frequency_hz, "damping_ratio": wheel.damping_ratio, "shape": wheel.shape,
+            "mode_n": np.asarray(wheel.mode_n), "mode_kind": np.array([KINDS.index(k) for k in wheel.mode_kind]),
+            **{f"radiation_{k}": getattr(rad, k) for k in _FIELDS}, "radiation_radius": np.asarray(rad.radius)}
+
+
+@functools.lru_cache(maxsize=32)
+def _cached(digest: str, path: str, contact_offset: float) -> dict:
+    from ..cache import npz_cached  # noqa: PLC0415
+    section = read_section(path)
+    if section_digest(path) != digest:
+        raise ValueError(f"wheel section {path!r} changed while the sweep ran (its digest is no longer "
+                         f"{digest}); run the sweep again")
+    return npz_cached("wheel_section", (digest, float(contact_offset)), lambda: _solved(section, contact_offset),
+                      _solved)
+
+
+def case_wheel(identity: tuple, contact_offset: float):
+    """The :class:`~kernels.dynamics.wheel_modal.ModalWheel` of a case's own wheel at its contact point;
+    ``identity`` is :attr:`kernels.params.Case.wheel_identity` (digest, path)."""
+    from .wheel_modal import ModalWheel  # noqa: PLC0415
+    d = _cached(*identity, float(contact_offset))
+    return ModalWheel(d["frequency_hz"], d["damping_ratio"], d["shape"], mode_n=d["mode_n"],
+                      mode_kind=tuple(KINDS[k] for k in d["mode_kind"]))
+
+
+def case_radiation(identity: tuple):
+    """The :class:`~kernels.sound.radiation.WheelRadiation` of a case's own wheel (its FE modes)."""
+    from ..sound.radiation import _FIELDS, WheelRadiation  # noqa: PLC0415
+    d = _cached(*identity, 0.0)
+    return WheelRadiation(*(d[f"radiation_{k}"] for k in _FIELDS), float(d["radiation_radius"]),
+                          {"source": identity[1], "digest": identity[0]})
