@@ -122,3 +122,61 @@ def test_bad_input():
     # Coulomb shift is untouched by a constant law
     r0 = contact_shift(A, B, N, G, NU, MU, shift2=1e-6, **GRID)
     assert r0.F2 < 0
+
+
+@pytest.mark.parametrize("gy", [-0.003, -0.01])
+def test_steady_with_memory_is_the_transients_limit(gy):
+    """Friction memory: steady rolling integrates the memory along x in one solution (upstream element's
+    mu), the transient carries it from step to step; two code paths, one limit. A mild law (unique
+    solution), 20 um memory at s0 = 10 mm/s, 96 steps from rest (8 window lengths) against steady:
+    forces to 1e-8 (measured 1.5e-10 and 7e-13 relative; after 48 steps partial slip is still 5.6e-7
+    off, as without memory) and the mu fields to 1e-8. The memory raises the partial- and full-slip force above
+    the memoryless law's (mu lags behind its fall), below Coulomb's."""
+    law = FrictionLaw("exponential", MU, 0.25, velocity=1.0, memory_distance=2e-5, memory_velocity=0.01)
+    win = hertz_window(A, B, N, G, NU)
+    dx = (win[1] - win[0]) / GRID["nx"]
+    st_s = TransientContact(A, B, G, NU, MU, dx, (win[3] - win[2]) / GRID["ny"], win, friction=law, speed=V)
+    st = st_s.steady(load=N, gy=gy)
+    tr_s = TransientContact(A, B, G, NU, MU, dx, (win[3] - win[2]) / GRID["ny"], win, friction=law, speed=V)
+    for _ in range(96):
+        tr = tr_s.step(load=N, gy=gy)
+    assert tr.F2 == pytest.approx(st.F2, rel=1e-8)
+    np.testing.assert_allclose(tr_s.mu_field, st_s.mu_field, rtol=0, atol=1e-8)
+    plain = _run(gy, FrictionLaw("exponential", MU, 0.25, velocity=1.0))
+    coulomb = _run(gy)
+    assert abs(plain.F2) < abs(st.F2) < abs(coulomb.F2)
+
+
+def test_memory_is_part_of_the_state():
+    """A step repeated from a snapshot (the implicit coupling's trials) gives the same forces and mu
+    field; reset forgets the memory; a copy carries it."""
+    law = FrictionLaw("linear", MU, 0.25, velocity=0.1, memory_distance=1e-5)
+    win = hertz_window(A, B, N, G, NU)
+    s = TransientContact(A, B, G, NU, MU, (win[1] - win[0]) / 12, (win[3] - win[2]) / 12, win, friction=law, speed=V)
+    assert s.mu_field is None
+    for _ in range(5):
+        s.step(load=N, gy=-0.01)
+    snap, other = s.snapshot(), s.copy()
+    a = s.step(load=N, gy=-0.008)
+    mu_a = s.mu_field
+    s.restore(snap)
+    s.step(load=N, gy=-0.012)  # a different trial in between
+    s.restore(snap)
+    b = s.step(load=N, gy=-0.008)
+    c = other.step(load=N, gy=-0.008)
+    for r in (b, c):
+        assert r.F2 == pytest.approx(a.F2, rel=1e-9, abs=1e-9 * N)
+    np.testing.assert_allclose(s.mu_field, mu_a, rtol=0, atol=1e-9)
+    # the memory holds mu above the law's value at the element's own slip velocity somewhere in slip
+    slip_v = _slip_velocity(b)
+    assert np.any(s.mu_field[b.slip] > law.mu(slip_v[b.slip]) + 1e-3)
+    s.reset()
+    assert s.mu_field is None
+
+
+def test_fastsim_refuses_memory():
+    from kernels.contact.fastsim import fastsim
+    h = __import__("kernels.contact.hertz", fromlist=["hertz"]).hertz(A, B, N, G, NU)
+    law = FrictionLaw("linear", MU, 0.25, velocity=0.1, memory_distance=1e-5)
+    with pytest.raises(ValueError, match=r"friction\.memory_distance"):
+        fastsim(h.a, h.b, N, G, NU, MU, gy=-0.01, friction=law, speed=V)

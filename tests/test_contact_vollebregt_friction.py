@@ -50,6 +50,20 @@ full slip (Fy/Fz 0.277 exponential, 0.252 linear) and stick-slip (0.355, 0.336; 
 damped alternation 0.313 - 0.316), as the issue expects without friction memory. Ours follows his
 step by step; it needed the Aitken relaxation of the outer iteration
 (``TransientContact._friction_iteration``): the previous halving rule stalled at the fifth step.
+
+Friction memory (``friction_memory_cases``, 32 cases): his ``m_stang.f90`` lines 310-334,
+``theta = memdst / (memdst + dt max(slpvel, mem_s0))``, ``mus = theta muv + (1 - theta) mu_steady(slpvel)``,
+``muv`` the previous step's ``mus`` one element ahead (``gf3_dq_shift`` in ``m_sdis.f90``, fstat entering
+at the leading edge; fstat after a new initiation, P = 2) in transient rolling, and in steady rolling the
+element upstream in the same solution (fstat upstream of the leading element): our
+``FrictionLaw.relax`` and ``TransientContact._memory_target``. The exponential and linear laws at v = 0.1
+m/s (the chatter laws) with MEMDST = 10 um at MEM_S0 = 10 mm/s (his default) and 100 um at 50 mm/s; the
+steady creepages eta -0.001, -0.003, -0.01, -0.05, xi +0.002, eta -0.002 with spin 0.5 1/m, and the
+chatter run and the reversal. Tolerance: the same estimate, the bound's sensitivity |mu'(0)| replaced by
+that of the relaxed coefficient (:func:`_memory_slope`). Measured (32 cases, Krylov and Newton): largest
+force difference 3.8e-4 of mu F3 (the 10 um chatter run, linear), at most 0.21 of the tolerance; steady at
+most 5.6e-5; stick counts all equal. Changing our memory distance by 1 % fails 12 of the 32 cases, by 10 %
+27. The memory removes the chatter in both codes (:func:`test_friction_memory_removes_the_chatter_in_both_codes`).
 """
 
 import importlib.util
@@ -91,8 +105,8 @@ def _vollebregt_mu(L, fkin, f1, sabsh1, f2, sabsh2, slpvel):
 
 def _law(c):
     L = c["law"]
-    assert L["memory_distance"] == 0.0
-    return FrictionLaw(L["kind"], L["mu_static"], L["mu_kinetic"], velocity=L["velocity"])
+    return FrictionLaw(L["kind"], L["mu_static"], L["mu_kinetic"], velocity=L["velocity"],
+                       memory_distance=L["memory_distance"], memory_velocity=L.get("memory_velocity", 0.01))
 
 
 @pytest.mark.parametrize("kind", ["linear", "rational", "exponential"])
@@ -113,14 +127,16 @@ def test_law_is_vollebregts_as_written_to_his_input(kind, mu_k, vel):
     assert fkin + f1 + f2 == pytest.approx(law.mu_static, rel=1e-15)
 
 
-def _estimate(law, ref, r):
+def _estimate(law, ref, r, slope=None):
     """His outer iteration's error estimate for one step (module docstring): (force, of mu F3; slip
-    velocity, m/s)."""
+    velocity, m/s); ``slope``: the bound's sensitivity to the slip velocity (s/m), default |mu'(0)|
+    (with friction memory :func:`_memory_slope`)."""
     q = ref["dslip"] / ref["dslip_prev"] if ref["dslip_prev"] else 0.0
     assert q < 1.0, "his outer iteration did not contract at the end: no error estimate"
     ds = ref["dslip"] / (1.0 - q)
     p = r.p[r.contact]
-    return abs(law.dmu_ds(0.0)) / law.mu_static * ds * np.sqrt(p.size * np.sum(p ** 2)) / p.sum(), ds
+    slope = abs(law.dmu_ds(0.0)) if slope is None else slope
+    return slope / law.mu_static * ds * np.sqrt(p.size * np.sum(p ** 2)) / p.sum(), ds
 
 
 def _check(r, ref, law, eps, ds, speed):
@@ -178,3 +194,119 @@ def test_chatter_at_zero_memory_as_vollebregts():
     assert [int(r.stick.sum()) == 0 for r in ours[4:]] == [k % 2 == 0 for k in range(4, 16)]
     fz = [r.F2 / r.F3 for r in ours]
     assert max(fz[6::2]) < 0.28 < 0.35 < min(fz[7::2])
+
+
+# -- friction memory (``friction_memory_cases``) ----------------------------------------------------------
+
+MEMORY = DATA["friction_memory_cases"]
+MEMORY_STEADY = [k for k, c in MEMORY.items() if c["kind"] == "steady"]
+MEMORY_TRANSIENT = [k for k, c in MEMORY.items() if c["kind"] == "transient"]
+
+
+def _vollebregt_theta(memdst, dt, slpvel, mem_s0):
+    """His memory weight (``m_stang.f90`` lines 319-323), transcribed: memdst mm, dt s, velocities mm/s."""
+    return 0.0 if memdst <= 1e-9 else memdst / (memdst + dt * max(slpvel, mem_s0))
+
+
+@pytest.mark.parametrize("kind", ["linear", "exponential"])
+@pytest.mark.parametrize("d, s0", [(1e-5, 0.01), (1e-4, 0.05), (3e-6, 0.0)])
+def test_memory_is_vollebregts_as_written_to_his_input(kind, d, s0):
+    """The MEMDST, MEM_S0 that make_contact_vollebregt writes, put into his theta and his
+    mu = theta muv + (1 - theta) mu_steady, give our FrictionLaw.relax, at slip velocities on both sides
+    of s0 (dt = dx / V of the references)."""
+    law = FrictionLaw(kind, 0.4, 0.25, velocity=0.1, memory_distance=d, memory_velocity=s0)
+    lines = MAKE._case(True, 2, fn=40e3, law=law, speed=13.9).splitlines()
+    memdst, mem_s0 = (float(t) for t in next(ln for ln in lines if "MEMDST" in ln).split()[:2])
+    dq, veloc = (float(t) for t in next(ln for ln in lines if "VELOC" in ln).split()[1:3])
+    dt = dq / veloc
+    row = next(ln for ln in lines if ln.rstrip().endswith("SABSH2"))
+    fkin, f1, sabsh1, f2, sabsh2 = (float(t) for t in row.split()[:5])
+    for s in (0.0, 0.3 * s0, 0.004, 0.05, 0.139, 0.7):
+        for muv in (0.4, 0.31, 0.25):
+            theta = _vollebregt_theta(memdst, dt, s * 1e3, mem_s0)
+            his = theta * muv + (1 - theta) * _vollebregt_mu(MAKE.L_DIGIT[kind], fkin, f1, sabsh1, f2,
+                                                             max(1e-4, sabsh2), s * 1e3)
+            assert law.relax(muv, s, D["dx"] / 13.9) == pytest.approx(his, rel=1e-13, abs=0.0)
+
+
+def _memory_slope(law, r, mu, mu_v, speed):
+    r"""Sensitivity of the memory's bound to the slip velocity (s/m), for :func:`_estimate`: element i's
+    :math:`\mu_i = \theta_i\mu_{v,i} + (1-\theta_i)\mu(s_i)` has
+    :math:`|d\mu_i/ds_i| \le (1-\theta_i)\,C_i`,
+    :math:`C_i = |\mu'(0)| + \theta_i|\mu_{v,i} - \mu(s_i)|/s_i` (the second term only for
+    :math:`s_i > s_0`, :math:`d\theta/ds = -\theta(1-\theta)/s`); in steady rolling :math:`\mu_{v,i}` is
+    the upstream element's, so an error spreads downstream with weights
+    :math:`\prod\theta\,(1-\theta_j)` that sum to at most 1: the bound's error is at most
+    :math:`\max_i C_i` times the slip velocity's, in both kinds. Evaluated at our solution."""
+    s = np.hypot(r.sx, r.sy) * speed / D["dx"]
+    dt = D["dx"] / speed
+    theta = law.memory_distance / (law.memory_distance + dt * np.maximum(s, law.memory_velocity))
+    extra = np.where(s > law.memory_velocity, theta * np.abs(mu_v - law.mu(s)) / np.maximum(s, 1e-300), 0.0)
+    return abs(law.dmu_ds(0.0)) + float(extra[r.contact].max())
+
+
+def _ahead(mu, mu_s):
+    """A field one element ahead (towards the leading edge), mu_s beyond it: the memory of each element."""
+    out = np.full_like(mu, mu_s)
+    out[:-1] = mu[1:]
+    return out
+
+
+@pytest.mark.parametrize("name", MEMORY_STEADY)
+def test_steady_rolling_with_friction_memory_matches_vollebregt(name):
+    """Steady rolling with his MEMDST > 0: forces within his outer iteration's estimate (module
+    docstring) with the memory's sensitivity :func:`_memory_slope`."""
+    c = MEMORY[name]
+    law, ref, s = _law(c), c["steps"][0], _solver(c)
+    r = s.steady(load=c["load"], gx=c["gx"], gy=c["gy"], gw=c["gw"])
+    mu = s.mu_field
+    eps, ds = _estimate(law, ref, r, _memory_slope(law, r, mu, _ahead(mu, law.mu_static), c["speed"]))
+    _check(r, ref, law, eps, ds, c["speed"])
+
+
+@pytest.mark.parametrize("solver", ["krylov", "newton"])
+@pytest.mark.parametrize("name", MEMORY_TRANSIENT)
+def test_transient_rolling_with_friction_memory_matches_vollebregt(name, solver):
+    """Every step from rest with his MEMDST > 0; the tolerance sums the steps' estimates (the memories of
+    the tractions and of mu carry them, the latter with weight theta < 1)."""
+    c = MEMORY[name]
+    law, s = _law(c), _solver(c, solver)
+    eps_sum = ds_sum = 0.0
+    for k, ref in enumerate(c["steps"]):
+        prev = s.mu_field
+        mu_v = _ahead(np.full((D["nx"], D["ny"]), law.mu_static) if prev is None else prev, law.mu_static)
+        r = s.step(load=c["load"], gx=c["gx"], gy=c["gy"][k], gw=c["gw"])
+        eps, ds = _estimate(law, ref, r, _memory_slope(law, r, s.mu_field, mu_v, c["speed"]))
+        eps_sum, ds_sum = eps_sum + eps, ds_sum + ds
+        _check(r, ref, law, eps_sum, ds_sum, c["speed"])
+
+
+def _variation(f):
+    """(largest step-to-step change, largest second difference) over the last 6 steps of a force history."""
+    tail = np.asarray(f)[-6:]
+    return float(np.abs(np.diff(tail)).max()), float(np.abs(np.diff(tail, 2)).max())
+
+
+@pytest.mark.parametrize("kind", ["exponential", "linear"])
+def test_friction_memory_removes_the_chatter_in_both_codes(kind):
+    """The chatter run (v = 0.1 m/s, eta = -0.01 from rest, 16 steps), lateral force over the last 6
+    steps in units of mu F3: at MEMDST 0 it alternates step to step by about a fifth (largest change 0.195
+    exponential, 0.211 linear, his and ours); with a memory of 10 um at his default s0 = 10 mm/s (theta =
+    0.67 in full slip, where the slip per step V dt s is 5 um) or 100 um at s0 = 50 mm/s it has settled:
+    every change below 0.5 % and no alternation left (second difference below 0.2 %), in his CONTACT and
+    ours alike. Measured (his / ours): largest change 3.7e-4 / 3.8e-4 (10 um) and 3.7e-3 / 3.7e-3 (100 um,
+    its slower monotone approach to the steady state) exponential, 6.1e-4 / 5.9e-4 and 3.9e-3 / 3.9e-3
+    linear; second differences at most 9.2e-4."""
+    fz = {}
+    for mem in ("", "_mem10um_s10mm", "_mem100um_s50mm"):
+        name = f"{kind}_v0.1{mem}_transient_eta-0.01_from_rest"
+        c = CASES[name] if not mem else MEMORY[name]
+        s = _solver(c)
+        ours = [s.step(load=c["load"], gy=g) for g in c["gy"]]
+        fz[mem] = ([ref["F2"] / (0.4 * ref["F3"]) for ref in c["steps"]], [r.F2 / (0.4 * r.F3) for r in ours])
+    for code in (0, 1):  # his, ours
+        change, _ = _variation(fz[""][code])
+        assert change > 0.15, (code, change)
+        for mem in ("_mem10um_s10mm", "_mem100um_s50mm"):
+            change, alternation = _variation(fz[mem][code])
+            assert change < 0.005 and alternation < 0.002, (code, mem, change, alternation)

@@ -319,7 +319,10 @@ class TransientContact:
         Local friction law :math:`\mu(s)` per element, ``mu_static`` equal to ``mu``; None (default) or
         a constant law is Coulomb ``mu`` (the same code path, bitwise the same results). A falling law
         bounds each element by :math:`\mu(s_i) p_i` at its slip velocity
-        :math:`s_i = V |S_i| / \Delta x` (:meth:`_friction_iteration`); rolling steps only.
+        :math:`s_i = V |S_i| / \Delta x` (:meth:`_friction_iteration`); rolling steps only. With its
+        ``memory_distance`` > 0 the bound relaxes towards :math:`\mu(s_i)` over the rolled distance
+        (:meth:`kernels.contact.friction_law.FrictionLaw.relax`, :meth:`_memory_target`): the memory is
+        part of the state (:meth:`snapshot`, :attr:`mu_field`).
     speed : float, optional
         Rolling speed V, m/s; required with a falling law (it turns the slip per step into a velocity).
     """
@@ -359,6 +362,8 @@ class TransientContact:
         self.approach = 0.0
         self._normal_key = None
         self._mu_field = None  # a falling law's converged mu per element: the next solve's start
+        # with friction memory, the state's mu per element (None: mu_s everywhere, as from rest)
+        self._mu_state = None
         # state -> (displacement of its tractions where known, its error bound): the next step's memory,
         # kept for the state stepped from too (the implicit coupling's trials repeat a step from it)
         self._ahead = {}
@@ -369,9 +374,10 @@ class TransientContact:
         self._trial = None
 
     def snapshot(self) -> dict:
-        """Copy of the state (tractions, pressure, stick mask, approach) for :meth:`restore`."""
+        """Copy of the state (tractions, pressure, stick mask, approach, friction memory) for :meth:`restore`."""
         return {"p": self.p.copy(), "tau": self.tau.copy(), "stick": self.stick.copy(),
-                "approach": self.approach, "normal_key": self._normal_key, "state": self._state}
+                "approach": self.approach, "normal_key": self._normal_key, "state": self._state,
+                "mu": self._mu_state}
 
     def restore(self, state: dict):
         """Return to a state taken by :meth:`snapshot`.
@@ -381,6 +387,7 @@ class TransientContact:
         to the new solution than the state's own; the solution is the same to the tolerance."""
         self.p, self.tau, self.stick = state["p"].copy(), state["tau"].copy(), state["stick"].copy()
         self.approach, self._normal_key = state["approach"], state["normal_key"]
+        self._mu_state = state.get("mu")  # never written in place: shared, not copied
         sid = state.get("state")
         if sid is None or sid != self._state:
             trial = self._trial if sid is not None and self._trial is not None and self._trial[0] == sid else None
@@ -414,8 +421,10 @@ class TransientContact:
             Wk += sk
         return W
 
-    def _tangential(self, W, prev, steady, start=None, ahead=None):
+    def _tangential(self, W, prev, steady, start=None, ahead=None, mu_prev=None):
         """TANG on the current contact set; ``prev`` = previous tractions whose displacement is memory;
+        ``mu_prev``: a transient step's friction memory mu_v per element (nx ny), see
+        :meth:`_friction_iteration`;
         ``start`` = (tractions, stick mask) to start from, default the state's; ``ahead``: the displacement
         (2, nx ny) of the state's tractions where known (NaN elsewhere), read one element ahead for the
         memory of a rolling step (see :meth:`step`). Returns tau, S, stick, iterations and the next step's
@@ -443,7 +452,7 @@ class TransientContact:
             if self.law is None:
                 sol = self._solve_tang(idx, b, self.mu * self.p.ravel()[idx], tau0, stick0, steady, b_err)
             else:
-                sol = self._friction_iteration(idx, b, tau0, stick0, steady, b_err)
+                sol = self._friction_iteration(idx, b, tau0, stick0, steady, b_err, mu_prev)
         tau = np.zeros((2, g.nx * g.ny))
         S = np.zeros_like(tau)
         stick = np.zeros(g.nx * g.ny, bool)
@@ -458,7 +467,33 @@ class TransientContact:
         return (tau.reshape(2, g.nx, g.ny), S.reshape(2, g.nx, g.ny), stick.reshape(g.nx, g.ny), sol.iterations,
                 nxt)
 
-    def _friction_iteration(self, idx, b, tau0, stick0, steady, b_err=0.0):
+    def _memory_target(self, idx, mu_prev, steady):
+        r"""The map from the contact elements' slip velocities s (m/s) to the coefficients they imply with
+        the law's friction memory (:meth:`kernels.contact.friction_law.FrictionLaw.relax`, over
+        :math:`\Delta t = \Delta x / V`), as Vollebregt's CONTACT (``m_stang.f90``, lines 310-334): on the
+        whole grid, s = 0 outside the contact. Transient: :math:`\mu_i = \mathrm{relax}(\mu_{v,i}, s_i)`
+        with ``mu_prev`` the previous step's field one element ahead; steady: integrated from the leading
+        edge (:math:`\mu_s` upstream of it) towards the trailing edge, :math:`\mu_v` of a row the row
+        ahead of it in the same solution. Returns f(s) -> (mu on idx, mu on the grid (nx, ny))."""
+        law, g = self.law, self.grid
+        dt = g.dx / self.speed
+
+        def target(s):
+            s_all = np.zeros(g.nx * g.ny)
+            s_all[idx] = s
+            s_all = s_all.reshape(g.nx, g.ny)
+            if steady:
+                mu = np.empty_like(s_all)
+                up = np.full(g.ny, law.mu_static)
+                for i in range(g.nx - 1, -1, -1):  # leading edge (largest x) first
+                    up = mu[i] = law.relax(up, s_all[i], dt)
+            else:
+                mu = law.relax(mu_prev, s_all, dt)
+            return mu.ravel()[idx], mu
+
+        return target
+
+    def _friction_iteration(self, idx, b, tau0, stick0, steady, b_err=0.0, mu_prev=None):
         r"""TANG with a falling friction law: the outer fixed-point iteration over the slip velocity.
 
         As Vollebregt's CONTACT does it (``m_stang.f90``, "outer loop for velocity-dependent friction"):
@@ -491,20 +526,31 @@ class TransientContact:
         exponential law 0.4 -> 0.25: v = 1 m/s, steady and transient (64 steps) agree to 1e-12
         (Fy/Fz 0.3867); v = 0.1 m/s (slope up to 1.04 s/m) steady 0.3103, transient 0.2806, two
         stationary solutions (``tests/test_contact_friction_law.py`` uses the unique regime).
+
+        With friction memory (``law.has_memory``) the target :math:`\mu(s)` is the relaxed coefficient of
+        :meth:`_memory_target` (transient: from ``mu_prev``, the memory of each element, (nx, ny)); the
+        iteration is the same, and its converged field on the whole grid is the next step's memory.
         """
         law, p = self.law, self.p.ravel()[idx]
+        target = self._memory_target(idx, mu_prev, steady) if law.has_memory else None
         rate = self.speed / self.grid.dx  # slip per step (m) -> slip velocity (m/s)
         mu_e = np.full(idx.size, law.mu_static) if self._mu_field is None else self._mu_field[idx]
         omega, r_prev, change, its = 1.0, None, np.inf, 0
         for _ in range(MAX_FRICTION_ITERATIONS):
             sol = self._solve_tang(idx, b, mu_e * p, tau0, stick0, steady, b_err)
             its += sol.iterations
-            mu_new = law.mu(rate * np.hypot(*sol.S))
+            if target is None:
+                mu_new = law.mu(rate * np.hypot(*sol.S))
+            else:
+                mu_new, mu_all = target(rate * np.hypot(*sol.S))
             r = mu_new - mu_e
             change = float(np.max(np.abs(r), initial=0.0))
             if change <= self.tang_tol * law.mu_static:
-                field = np.full(self.grid.nx * self.grid.ny, law.mu_static)
-                field[idx] = mu_new
+                if target is None:
+                    field = np.full(self.grid.nx * self.grid.ny, law.mu_static)
+                    field[idx] = mu_new
+                else:
+                    field = mu_all.ravel()
                 self._mu_field = field
                 return dataclasses.replace(sol, iterations=its)
             if r_prev is not None:
@@ -542,6 +588,18 @@ class TransientContact:
                 sol = solve_tang(M, b, bound, max_newton=1000, single=False, tol=self.tang_tol)
         return sol
 
+    @property
+    def mu_field(self) -> np.ndarray | None:
+        """With friction memory (``friction.has_memory``), the state's friction coefficient per element
+        (nx, ny), -: the relaxed coefficient of the last step or steady state, whose values one element
+        ahead are the next step's memory; None otherwise (or from rest: mu_s everywhere)."""
+        return None if self._mu_state is None else self._mu_state.reshape(self.grid.nx, self.grid.ny).copy()
+
+    def _keep_memory(self):
+        """With friction memory, the solve's converged mu field becomes the state's memory."""
+        if self.law is not None and self.law.has_memory:
+            self._mu_state = self._mu_field
+
     def step(self, approach=None, *, load=None, gx=0.0, gy=0.0, gw=0.0, shift1=0.0, shift2=0.0,
              rolling=True) -> ContactResult:
         """Advance one step: NORM (approach m or load N), then transient TANG.
@@ -577,9 +635,16 @@ class TransientContact:
         ahead = self._ahead.get(old) if rolling and not prev_tau[:, 0].any() else None
         # tractions of elements that lost their pressure are released
         start = self._trial[1:] if self._trial is not None and self._trial[0] == self._state else None
-        tau, S, stick, it, nxt = self._tangential(W, memory, steady=False, start=start, ahead=ahead)
+        mu_prev = None
+        if self.law is not None and self.law.has_memory:
+            # the friction memory moves with the material like the tractions, mu_s entering at the leading edge
+            mu_prev = np.full((self.grid.nx, self.grid.ny), self.law.mu_static)
+            if self._mu_state is not None:
+                mu_prev[:-1] = self._mu_state.reshape(mu_prev.shape)[1:]
+        tau, S, stick, it, nxt = self._tangential(W, memory, steady=False, start=start, ahead=ahead, mu_prev=mu_prev)
         trial = (self._state, tau, stick)
         self.tau, self.stick = tau, stick
+        self._keep_memory()
         self._new_state()
         self._trial = trial
         self._ahead = {old: self._ahead[old]} if old in self._ahead else {}
@@ -595,6 +660,7 @@ class TransientContact:
         W = self._rigid(gx, gy, gw, 0.0, 0.0)
         tau, S, stick, it, _ = self._tangential(W, None, steady=True)
         self.tau, self.stick = tau, stick
+        self._keep_memory()
         self._new_state()
         return _result(self.grid, self.p, tau, S, self.p > 0, stick, self.approach, it)
 

@@ -176,6 +176,9 @@ def _law(friction, mu, speed):
     if law is not None and speed is None:
         raise ValueError(f"speed = None is not allowed with friction kind {law.kind!r}: must be the rolling "
                          "speed V > 0 (m/s; slip velocity = V |S| / dx)")
+    if law is not None and law.has_memory:
+        raise ValueError(f"friction.memory_distance = {law.memory_distance!r} is not allowed in FASTSIM: must be 0 "
+                         "(friction memory is built for CONTACT only, kernels.contact.contact)")
     return law, speed
 
 

@@ -20,8 +20,24 @@ of ``velocity`` for all kinds, and CONTACT's parameters carry over unchanged. ``
 constant :math:`\mu = \mu_s`. A rising law is :math:`\mu_k > \mu_s`.
 
 This slice has one term (CONTACT allows two, :math:`\sum_j a_j f(s/v_j)`; its second rational term is
-:math:`1/(1 + (s/v_2)^2)`) and no friction memory (CONTACT's ``memdst``: :math:`\mu` relaxing towards
-:math:`\mu(s)` over a rolled distance); ``memory_distance`` other than 0 is refused.
+:math:`1/(1 + (s/v_2)^2)`).
+
+Friction memory (CONTACT's ``memdst``, ``mem_s0``; its ``m_stang.f90``, "Falling friction: incorporate
+friction memory", revision 2707 lines 310-334): over a time step :math:`\Delta t` the coefficient of an
+element relaxes from the value :math:`\mu_v` it carried before the step towards the steady law,
+
+.. math::
+    \mu = \theta\,\mu_v + (1 - \theta)\,\mu(s), \qquad
+    \theta = \frac{d_c}{d_c + \Delta t\,\max(s, s_0)},
+
+(:meth:`FrictionLaw.relax`) with :math:`d_c` = ``memory_distance`` (m) and :math:`s_0` =
+``memory_velocity`` (m/s), a background slip velocity below which the relaxation does not slow further
+(so a stick element still relaxes over :math:`d_c / s_0` seconds; CONTACT's default 10 mm/s).
+:math:`\mu_v` is, in transient rolling, the previous step's coefficient of the same material point (one
+element ahead, :math:`\mu_s` entering at the leading edge; CONTACT's ``muv`` from ``gf3_dq_shift`` in
+``m_sdis.f90``), and in steady rolling the coefficient of the element upstream in the same solution
+(:math:`\mu_s` upstream of the leading element): both are
+:class:`kernels.contact.contact.TransientContact`'s. :math:`d_c = 0` is no memory, :math:`\mu = \mu(s)`.
 """
 
 from __future__ import annotations
@@ -54,7 +70,10 @@ class FrictionLaw:
         :math:`v`, the slip velocity at which the falling part is halved, m/s, > 0 (ignored by
         ``"coulomb"``).
     memory_distance : float
-        Friction memory, m; only 0 (none) in this slice.
+        Friction memory distance :math:`d_c`, m, >= 0 (module docstring); 0 (default): no memory.
+    memory_velocity : float
+        Background slip velocity :math:`s_0` of the memory, m/s, >= 0 (default 0.01, CONTACT's 10 mm/s);
+        used only with ``memory_distance`` > 0.
     """
 
     kind: str = "coulomb"
@@ -62,6 +81,7 @@ class FrictionLaw:
     mu_kinetic: float | None = None
     velocity: float = 1.0
     memory_distance: float = 0.0
+    memory_velocity: float = 0.01
 
     def __post_init__(self):
         v.choice("FrictionLaw.kind", self.kind, KINDS)
@@ -74,13 +94,12 @@ class FrictionLaw:
                              f"{KINDS[1:]} for mu_kinetic != mu_static")
         vel = v.positive("FrictionLaw.velocity", self.velocity)
         mem = v.real("FrictionLaw.memory_distance", self.memory_distance, lo=0.0)
-        if mem != 0.0:
-            raise ValueError(f"FrictionLaw.memory_distance = {self.memory_distance!r} is not allowed: must be 0 "
-                             "(friction memory is not built yet, issue 28)")
+        s0 = v.real("FrictionLaw.memory_velocity", self.memory_velocity, lo=0.0)
         object.__setattr__(self, "mu_static", mus)
         object.__setattr__(self, "mu_kinetic", muk)
         object.__setattr__(self, "velocity", vel)
         object.__setattr__(self, "memory_distance", mem)
+        object.__setattr__(self, "memory_velocity", s0)
 
     @classmethod
     def coulomb(cls, mu: float) -> "FrictionLaw":
@@ -93,12 +112,19 @@ class FrictionLaw:
         return self.kind == "coulomb" or self.mu_kinetic == self.mu_static
 
     @property
+    def has_memory(self) -> bool:
+        """True when the law is not constant and has a memory distance > 0 (:meth:`relax` is not mu(s))."""
+        return not self.is_constant and self.memory_distance > 0.0
+
+    @property
     def key(self) -> tuple:
-        """(kind, mu_static, mu_kinetic, velocity, memory_distance) with the unused entries of a constant
-        law normalised, so that equal laws (as functions) have equal keys (caches, stores)."""
+        """(kind, mu_static, mu_kinetic, velocity, memory_distance), and ``memory_velocity`` appended with a
+        memory, with the unused entries of a constant law normalised, so that equal laws (as functions)
+        have equal keys (caches, stores); a law without memory keeps the key it had before memory."""
         if self.is_constant:
             return ("coulomb", self.mu_static, self.mu_static, 0.0, 0.0)
-        return (self.kind, self.mu_static, self.mu_kinetic, self.velocity, self.memory_distance)
+        key = (self.kind, self.mu_static, self.mu_kinetic, self.velocity, self.memory_distance)
+        return key + (self.memory_velocity,) if self.has_memory else key
 
     def _shape(self, r):
         if self.kind == "linear":
@@ -131,6 +157,22 @@ class FrictionLaw:
             out = np.zeros(s.shape)
         else:
             out = (self.mu_static - self.mu_kinetic) / self.velocity * self._shape_derivative(s / self.velocity)
+        return float(out) if out.ndim == 0 else out
+
+    def relax(self, mu_prev, s, dt):
+        r"""The coefficient after a step of :math:`\Delta t` = ``dt`` (s) at slip velocity ``s`` (m/s) from
+        ``mu_prev`` (the memory :math:`\mu_v`, -), vectorised (module docstring):
+
+        .. math::
+            \mu = \theta\,\mu_v + (1 - \theta)\,\mu(s), \qquad
+            \theta = \frac{d_c}{d_c + \Delta t\,\max(s, s_0)};
+
+        without memory (:math:`d_c = 0`) :math:`\mu(s)` itself."""
+        if self.memory_distance == 0.0:
+            return self.mu(s)
+        s = np.asarray(s, float)
+        theta = self.memory_distance / (self.memory_distance + dt * np.maximum(s, self.memory_velocity))
+        out = theta * np.asarray(mu_prev, float) + (1.0 - theta) * np.asarray(self.mu(s))
         return float(out) if out.ndim == 0 else out
 
 

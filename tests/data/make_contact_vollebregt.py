@@ -97,7 +97,7 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
         else:
             lines += [f"   {law.mu_kinetic!r}  {law.mu_static - law.mu_kinetic!r}  {law.velocity * 1e3!r}  0.0  0.0"
                       f"    FKIN, {TERM[law.kind]}, SABSH1, 2nd term, SABSH2",
-                      "   0.0  1.0    MEMDST, MEM_S0"]
+                      _memory_line(law)]
         veloc = "13888.9" if speed is None else f"{speed * 1e3!r}"
         lines += [f"   0.000  {dq}   {veloc}     CHI, DQ, VELOC",
                   f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
@@ -106,6 +106,14 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
                   "    1    1      IBASE, IPLAN",
                   f"  {A * 1e-3!r}  0.0  {B * 1e-3!r}  0.0  0.0  0.0     B(1:6)"]
     return "\n".join(lines) + "\n"
+
+
+def _memory_line(law):
+    """CONTACT's MEMDST (mm), MEM_S0 (mm/s) line of ``law``: ``0.0  1.0`` without memory (the friction
+    references' input, theta = 0 in ``m_stang.f90``), else the law's memory_distance and memory_velocity."""
+    if law.memory_distance == 0.0:
+        return "   0.0  1.0    MEMDST, MEM_S0"
+    return f"   {law.memory_distance * 1e3!r}  {law.memory_velocity * 1e3!r}    MEMDST, MEM_S0"
 
 
 def _forces(mat, speed=None):
@@ -280,10 +288,58 @@ def friction(exe):
     print(f"wrote {path}: {len(cases)} friction cases")
 
 
+#: friction memory references (issue 28): the two steepest laws of :data:`FRICTION_LAWS` (the chatter
+#: laws at v = 0.1 m/s), each with two memories (memory_distance m, memory_velocity m/s): 10 um at his
+#: default 10 mm/s, 100 um at 50 mm/s
+MEMORY_LAWS = [(kind, 0.25, 0.1, d, s0) for kind in ("exponential", "linear") for d, s0 in ((1e-5, 0.01), (1e-4, 0.05))]
+#: steady creepages of the memory references (a subset of :data:`FRICTION_STEADY`)
+MEMORY_STEADY = {k: FRICTION_STEADY[k] for k in ("eta-0.001", "eta-0.003", "eta-0.01", "eta-0.05", "xi+0.002",
+                                                 "eta-0.002_phi+0.5")}
+#: transient runs of the memory references: the chatter run (eta = -0.01 from rest) and the reversal
+MEMORY_TRANSIENT = {k: FRICTION_TRANSIENT[k] for k in ("eta-0.01_from_rest", "eta-0.003_reversed")}
+
+
+def friction_memory(exe):
+    """Friction-memory references (issue 28) added to the JSON as ``friction_memory_cases``, the rest
+    untouched: as :func:`friction`, for the laws with memory of :data:`MEMORY_LAWS` (his MEMDST, MEM_S0,
+    ``m_stang.f90`` lines 310-334) at :data:`MEMORY_STEADY` and :data:`MEMORY_TRANSIENT`."""
+    from kernels import default_case
+    from kernels.contact.friction_law import FrictionLaw
+    speed = default_case().speed
+    cases = {}
+    for kind, mu_k, vel, d, s0 in MEMORY_LAWS:
+        law = FrictionLaw(kind, MU, mu_k, velocity=vel, memory_distance=d, memory_velocity=s0)
+        rec = {"law": {"kind": kind, "mu_static": MU, "mu_kinetic": mu_k, "velocity": vel, "memory_distance": d,
+                       "memory_velocity": s0}, "speed": speed, "load": N}
+        tag = f"{kind}_v{vel:g}_mem{d * 1e6:g}um_s{s0 * 1e3:g}mm"
+        for name, (gx, gy, gw) in MEMORY_STEADY.items():
+            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
+                         friction_speed=speed)
+            cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
+        for name, (gys, gw) in MEMORY_TRANSIENT.items():
+            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
+                           for k, g in enumerate(gys))
+            steps = _run(exe, text, friction_speed=speed)
+            assert len(steps) == len(gys), name
+            cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
+    with open(path) as f:
+        out = json.load(f)
+    out["friction_memory_source"] = out["friction_source"]
+    out["friction_memory_cases"] = cases
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"wrote {path}: {len(cases)} friction memory cases")
+
+
 if __name__ == "__main__":
-    # python make_contact_vollebregt.py EXE [friction]: all references, or only the friction ones
+    # python make_contact_vollebregt.py EXE [friction | memory]: all references, or only the friction ones,
+    # or only the friction memory ones
     if sys.argv[2:] == ["friction"]:
         friction(os.path.abspath(sys.argv[1]))
+    elif sys.argv[2:] == ["memory"]:
+        friction_memory(os.path.abspath(sys.argv[1]))
     else:
         main(os.path.abspath(sys.argv[1]))
         friction(os.path.abspath(sys.argv[1]))
+        friction_memory(os.path.abspath(sys.argv[1]))
