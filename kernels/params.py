@@ -307,7 +307,8 @@ class Case:
         v.real("Case.friction_memory", self.friction_memory, lo=0.0)
         if self.friction_memory != 0:
             raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed: must be 0 "
-                             "(friction memory is not built yet, issue 28)")
+                             "(friction memory is built in CONTACT's solver, kernels.contact.contact, not yet for "
+                             "SPOINT and the squeal cases, issue 28)")
         if self.friction_law != "coulomb" and self.mu_kinetic != self.mu and self.model not in FRICTION_LAW_MODELS:
             raise ValueError(f"Case.friction_law = {self.friction_law!r} is not allowed with model "
                              f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "

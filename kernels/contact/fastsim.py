@@ -300,7 +300,8 @@ def fastsim(a: float, b: float, N: float, G: float, nu: float, mu: float, gx: fl
     coeffs : (C11, C22, C23), optional
         Precomputed Kalker coefficients (skips the table look-up; per-call overhead).
     friction : kernels.contact.friction_law.FrictionLaw, optional
-        Local friction law (``mu_static`` = ``mu``); default Coulomb ``mu`` (module docstring).
+        Local friction law (``mu_static`` = ``mu``, no memory: ``memory_distance`` > 0 is refused);
+        default Coulomb ``mu`` (module docstring).
     speed : float, optional
         Rolling speed V, m/s; required with a falling law.
 

@@ -27,6 +27,11 @@ rule sets the tolerance of the comparison. That rule also bounds how reproducibl
 results are: his example ``examples/veldep_fric.inp`` run with this build prints the forces of his
 ``veldep_fric.ref_out`` in 3 of its 4 printed cases, the fourth (a time step started from above, the
 example's multiple-solution demonstration) Fx/(mu Fn) 0.5637 against 0.5638.
+
+Friction memory (issue 28, ``friction_memory_cases``): ``python tests/data/make_contact_vollebregt.py
+/path/to/contact_exe memory`` adds them (same build), the rest untouched: the laws of :data:`MEMORY_LAWS`
+with his MEMDST (mm) and MEM_S0 (mm/s) from the law's ``memory_distance`` and ``memory_velocity``, at
+:data:`MEMORY_STEADY` and :data:`MEMORY_TRANSIENT`, recorded as the friction cases.
 """
 
 from __future__ import annotations
