@@ -51,9 +51,9 @@ damped alternation 0.313 - 0.316), as the issue expects without friction memory.
 step by step; it needed the Aitken relaxation of the outer iteration
 (``TransientContact._friction_iteration``): the previous halving rule stalled at the fifth step.
 
-Friction memory (``friction_memory_cases``, 32 cases): his ``m_stang.f90`` lines 310-334,
+Friction memory (``friction_memory_cases``, 32 cases): his ``m_stang.f90`` lines 311-333,
 ``theta = memdst / (memdst + dt max(slpvel, mem_s0))``, ``mus = theta muv + (1 - theta) mu_steady(slpvel)``,
-``muv`` the previous step's ``mus`` one element ahead (``gf3_dq_shift`` in ``m_sdis.f90``, fstat entering
+``muv`` the previous step's ``mus`` one element ahead (``gf3_dq_shift`` in ``m_sdis.f90`` lines 287-303, fstat entering
 at the leading edge; fstat after a new initiation, P = 2) in transient rolling, and in steady rolling the
 element upstream in the same solution (fstat upstream of the leading element): our
 ``FrictionLaw.relax`` and ``TransientContact._memory_target``. The exponential and linear laws at v = 0.1

@@ -470,10 +470,10 @@ class TransientContact:
     def _memory_target(self, idx, mu_prev, steady):
         r"""The map from the contact elements' slip velocities s (m/s) to the coefficients they imply with
         the law's friction memory (:meth:`kernels.contact.friction_law.FrictionLaw.relax`, over
-        :math:`\Delta t = \Delta x / V`), as Vollebregt's CONTACT (``m_stang.f90``, lines 310-334): on the
+        :math:`\Delta t = \Delta x / V`), as Vollebregt's CONTACT (``m_stang.f90``, lines 311-333): on the
         whole grid, s = 0 outside the contact. Transient: :math:`\mu_i = \mathrm{relax}(\mu_{v,i}, s_i)`
         with ``mu_prev`` the previous step's field one element ahead; steady: integrated from the leading
-        edge (:math:`\mu_s` upstream of it) towards the trailing edge, :math:`\mu_v` of a row the row
+        edge (:math:`\mu_s` upstream of it) towards the trailing edge, :math:`\mu_v` of a row is the row
         ahead of it in the same solution. Returns f(s) -> (mu on idx, mu on the grid (nx, ny))."""
         law, g = self.law, self.grid
         dt = g.dx / self.speed

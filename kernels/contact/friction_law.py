@@ -23,7 +23,7 @@ This slice has one term (CONTACT allows two, :math:`\sum_j a_j f(s/v_j)`; its se
 :math:`1/(1 + (s/v_2)^2)`).
 
 Friction memory (CONTACT's ``memdst``, ``mem_s0``; its ``m_stang.f90``, "Falling friction: incorporate
-friction memory", revision 2707 lines 310-334): over a time step :math:`\Delta t` the coefficient of an
+friction memory", revision 2707 lines 311-333): over a time step :math:`\Delta t` the coefficient of an
 element relaxes from the value :math:`\mu_v` it carried before the step towards the steady law,
 
 .. math::

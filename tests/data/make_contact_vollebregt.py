@@ -307,7 +307,7 @@ MEMORY_TRANSIENT = {k: FRICTION_TRANSIENT[k] for k in ("eta-0.01_from_rest", "et
 def friction_memory(exe):
     """Friction-memory references (issue 28) added to the JSON as ``friction_memory_cases``, the rest
     untouched: as :func:`friction`, for the laws with memory of :data:`MEMORY_LAWS` (his MEMDST, MEM_S0,
-    ``m_stang.f90`` lines 310-334) at :data:`MEMORY_STEADY` and :data:`MEMORY_TRANSIENT`."""
+    ``m_stang.f90`` lines 311-333) at :data:`MEMORY_STEADY` and :data:`MEMORY_TRANSIENT`."""
     from kernels import default_case
     from kernels.contact.friction_law import FrictionLaw
     speed = default_case().speed
