@@ -176,6 +176,9 @@ def _law(friction, mu, speed):
     if law is not None and speed is None:
         raise ValueError(f"speed = None is not allowed with friction kind {law.kind!r}: must be the rolling "
                          "speed V > 0 (m/s; slip velocity = V |S| / dx)")
+    if law is not None and law.has_memory:
+        raise ValueError(f"friction.memory_distance = {law.memory_distance!r} is not allowed in FASTSIM: must be 0 "
+                         "(friction memory is built for CONTACT only, kernels.contact.contact)")
     return law, speed
 
 
@@ -297,7 +300,8 @@ def fastsim(a: float, b: float, N: float, G: float, nu: float, mu: float, gx: fl
     coeffs : (C11, C22, C23), optional
         Precomputed Kalker coefficients (skips the table look-up; per-call overhead).
     friction : kernels.contact.friction_law.FrictionLaw, optional
-        Local friction law (``mu_static`` = ``mu``); default Coulomb ``mu`` (module docstring).
+        Local friction law (``mu_static`` = ``mu``, no memory: ``memory_distance`` > 0 is refused);
+        default Coulomb ``mu`` (module docstring).
     speed : float, optional
         Rolling speed V, m/s; required with a falling law.
 
