@@ -267,8 +267,9 @@ class WheelFE:
 def _check_inputs(profile, material, n_max, f_max, element_size):
     profile = WheelProfile() if profile is None else profile
     material = Material() if material is None else material
-    if not isinstance(profile, WheelProfile):
-        raise ValueError(f"profile = {profile!r} is not allowed: must be a WheelProfile")
+    from .wheel_polygon import PolygonProfile  # noqa: PLC0415  (the polygon's mesh builds on wheel_profile)
+    if not isinstance(profile, WheelProfile | PolygonProfile):
+        raise ValueError(f"profile = {profile!r} is not allowed: must be a WheelProfile or a PolygonProfile")
     if not isinstance(material, Material):
         raise ValueError(f"material = {material!r} is not allowed: must be a Material")
     if n_max is not None:

@@ -1,7 +1,9 @@
 r"""A user's own wheel: its cross-section, material, damping and mesh read from a TOML file.
 
-The file describes the parametric section of :class:`~kernels.dynamics.wheel_profile.WheelProfile`
-(rim, flange, bowed web, hub; dimensions in mm, the unit in every key's name), the material, the modal
+The file describes the section, either parametric (``[profile]``: the fields of
+:class:`~kernels.dynamics.wheel_profile.WheelProfile`, rim, flange, bowed web, hub) or as a polygon
+(``[polygon]``: the outline's vertices, the tread and the hub, :class:`~kernels.dynamics.wheel_polygon.PolygonProfile`,
+meshed unstructured); dimensions in mm, the unit in every key's name; and the material, the modal
 damping per family and the mesh, and is solved by the axisymmetric FE wheel
 (:func:`~kernels.dynamics.wheel_fe.wheel_modes`, hub bore clamped). :func:`write_section` writes any
 section, :data:`DEFAULT_SECTION_PATH` is the default wheel written that way: the example a user copies
@@ -12,9 +14,9 @@ Too coarse: the mesh needs two quadratic elements across the thinnest web or rim
 limit). At that limit the default wheel's frequencies below 6 kHz lie within 0.6 % of a mesh of half
 the element size (measured: 11 mm against 5.5 mm); the shortest wave there, the web's bending wave
 (190 mm at 6 kHz), spans 17 such elements, so below :data:`F_MAX_LIMIT` the thickness is what binds.
-A free polygon section is not offered: the
-FE mesh is mapped blocks of the parametric section, and an unstructured quadrilateral mesher is not
-part of the project.
+The shipped examples: :data:`DEFAULT_SECTION_PATH` (the default wheel, parametric) and
+:data:`POLYGON_EXAMPLE_PATH` (the default wheel with a straight web as a polygon: its frequencies lie
+within 0.03 % of the parametric section's with the same straight web).
 """
 
 from __future__ import annotations
@@ -30,10 +32,13 @@ import numpy as np
 from .. import _validate as v
 from ..params import Material
 from .wheel_fe import DEFAULT_DAMPING, DEFAULT_ELEMENT_SIZE, KINDS, wheel_fe, wheel_modes
+from .wheel_polygon import PolygonProfile
 from .wheel_profile import WheelProfile
 
 #: the default wheel's section as a section file (written by :func:`write_section`; the user's example)
 DEFAULT_SECTION_PATH = Path(__file__).parents[1] / "data" / "wheel_c20_section.toml"
+#: the default wheel with a straight web as a polygon section file (:func:`c20_polygon`)
+POLYGON_EXAMPLE_PATH = Path(__file__).parents[1] / "data" / "wheel_c20_polygon.toml"
 
 #: highest f_max, Hz: the radiation model holds below about 6 kHz (:mod:`kernels.sound.radiation`) and
 #: squeal lies below 10 kHz; at 10 kHz the web's bending wave still spans 13 elements of the coarsest mesh
@@ -43,7 +48,9 @@ _PROFILE_KEYS = tuple(f"{f.name}_mm" for f in fields(WheelProfile))
 _MATERIAL_KEYS = ("youngs_modulus_gpa", "poisson_ratio", "density_kg_m3")
 _DAMPING_KEYS = ("n0", "n1", "n2_and_above")
 _MESH_KEYS = ("element_size_mm", "f_max_hz")
-_SECTIONS = {"wheel": ("name", "description"), "profile": _PROFILE_KEYS, "material": _MATERIAL_KEYS,
+_POLYGON_KEYS = ("r_mm", "z_mm", "rolling_radius_mm", "tread_mm", "hub_radius_mm")
+_SECTIONS = {"wheel": ("name", "description"), "profile": _PROFILE_KEYS, "polygon": _POLYGON_KEYS,
+             "material": _MATERIAL_KEYS,
              "damping": _DAMPING_KEYS, "mesh": _MESH_KEYS}
 
 
@@ -53,7 +60,7 @@ class WheelSection:
 
     Parameters
     ----------
-    profile : WheelProfile
+    profile : WheelProfile or PolygonProfile
         Cross-section, m.
     material : Material
         Isotropic material (E in Pa, nu, rho in kg/m^3).
@@ -67,7 +74,7 @@ class WheelSection:
         A short name for figures and tables.
     """
 
-    profile: WheelProfile = WheelProfile()
+    profile: WheelProfile | PolygonProfile = WheelProfile()
     material: Material = Material()
     damping: tuple = DEFAULT_DAMPING
     element_size: float = DEFAULT_ELEMENT_SIZE
@@ -75,8 +82,9 @@ class WheelSection:
     name: str = "c20"
 
     def __post_init__(self):
-        if not isinstance(self.profile, WheelProfile):
-            raise ValueError(f"WheelSection.profile = {self.profile!r} is not allowed: must be a WheelProfile")
+        if not isinstance(self.profile, WheelProfile | PolygonProfile):
+            raise ValueError(f"WheelSection.profile = {self.profile!r} is not allowed: must be a WheelProfile or "
+                             "a PolygonProfile")
         if not isinstance(self.material, Material):
             raise ValueError(f"WheelSection.material = {self.material!r} is not allowed: must be a Material")
         d = tuple(float(v.real(f"damping.{k}", z, lo=0.0, hi=1.0, hi_open=True))
@@ -84,11 +92,12 @@ class WheelSection:
         object.__setattr__(self, "damping", d)
         f_max = v.real("mesh.f_max_hz", self.f_max, lo=100.0, hi=F_MAX_LIMIT)
         h = v.positive("mesh.element_size_mm", self.element_size)
-        thin = min(self.profile.web_thickness_rim, self.profile.rim_thickness)
+        p = self.profile
+        thin = p.thinnest if isinstance(p, PolygonProfile) else min(p.web_thickness_rim, p.rim_thickness)
         if h > 0.5 * thin:
             raise ValueError(f"mesh.element_size_mm = {1e3 * h:g} is not allowed: too coarse; must be <= "
-                             f"{500 * thin:g} mm, two elements across the thinnest web or rim part "
-                             f"({1e3 * thin:g} mm)")
+                             f"{500 * thin:.4g} mm, two elements across the thinnest part of the section "
+                             f"({1e3 * thin:.4g} mm)")
         object.__setattr__(self, "element_size", float(h))
         object.__setattr__(self, "f_max", float(f_max))
 
@@ -115,6 +124,39 @@ def _number(source: str, where: str, key: str, value) -> float:
     return float(value)
 
 
+def _parametric(prof: dict, source: str) -> WheelProfile:
+    missing = [k for k in _PROFILE_KEYS if k not in prof]
+    if missing:
+        raise ValueError(f"{source}: [profile] lacks {', '.join(missing)}: every dimension of the section is "
+                         f"required (mm); copy {DEFAULT_SECTION_PATH.name} and edit it")
+    try:
+        return WheelProfile(**{k[:-3]: _number(source, "profile", k, prof[k]) / 1e3 for k in _PROFILE_KEYS})
+    except ValueError as e:  # the profile's checks name its fields in m: say which key of the file
+        raise ValueError(f"{source}: [profile] {e} (the file gives mm: key '<field>_mm')") from None
+
+
+def _polygon(poly: dict, source: str) -> PolygonProfile:
+    missing = [k for k in _POLYGON_KEYS if k not in poly]
+    if missing:
+        raise ValueError(f"{source}: [polygon] lacks {', '.join(missing)}; copy {POLYGON_EXAMPLE_PATH.name} and "
+                         "edit it")
+    lists = {}
+    for k in ("r_mm", "z_mm", "tread_mm"):
+        val = poly[k]
+        if not isinstance(val, list) or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in val):
+            raise ValueError(f"{source}: [polygon] {k} = {val!r} is not allowed: must be a list of numbers (mm)")
+        lists[k] = tuple(x / 1e3 for x in val)
+    if len(lists["r_mm"]) != len(lists["z_mm"]):
+        raise ValueError(f"{source}: [polygon] r_mm has {len(lists['r_mm'])} values and z_mm {len(lists['z_mm'])}: "
+                         "one (r, z) pair per vertex")
+    try:
+        return PolygonProfile(lists["r_mm"], lists["z_mm"],
+                              _number(source, "polygon", "rolling_radius_mm", poly["rolling_radius_mm"]) / 1e3,
+                              lists["tread_mm"], _number(source, "polygon", "hub_radius_mm", poly["hub_radius_mm"]) / 1e3)
+    except ValueError as e:
+        raise ValueError(f"{source}: [polygon] {e}") from None
+
+
 def parse_section(doc: dict, source: str = "section") -> WheelSection:
     """A :class:`WheelSection` from a section file's tables (see :func:`read_section`).
 
@@ -126,15 +168,10 @@ def parse_section(doc: dict, source: str = "section") -> WheelSection:
         if not isinstance(table, dict):
             raise ValueError(f"{source}: {name} = {table!r} is not allowed: must be a table [{name}]")
         _unknown(source, name, table, allowed)
-    prof = doc.get("profile", {})
-    missing = [k for k in _PROFILE_KEYS if k not in prof]
-    if missing:
-        raise ValueError(f"{source}: [profile] lacks {', '.join(missing)}: every dimension of the section is "
-                         f"required (mm); copy {DEFAULT_SECTION_PATH.name} and edit it")
-    try:
-        profile = WheelProfile(**{k[:-3]: _number(source, "profile", k, prof[k]) / 1e3 for k in _PROFILE_KEYS})
-    except ValueError as e:  # the profile's checks name its fields in m: say which key of the file
-        raise ValueError(f"{source}: [profile] {e} (the file gives mm: key '<field>_mm')") from None
+    if ("profile" in doc) == ("polygon" in doc):
+        raise ValueError(f"{source}: give the section as exactly one of [profile] (parametric) or [polygon] "
+                         f"(an outline); see {DEFAULT_SECTION_PATH.name} and {POLYGON_EXAMPLE_PATH.name}")
+    profile = _polygon(doc["polygon"], source) if "polygon" in doc else _parametric(doc["profile"], source)
     mat = doc.get("material", {})
     base = Material()
     gpa, nu, rho = (_number(source, "material", k, mat.get(k, d))
@@ -186,6 +223,21 @@ def section_digest(path) -> str:
     return hashlib.sha256(repr(read_section(path)).encode()).hexdigest()[:16]
 
 
+def c20_polygon() -> PolygonProfile:
+    """The default wheel's section with a straight web (``web_bow = 0``) as a polygon (15 vertices)."""
+    P = WheelProfile(web_bow=0.0)
+    R, ri, (zf, zroot), zb = P.rolling_radius, P.rim_inner_radius, P.tread, P.back_face
+    tr, th = P.web_thickness_rim, P.web_thickness_hub
+    h0, h1 = P.hub_z - P.hub_width / 2, P.hub_z + P.hub_width / 2
+    verts = [(P.bore_radius, h0), (P.bore_radius, h1), (P.hub_radius, h1), (P.hub_radius, P.web_z_hub + th / 2),
+             (ri, P.web_z_rim + tr / 2), (ri, zb), (R + P.flange_height, zb),
+             (R + P.flange_height, zb - P.flange_tip_width), (R, zroot), (R, zf), (ri, zf),
+             (ri, P.web_z_rim - tr / 2), (P.hub_radius, P.web_z_hub - th / 2), (P.hub_radius, h0),
+             (P.bore_radius, h0)]
+    r, z = zip(*[(_mm(a) / 1e3, _mm(b) / 1e3) for a, b in verts])
+    return PolygonProfile(r, z, R, P.tread, P.hub_radius)
+
+
 def _mm(x: float) -> float:
     # m to mm without the product's last-digit noise, so a written file reads back to the same metres
     return round(1e3 * x, 9)
@@ -199,9 +251,16 @@ def write_section(section: WheelSection, path, description: str = "") -> Path:
              "# `wheel` in a sweep's [fixed] table or to `squeal wheel-modes --section FILE`.",
              "# z is axial from the nominal rolling circle, positive towards the flange; r from the axle.",
              "", "[wheel]", f"name = {section.name!r}".replace("'", '"'),
-             f"description = {description!r}".replace("'", '"'), "",
-             "[profile]  # mm; every key required (kernels.dynamics.wheel_profile.WheelProfile)"]
-    lines += [f"{f.name}_mm = {_mm(getattr(p, f.name))!r}" for f in fields(WheelProfile)]
+             f"description = {description!r}".replace("'", '"'), ""]
+    if isinstance(p, PolygonProfile):
+        lines += ["[polygon]  # mm; the outline closed (last vertex = first), the bore (smallest r) clamped",
+                  f"r_mm = {[_mm(x) for x in p.r]}", f"z_mm = {[_mm(x) for x in p.z]}",
+                  f"rolling_radius_mm = {_mm(p.rolling_radius)!r}",
+                  f"tread_mm = {[_mm(x) for x in p.tread]}  # its axial extent at rolling_radius_mm",
+                  f"hub_radius_mm = {_mm(p.hub_radius)!r}  # edges below it do not radiate"]
+    else:
+        lines += ["[profile]  # mm; every key required (kernels.dynamics.wheel_profile.WheelProfile)"]
+        lines += [f"{f.name}_mm = {_mm(getattr(p, f.name))!r}" for f in fields(WheelProfile)]
     lines += ["", "[material]", f"youngs_modulus_gpa = {1e-9 * m.E!r}", f"poisson_ratio = {m.nu!r}",
               f"density_kg_m3 = {m.rho!r}", "", "[damping]  # modal damping ratios by nodal diameters"]
     lines += [f"{k} = {z!r}" for k, z in zip(_DAMPING_KEYS, section.damping)]
