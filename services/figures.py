@@ -1237,7 +1237,7 @@ def wheel_section_modes(fe, path, title: str = "") -> dict:
     ax0.set_xlabel("z (mm), towards the flange")
     ax0.set_ylabel("r (mm)")
     ax0.set_title(f"section: {len(el)} elements", fontsize=9)
-    ax0.legend(fontsize=7, loc="lower right")
+    ax0.legend(fontsize=7, loc="center left")  # beside the web, clear of rim and hub
     markers = {"radial": "s", "circumferential": "^", "axial": "o"}
     for k, kind in enumerate(KINDS):
         sel = fe.kind == k
