@@ -207,8 +207,9 @@ class Case:
         (out of plane) or ``"radial"`` (in plane, radial and circumferential).
     wheel : str
         The wheel: ``"c20"`` (default, the shipped 780 mm wheel) or the path of a wheel section file
-        (:mod:`kernels.dynamics.wheel_section`; read and checked when the case is made, its FE modes solved
-        once per file content and cached). Its contents, not its path, enter the case key.
+        (:mod:`kernels.dynamics.wheel_section`; checked when a sweep's spec is read and when the case's
+        dynamics are built, its FE modes solved once per file content and cached). Its bytes, not its
+        path, enter the case key.
     material : Material
         Wheel and rail material (identical bodies).
     geometry : ContactGeometry
@@ -303,10 +304,12 @@ class Case:
             if not isinstance(self.wheel, str) or not self.wheel:
                 raise ValueError(f"Case.wheel = {self.wheel!r} is not allowed: must be {DEFAULT_WHEEL!r} or the "
                                  "path of a wheel section file (TOML)")
-            try:  # a bad file, or a contact point off its tread, fails here, before any work
-                _section(self.wheel).profile.contact_point(self.contact_offset)
-            except ValueError as e:
-                raise ValueError(f"Case.wheel = {self.wheel!r}: {e}") from None
+            # its contents are checked where the wheel is built (kernels.dynamics.wheel_section.read_section:
+            # a sweep's spec does it for every wheel before the store) -- params stays below the FE wheel
+            if not os.path.isfile(self.wheel):
+                raise ValueError(f"Case.wheel = {self.wheel!r} is not allowed: no such file; must be "
+                                 f"{DEFAULT_WHEEL!r} or the path of a wheel section file (TOML, e.g. a copy of "
+                                 "kernels/data/wheel_c20_section.toml)")
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
@@ -383,11 +386,11 @@ class Case:
 
     @property
     def wheel_identity(self) -> tuple:
-        """``()`` for the default wheel, else (section digest, path): what the wheel is (its file's
-        parsed contents, :func:`kernels.dynamics.wheel_section.section_digest`) and where to read it."""
+        """``()`` for the default wheel, else (digest, path): what the wheel is (its file's bytes,
+        :func:`wheel_digest`) and where to read it."""
         if self.wheel == DEFAULT_WHEEL:
             return ()
-        return (_section_digest(self.wheel), str(self.wheel))
+        return (wheel_digest(self.wheel), str(self.wheel))
 
     @property
     def local_friction(self):
@@ -412,30 +415,16 @@ def _stat(path) -> tuple:
     return (os.path.abspath(path), st.st_mtime_ns, st.st_size)
 
 
-def _section(path):
-    """The :class:`kernels.dynamics.wheel_section.WheelSection` of a section file, read once per file
-    state (every case of a sweep checks its wheel)."""
-    try:
-        return _read_section(_stat(path))
-    except OSError:
-        from .dynamics.wheel_section import read_section  # noqa: PLC0415  (names the missing file)
-        return read_section(path)
-
-
-def _section_digest(path) -> str:
+def wheel_digest(path) -> str:
+    """SHA-256 (16 hex digits) of a wheel section file's bytes: what the file is, wherever it lies; read
+    once per file state (every case of a sweep asks)."""
     return _digest(_stat(path))
 
 
 @functools.lru_cache(maxsize=64)
-def _read_section(stat: tuple):
-    from .dynamics.wheel_section import read_section  # noqa: PLC0415  (the FE wheel imports params)
-    return read_section(stat[0])
-
-
-@functools.lru_cache(maxsize=64)
 def _digest(stat: tuple) -> str:
-    from .dynamics.wheel_section import section_digest  # noqa: PLC0415
-    return section_digest(stat[0])
+    with open(stat[0], "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()[:16]
 
 
 @functools.lru_cache(maxsize=1024)

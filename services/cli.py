@@ -779,7 +779,8 @@ def _wheel_modes(args):
                              "wheel's file, which every run reads")
         print(f"squeal wheel-modes: note: --out is the shipped file {path}: it is replaced", file=sys.stderr)
     path.parent.mkdir(parents=True, exist_ok=True)
-    written = wheel_fe.write_modes(path, section, args.section or "")
+    written = (wheel_section.write_section_modes(path, section, args.section) if args.section
+               else wheel_fe.write_default_modes(path))
     fe = section.fe()
     print(f"wheel {section.name!r}: {len(fe.n)} modes up to {section.f_max:g} Hz (hub bore clamped)")
     print(fe.table())

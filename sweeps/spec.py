@@ -705,11 +705,25 @@ def _expand(spec):
     return cases
 
 
+def _check_wheel(case, checked: set) -> None:
+    """A case's own wheel: its section file read and its contact point on the file's tread, once per
+    (file, contact offset) -- before the store, as every other field."""
+    from kernels.params import DEFAULT_WHEEL  # noqa: PLC0415
+    if case.wheel == DEFAULT_WHEEL or (case.wheel, case.contact_offset) in checked:
+        return
+    from kernels.dynamics.wheel_section import read_section  # noqa: PLC0415
+    try:
+        read_section(case.wheel).profile.contact_point(case.contact_offset)
+    except ValueError as e:
+        raise ValueError(f"Case.wheel = {case.wheel!r}: {e}") from None
+    checked.add((case.wheel, case.contact_offset))
+
+
 def _validate_cases(spec, err, written):
     """Build every case once; name the section/key of a value Case refuses (as the spec wrote it:
     ``written`` maps a Case field to its spec key, e.g. speed -> speed_kmh); cap the step count and
     the number of cases; warn once per field about implausible values."""
-    n_total, seen = 0, {name: set() for name, *_ in PLAUSIBLE}
+    n_total, seen, wheels = 0, {name: set() for name, *_ in PLAUSIBLE}, set()
     extra = (PRESCREEN,) if spec.prescreen is not None else ()
     for ref_i, ref in enumerate((None,) + spec.references + extra):
         n_sel = 0
@@ -720,6 +734,7 @@ def _validate_cases(spec, err, written):
             n_sel += 1
             try:
                 case = _build(spec, point, ref)[0]
+                _check_wheel(case, wheels)
             except ValueError as e:
                 m = re.search(r"Case\.(\w+)", str(e))
                 field = m.group(1) if m else None

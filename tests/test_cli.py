@@ -173,7 +173,7 @@ def test_delegated_subcommands_call_their_module(monkeypatch, argv, module, fiel
 def test_wheel_modes_subcommand(monkeypatch, tmp_path, capsys):
     import kernels.dynamics.wheel_fe as wf
     calls = []
-    monkeypatch.setattr(wf, "write_modes", lambda path, section=None, source="": calls.append(path) or Path(path))
+    monkeypatch.setattr(wf, "write_default_modes", lambda path=None: calls.append(path) or Path(path))
     assert cli.main(["wheel-modes", "--out", str(tmp_path / "m.npz")]) == 0
     assert calls == [tmp_path / "m.npz"]
     assert str(tmp_path / "m.npz") in capsys.readouterr().out

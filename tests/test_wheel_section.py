@@ -55,10 +55,12 @@ def test_a_written_section_reads_back_equal(tmp_path):
     assert ws.read_section(ws.write_section(sec, tmp_path / "w.toml")) == sec
 
 
-def test_the_digest_follows_the_section_not_the_text(tmp_path):
-    a, b, c = tmp_path / "a.toml", tmp_path / "b.toml", tmp_path / "c.toml"
+def test_the_digest_follows_the_file_not_its_place(tmp_path):
+    """A case keys its wheel by the file's bytes: a copy elsewhere has the same digest, an edit another."""
+    a, b, c = tmp_path / "a.toml", tmp_path / "sub" / "b.toml", tmp_path / "c.toml"
+    b.parent.mkdir()
     a.write_text(_text())
-    b.write_text("# my notes\n" + _text().replace(" = ", "   =   "))
+    b.write_text(_text())
     c.write_text(_text(web_thickness_rim_mm=24.0))
     assert ws.section_digest(a) == ws.section_digest(b) != ws.section_digest(c)
 
@@ -165,12 +167,20 @@ def test_a_case_keeps_its_key_and_names_its_wheel(own_wheels, tmp_path):
     moved.write_text(open(same).read())
     assert case_key(Case(wheel=same)) == case_key(Case(wheel=str(moved))) != case_key(Case())
     assert case_key(Case(wheel=thick)) != case_key(Case(wheel=same))
-    with pytest.raises(ValueError, match="Case.wheel = '.*nothing.toml'.*no such file"):
+    with pytest.raises(ValueError, match="Case.wheel = '.*nothing.toml' is not allowed: no such file"):
         Case(wheel=str(tmp_path / "nothing.toml"))
+    # a bad file or a contact point off its tread: refused by the spec, naming where it was set
+    from sweeps import parse_spec
     narrow = tmp_path / "narrow.toml"
     narrow.write_text(_text(rim_width_mm=100.0, back_face_mm=60.0))  # tread from -40 to +25 mm
-    with pytest.raises(ValueError, match="Case.wheel = .*contact_offset = -0.05"):
-        Case(wheel=str(narrow), contact_offset=-0.05)
+    spec = '[sweep]\nname = "w"\n[axes]\nmu = [0.4]\n[fixed]\nwheel = "{}"\ncontact_offset = {}\n'
+    parse_spec(spec.format(narrow, -0.03))
+    with pytest.raises(ValueError, match=r"\[fixed\] wheel = .*narrow.toml.*contact_offset = -0.05"):
+        parse_spec(spec.format(narrow, -0.05))
+    broken = tmp_path / "broken.toml"
+    broken.write_text(_text(web_z_rim_mm=80.0))
+    with pytest.raises(ValueError, match=r"\[fixed\] wheel = .*broken.toml.*WheelProfile.web_z_rim"):
+        parse_spec(spec.format(broken, 0.0))
 
 
 @pytest.mark.slow

@@ -54,6 +54,7 @@ from scipy.sparse.linalg import eigsh
 from .. import _validate as v
 from ..params import Material
 from .wheel_modal import ModalWheel
+from .wheel_polygon import PolygonProfile
 from .wheel_profile import Mesh, WheelProfile, q8_shape
 
 #: file of the default wheel's modes (contact_offset = 0), written by :func:`write_default_modes`
@@ -267,7 +268,6 @@ class WheelFE:
 def _check_inputs(profile, material, n_max, f_max, element_size):
     profile = WheelProfile() if profile is None else profile
     material = Material() if material is None else material
-    from .wheel_polygon import PolygonProfile  # noqa: PLC0415  (the polygon's mesh builds on wheel_profile)
     if not isinstance(profile, WheelProfile | PolygonProfile):
         raise ValueError(f"profile = {profile!r} is not allowed: must be a WheelProfile or a PolygonProfile")
     if not isinstance(material, Material):
@@ -376,49 +376,36 @@ def write_default_modes(path=None) -> Path:
 
     Default path :data:`DEFAULT_MODES_PATH`; the file's contents as :func:`write_modes`.
     """
-    return write_modes(DEFAULT_MODES_PATH if path is None else path)
+    return write_modes(DEFAULT_MODES_PATH if path is None else path, wheel_fe(), wheel_modes(),
+                       description="780 mm C20 metro wheel, axisymmetric FE modes at the contact point (curve-squeal)",
+                       generator="kernels.dynamics.wheel_fe.write_default_modes",
+                       damping=f"modal damping ratios (n=0, n=1, n>=2) = {DEFAULT_DAMPING} (assumption)",
+                       f_max=6000.0, element_size=DEFAULT_ELEMENT_SIZE)
 
 
-def write_modes(path, section=None, source: str = "") -> Path:
-    """Solve a wheel section's FE modes (contact_offset = 0) and write them as ``.npz``.
-
-    Parameters
-    ----------
-    path : path-like
-        File to write.
-    section : WheelSection, optional
-        Default: the default wheel (:class:`~kernels.dynamics.wheel_section.WheelSection` ()).
-    source : str
-        Where the section came from (its file), recorded in the attributes.
+def write_modes(path, fe: WheelFE, wheel: ModalWheel, *, description: str, generator: str, damping: str,
+                f_max: float, element_size: float) -> Path:
+    """Write a solved wheel's modes at the contact point (``wheel``, contact_offset = 0, from ``fe``) as ``.npz``.
 
     The file holds ``frequency_hz``, ``damping_ratio``, ``shape`` (directions 1, 2, 3),
     ``residual_flexibility`` (zero) and descriptive attributes, including per-mode ``mode_n``,
     ``mode_symmetry``, ``mode_kind``, ``mode_circles`` (JSON lists).
     """
-    from .wheel_section import WheelSection  # noqa: PLC0415  (wheel_section builds on this module)
-    section = WheelSection() if section is None else section
     path = Path(path)
-    fe = section.fe()
     n, sym, _ = fe.contact_shapes(0.0)
-    wheel = section.modes()
     rep = np.where(fe.n == 0, 1, 2)
-    default = section == WheelSection()
     attrs = {
-        "description": ("780 mm C20 metro wheel, axisymmetric FE modes at the contact point (curve-squeal)"
-                        if default else f"wheel {section.name!r}{' from ' + source if source else ''}, "
-                        "axisymmetric FE modes at the contact point (curve-squeal)"),
-        "generator": ("kernels.dynamics.wheel_fe.write_default_modes" if default
-                      else "kernels.dynamics.wheel_fe.write_modes"),
+        "description": description,
+        "generator": generator,
         "profile": repr(fe.profile),
         "material": repr(fe.material),
         "boundary_condition": "hub bore clamped",
         "contact_point": (f"contact_offset = 0 m (nominal rolling circle, r = {fe.profile.rolling_radius:g} m), "
                           "theta = 0"),
         "directions": "1 = longitudinal (u_theta), 2 = lateral (u_z, towards the flange), 3 = vertical up (-u_r)",
-        "damping": (f"modal damping ratios (n=0, n=1, n>=2) = {section.damping}"
-                    + (" (assumption)" if section.damping == DEFAULT_DAMPING else "")),
-        "f_max_hz": f"{section.f_max:g}",
-        "element_size_m": str(section.element_size),
+        "damping": damping,
+        "f_max_hz": f"{f_max:g}",
+        "element_size_m": str(element_size),
         "mode_symmetry": json.dumps(sym.tolist()),
         "mode_circles": json.dumps(np.repeat(fe.circles, rep).tolist()),
     }

@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as v
-from ..params import Material
-from .wheel_fe import DEFAULT_DAMPING, DEFAULT_ELEMENT_SIZE, KINDS, wheel_fe, wheel_modes
+from ..params import Material, wheel_digest
+from .wheel_fe import DEFAULT_DAMPING, DEFAULT_ELEMENT_SIZE, KINDS, wheel_fe, wheel_modes, write_modes
 from .wheel_polygon import PolygonProfile
 from .wheel_profile import WheelProfile
 
@@ -218,9 +218,20 @@ def read_section(path) -> WheelSection:
 
 
 def section_digest(path) -> str:
-    """SHA-256 (16 hex digits) of what a section file means, not of its bytes: the parsed section, so
-    comments and formatting leave cached modes and case keys alone."""
-    return hashlib.sha256(repr(read_section(path)).encode()).hexdigest()[:16]
+    """The digest a case keys its wheel by: SHA-256 of the file's bytes (:func:`kernels.params.wheel_digest`),
+    16 hex digits."""
+    return wheel_digest(path)
+
+
+def write_section_modes(path, section: WheelSection, source: str = "") -> Path:
+    """Solve a section's FE modes and write them (contact_offset = 0) as ``.npz``
+    (:func:`kernels.dynamics.wheel_fe.write_modes`); ``source`` is where the section came from."""
+    return write_modes(path, section.fe(), section.modes(),
+                       description=(f"wheel {section.name!r}{' from ' + source if source else ''}, axisymmetric "
+                                    "FE modes at the contact point (curve-squeal)"),
+                       generator="kernels.dynamics.wheel_section.write_section_modes",
+                       damping=f"modal damping ratios (n=0, n=1, n>=2) = {section.damping}",
+                       f_max=section.f_max, element_size=section.element_size)
 
 
 def c20_polygon() -> PolygonProfile:
