@@ -14,7 +14,9 @@ from scipy.special import iv, ivp, jv, jvp, kv, kvp, yv, yvp
 from kernels.params import Material
 from kernels.dynamics.wheel_fe import (DEFAULT_DAMPING, DEFAULT_MODES_PATH, KINDS, assemble, default_wheel, free_dofs,
                               solve_modes, wheel_fe, wheel_modes)
+from kernels.dynamics.wheel_polygon import PolygonProfile
 from kernels.dynamics.wheel_profile import WheelProfile, rectangle_mesh
+from kernels.dynamics.wheel_section import WheelSection
 
 STEEL = Material()
 
@@ -179,6 +181,34 @@ def test_annular_plate_converges_to_thin_plate_theory(n):
     assert np.all(np.diff(err[:, 0]) < 0)
     rate = np.polyfit(np.log(1.0 / np.array(meshes)), np.log(err[:, 0]), 1)[0]
     assert rate > 0.85 * 2 * williams_exponent(STEEL.nu), rate
+
+
+def _kirchhoff(n, a, b, h):
+    """Lowest Kirchhoff frequency (Hz) of the annular plate clamped at r = b, free at r = a (a > b), steel."""
+    D = STEEL.E * h ** 3 / (12 * (1 - STEEL.nu ** 2))
+    lam = kirchhoff_clamped_free(n, b / a, STEEL.nu)[0]
+    return lam ** 2 / a ** 2 * math.sqrt(D / (STEEL.rho * h)) / (2 * math.pi)
+
+
+@pytest.mark.slow
+def test_a_plate_polygon_follows_plate_theory():
+    """A flat annular disc (a = 390, b = 100 mm) given as a polygon and clamped at its bore: its lowest
+    axial modes with n = 0..4 nodal diameters are Kirchhoff's within 0.5 % at h = 8 mm (measured 0.07-0.4 %),
+    and doubling the thickness doubles them as plate theory says (f ~ h): within 1.5 % at h = 16 mm, where
+    shear and rotary inertia, absent from Kirchhoff's plate, lower the FE frequencies by 0.1-0.9 %."""
+    a, b = 0.39, 0.10
+    fe_f = {}
+    for h, tol in ((0.008, 5e-3), (0.016, 1.5e-2)):
+        disc = WheelSection(profile=PolygonProfile((b, a, a, b, b), (-h / 2, -h / 2, h / 2, h / 2, -h / 2),
+                                                   a, (-h / 2, h / 2), b),
+                            element_size=h / 2, f_max=1000.0)
+        fe = disc.fe()
+        for n in range(5):
+            f = float(fe.frequency_hz[(fe.n == n) & (fe.kind == KINDS.index("axial"))].min())
+            assert f == pytest.approx(_kirchhoff(n, a, b, h), rel=tol), (h, n)
+            fe_f[h, n] = f
+    ratio = np.array([fe_f[0.016, n] / fe_f[0.008, n] for n in range(5)])
+    assert np.all((ratio > 1.97) & (ratio < 2.0))
 
 
 # ---------------------------------------------------------------- thick ring, n = 0, exact 3D solutions

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -278,56 +277,6 @@ def test_the_polygon_example_equals_the_parametric_section_it_outlines():
     ra, rb = wheel_radiation(grid), wheel_radiation(poly)
     assert rb.area_axial[0] == pytest.approx(ra.area_axial[0], rel=1e-9)
     assert rb.area_radial[0] == pytest.approx(ra.area_radial[0], rel=1e-9)
-
-
-def _kirchhoff_annular(n: int, a: float, b: float, h: float, E=207e9, nu=0.3, rho=7860.0) -> float:
-    r"""Lowest natural frequency (Hz) of a Kirchhoff annular plate, clamped at r = b, free at r = a, with n
-    nodal diameters: :math:`w = [A J_n + B Y_n + C I_n + D K_n](kr)\cos n\theta`, :math:`k^4 = \rho h
-    \omega^2/D`; w = w' = 0 at b, :math:`M_r = w'' + \nu(w'/r - n^2 w/r^2) = 0` and :math:`V_r =
-    (\nabla^2 w)' - (1-\nu) n^2 (w'/r^2 - w/r^3) = 0` at a (Leissa, *Vibration of Plates*, NASA SP-160,
-    1969, Ch. 2); the first zero of the 4 x 4 determinant in k."""
-    from scipy.optimize import brentq
-    from scipy.special import iv, ivp, jv, jvp, kv, kvp, yv, yvp
-
-    fams = ((jv, jvp, -1.0), (yv, yvp, -1.0), (iv, ivp, 1.0), (kv, kvp, 1.0))
-
-    def det(k):
-        cols = []
-        for f, fp, s in fams:
-            wb, w1b = f(n, k * b), k * fp(n, k * b)
-            w, w1, w2 = f(n, k * a), k * fp(n, k * a), k * k * fp(n, k * a, 2)
-            cols.append([wb, w1b, w2 + nu * (w1 / a - n * n * w / a ** 2),
-                         s * k * k * w1 - (1 - nu) * n * n * (w1 / a ** 2 - w / a ** 3)])
-        m = np.array(cols).T
-        return np.linalg.det(m / np.abs(m).max(axis=0))
-
-    ks = np.linspace(0.5 / a, 20.0 / a, 2000)
-    d = np.array([det(k) for k in ks])
-    i = int(np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))[0])
-    k = brentq(det, ks[i], ks[i + 1])
-    D = E * h ** 3 / (12 * (1 - nu ** 2))
-    return k * k * math.sqrt(D / (rho * h)) / (2 * math.pi)
-
-
-@pytest.mark.slow
-def test_a_plate_polygon_follows_plate_theory():
-    """A flat annular disc (a = 390, b = 100 mm) given as a polygon and clamped at its bore: its lowest
-    axial modes with n = 0..4 nodal diameters are Kirchhoff's within 0.5 % at h = 8 mm (measured 0.07-0.4 %),
-    and doubling the thickness doubles them as plate theory says (f ~ h): within 1.5 % at h = 16 mm, where
-    shear and rotary inertia, absent from Kirchhoff's plate, lower the FE frequencies by 0.1-0.9 %."""
-    a, b = 0.39, 0.10
-    fe_f = {}
-    for h, tol in ((0.008, 5e-3), (0.016, 1.5e-2)):
-        disc = ws.WheelSection(profile=ws.PolygonProfile((b, a, a, b, b), (-h / 2, -h / 2, h / 2, h / 2, -h / 2),
-                                                         a, (-h / 2, h / 2), b),
-                               element_size=h / 2, f_max=1000.0)
-        fe = disc.fe()
-        for n in range(5):
-            f = _mode(fe, n)
-            assert f == pytest.approx(_kirchhoff_annular(n, a, b, h), rel=tol), (h, n)
-            fe_f[h, n] = f
-    ratio = np.array([fe_f[0.016, n] / fe_f[0.008, n] for n in range(5)])
-    assert np.all((ratio > 1.97) & (ratio < 2.0))
 
 
 @pytest.mark.parametrize("poly, words", [
