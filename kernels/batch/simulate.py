@@ -31,6 +31,7 @@ from ..registry import CONTACT_MODELS, load
 from .runtime import taichi_config
 from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
                               rail_metrics_many, sound_metrics_many, state_metrics, window_metrics_many)
+from ..squeal.state import envelope_level_db, envelope_windows
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
 TAICHI_MODELS = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
@@ -96,8 +97,10 @@ def _as_cases(cases) -> list[Case]:
     return cases
 
 
-def _empty_result(n: int, tail: int) -> dict:
+def _empty_result(n: int, tail: int, cases=()) -> dict:
     out = {name: np.full(n, np.nan) for name in METRIC_NAMES}
+    # the F2 envelope per window (dB re 1 N), as wide as the longest cap of ``cases`` holds; NaN after a stop
+    out["F2_envelope"] = np.full((n, max([envelope_windows(c.n_steps, c.dt) for c in cases], default=0)), np.nan)
     out["squeal"] = np.zeros(n, bool)
     out["loss_of_contact"] = np.zeros(n, np.int32)
     out["modal_velocity_ms"] = np.full((n, 0), np.nan)
@@ -216,7 +219,10 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
         ``modal_velocity_ms`` (n_cases, n_modes) kg m^2/s^2, the wheel's mean square modal velocities
         over the window (:mod:`kernels.squeal.wheel_power`; NaN for failed cases; n_modes = 0 when no
         case's wheel has modal data), and ``sound_power_mode`` (n_cases, n_modes) W, the sound power each
-        wheel mode radiates (:func:`kernels.squeal.metrics.sound_metrics`).
+        wheel mode radiates (:func:`kernels.squeal.metrics.sound_metrics`), and ``F2_envelope`` (n_cases,
+        n_windows) dB re 1 N, the level of every complete envelope window of the run
+        (:func:`kernels.squeal.state.envelope_level_db`; n_windows = the most a case's cap holds,
+        :func:`kernels.squeal.state.envelope_windows`; NaN after a case stopped and for failed cases).
     """
     cases = _as_cases(cases)
     if model not in CONTACT_MODELS:
@@ -254,7 +260,7 @@ def simulate_batch(cases: Sequence[Case], model: str = "spoint", *, threads: int
 def _run_reference(cases, tail, n_window, hist_ids, dyn_of, fr_of, cal_of, thresholds) -> dict:
     from ..squeal.simulate import simulate
 
-    out = _empty_result(len(cases), tail)
+    out = _empty_result(len(cases), tail, cases)
     out["histories"] = {}
     for i, c in enumerate(cases):
         try:
@@ -265,6 +271,7 @@ def _run_reference(cases, tail, n_window, hist_ids, dyn_of, fr_of, cal_of, thres
             continue
         _store(out, i, th.metrics(n_window, **thresholds))
         _modal_array(out, i, th.modal_velocity_ms)
+        out["F2_envelope"][i, :len(th.envelope)] = envelope_level_db(th.envelope)
         if tail:
             out["F2_tail"][i] = th.F2[-tail:]
             out["F3_tail"][i] = th.F3[-tail:]
@@ -289,7 +296,7 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
         frictions.append(fr)
     kw = {"calibrations": [cal_of(c) for c in cases]} if cal_of else {}
     run = runner(cases, dyns, frictions, max(tail, n_window), hist_ids, threads, n_window=n_window, **kw)
-    out = _empty_result(n, tail)
+    out = _empty_result(n, tail, cases)
     done = np.flatnonzero(np.asarray(run.status) == 1)
     for i in np.flatnonzero(np.asarray(run.status) != 1):
         out["reason"][i] = run.reason[i]
@@ -320,6 +327,8 @@ def _run_batch(runner, cases, threads, tail, n_window, hist_ids, dyn_of, fr_of, 
     if has.any():
         out["sound_power_mode"] = np.full((n, power.shape[1]), np.nan)
         out["sound_power_mode"][done[has]] = power[has]
+    # the kernel writes a window when it completes, so the windows after a case's stop stay NaN
+    out["F2_envelope"][done] = envelope_level_db(run.envelope[done, :out["F2_envelope"].shape[1]])
     if tail:
         out["F2_tail"][done] = run.tail[done, -tail:, 1]
         out["F3_tail"][done] = run.tail[done, -tail:, 2]

@@ -125,6 +125,18 @@ def envelope_steps(dt: float) -> int:
     return max(2, int(round(ENVELOPE_WINDOW / dt)))
 
 
+def envelope_windows(n_steps: int, dt: float) -> int:
+    """Complete envelope windows a run of ``n_steps`` steps of ``dt`` s can hold, n_steps // envelope_steps(dt):
+    the width of a case's stored envelope at its cap (the store's ``envelope_window`` dimension)."""
+    return int(n_steps) // envelope_steps(dt)
+
+
+def envelope_level_db(a) -> np.ndarray:
+    r"""The envelope ``a`` (ln N per window, module docstring) as a level, :math:`L_j = 20 a_j / \ln 10`
+    = 20 log10(rms), dB re 1 N (the reference of every level here, e.g. ``QUIET_FLOOR_DB``); NaN stays NaN."""
+    return np.asarray(a, float) * DB
+
+
 def crossing_frequency(n: int, t_first: float, t_last: float, dt: float) -> float:
     r"""A window's angular frequency from its ``n`` level crossings, the first and last at steps ``t_first``
     and ``t_last`` (module docstring): :math:`\pi (n - 1) / ((t_{last} - t_{first}) \Delta t)`, rad/s; 0.0
