@@ -975,6 +975,99 @@ def group_histories(hist: list[History]) -> list[list[History]]:
     return [sorted(g, key=lambda h: rank.get(h.model, -1)) for g in groups.values()]
 
 
+@dataclass
+class Envelope:
+    """The stored F2 envelope of one case, as the time-history figure draws it (:func:`load_envelope`).
+
+    Attributes
+    ----------
+    case : int
+    t : ndarray
+        Centre of each envelope window from the start of the case, s (the run's complete windows).
+    level : ndarray
+        The window's level, dB re 1 N (``F2_envelope``).
+    window : (float, float) or None
+        The decided window, whose metrics the store reports: from ``window_start`` to ``simulated_time``, s.
+    state : str
+        The state reached (:func:`kernels.squeal.state.state_name`).
+    growth_rate : float
+        The stored growth rate, 1/s.
+    fit : (float, float, float, float) or None
+        The growth-rate fit line over its fit span, ``(t0, t1, L0, L1)`` (s, dB): the span
+        :func:`kernels.squeal.state.growth` reads from the stored envelope, the stored rate's slope
+        (``20 log10(e)`` dB per neper) through the span's mean level; None where the span recomputed from the
+        stored (float32) envelope does not give the stored rate back (to 1e-4, or 1e-3 1/s).
+    """
+
+    case: int
+    t: np.ndarray
+    level: np.ndarray
+    window: tuple | None
+    state: str
+    growth_rate: float
+    fit: tuple | None
+
+
+def load_envelope(ds: xr.Dataset, c: int) -> Envelope | None:
+    """Case ``c``'s stored envelope (:class:`Envelope`), None when the store has none (a store made before it
+    was stored) or the case holds no window (pending, failed, linear)."""
+    from kernels.squeal.state import DB, envelope_steps, growth, state_name  # noqa: PLC0415
+    if "F2_envelope" not in ds or "envelope_time" not in ds.variables:
+        return None
+    level = np.asarray(ds["F2_envelope"].isel(case=c).values, float)
+    n = int(np.cumprod(np.isfinite(level)).sum())  # the run's windows: those before the first NaN
+    if n == 0:
+        return None
+    t = np.asarray(ds["envelope_time"].isel(case=c).values, float)[:n]
+    level = level[:n]
+
+    def metric(name):
+        return float(_values(ds, name)[c]) if name in ds else float("nan")
+    start, end, rate, code = (metric(k) for k in ("window_start", "simulated_time", "growth_rate", "state"))
+    window = (start, end) if np.isfinite(start) and np.isfinite(end) else None
+    fit = None
+    dt = metric("dx") / metric("speed")
+    if window is not None and np.isfinite(code) and np.isfinite(rate) and dt > 0:
+        M = envelope_steps(dt)
+        # the windows the state was decided from: those before the analysis window (kernels.squeal.metrics)
+        g = growth(level / DB, np.zeros(n), int(code), int(round(start / dt)) // M, M, dt)
+        if g.first >= 0 and abs(g.rate - rate) <= max(1e-4 * abs(rate), 1e-3):
+            span = slice(g.first, g.last + 1)
+            tm, Lm = float(np.mean(t[span])), float(np.mean(level[span]))
+            t0, t1 = float(t[g.first]), float(t[g.last])
+            fit = (t0, t1, Lm + DB * rate * (t0 - tm), Lm + DB * rate * (t1 - tm))
+    return Envelope(c, t, level, window, state_name(code), rate, fit)
+
+
+def _envelope_panel(ax, group: list[History], envelopes: dict) -> None:
+    """The F2 envelopes of a group's cases over their whole runs, the decided window shaded, the growth-rate fit
+    dashed; 'no envelope stored' where none of them has one."""
+    shown = [(h, envelopes[h.case]) for h in group if envelopes.get(h.case) is not None]
+    if not shown:
+        ax.text(0.5, 0.5, "no envelope stored", transform=ax.transAxes, ha="center", va="center", fontsize=9)
+        ax.set_title(f"{group[0].caption}: F2 envelope", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        return
+    for h, e in shown:
+        color = _color(h.model)
+        rate = f"{e.growth_rate:.3g} 1/s" if np.isfinite(e.growth_rate) else "—"
+        ax.plot(e.t, e.level, lw=1.2, color=color, label=f"{h.label}: {e.state.replace('_', ' ')}, growth rate {rate}")
+        if e.window is not None:
+            ax.axvspan(*e.window, color=color, alpha=0.15, lw=0)
+        if e.fit is not None:
+            ax.plot(e.fit[:2], e.fit[2:], ls="--", lw=1.0, color="k")
+    handles, labels = ax.get_legend_handles_labels()
+    handles.append(Patch(color="0.5", alpha=0.3, lw=0))
+    labels.append("decided window (its metrics are reported)")
+    if any(e.fit is not None for _, e in shown):
+        handles.append(Line2D([], [], ls="--", lw=1.0, color="k"))
+        labels.append("growth-rate fit over its span")
+    _finish_panel(ax, f"{group[0].caption}: F2 envelope, 12 ms windows, whole run",
+                  "time from the start of the case (s)", "F2 level (dB re 1 N)")
+    ax.legend(handles, labels, fontsize=7)
+
+
 def _detail_frequency(group: list[History]) -> float:
     """The lowest dominant frequency of a group (its longest period sets the detail window), Hz."""
     f = [h.dominant_frequency for h in group if np.isfinite(h.dominant_frequency) and h.dominant_frequency > 0]
@@ -989,7 +1082,10 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None)
     """Paper Figs. 3-4 analog: F2 and F3 tails of ``cases``, a stick-slip detail and the spectra.
 
     One row of panels per parameter set (its caption: μ, γ2, speed in km/h and what else differs),
-    the models of a set overlaid, SPOINT drawn over CONTACT. The detail window covers the last three
+    the models of a set overlaid, SPOINT drawn over CONTACT. Beside the full tails (``path``, not the detail)
+    the F2 envelope of each case over its whole run (:func:`load_envelope`): the decided window shaded,
+    the state and growth rate in the legend, the growth-rate fit line dashed over its span; "no envelope
+    stored" for a store made before the envelope was stored. The detail window covers the last three
     periods of the lowest dominant frequency among the set's cases (the last tenth of the tail where that
     is unknown, the whole tail when three periods are longer). The spectrum (``spectrum_path``) is the
     metrics' own: Hann-windowed periodogram of F2 over the analysis window (or the tail, when shorter),
@@ -1012,8 +1108,9 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None)
         for h in g:
             h.detail = (float(h.t[-1] - span), float(h.t[-1]))
     has_f3 = any(h.F3 is not None for h in hist)
+    envelopes = {h.case: load_envelope(ds, h.case) for h in hist}
     for fname, detail in ((path, False), (detail_path, True)):
-        ncol = 2 if has_f3 else 1
+        ncol = (2 if has_f3 else 1) + (0 if detail else 1)  # the whole run's envelope beside the full tails
         fig, axes = plt.subplots(len(groups), ncol, figsize=(6.2 * ncol, 2.6 * len(groups) + 0.4),
                                  squeeze=False, layout="constrained")
         for row, g in zip(axes, groups):
@@ -1034,17 +1131,23 @@ def time_histories(ds: xr.Dataset, path, detail_path, cases, spectrum_path=None)
             if has_f3:
                 row[1].set_title(f"{g[0].caption}: normal force F3", fontsize=8)
                 row[1].set_ylabel("F3 (kN)")
-            for ax in row:
+            for ax in row[:2 if has_f3 else 1]:
                 ax.set_xlabel("time before the end of the case (ms)")
                 ax.grid(alpha=0.3)
+            if not detail:
+                _envelope_panel(row[-1], g, envelopes)
         fig.savefig(fname, dpi=90)
         plt.close(fig)
-        _write_csv(fname, [{"case": h.case, "model": h.model,
-                            **{csv_column(k): display(k, v) for k, v in h.params.items()},
-                            "t [s]": tt, "F2 [N]": f2, "F3 [N]": (h.F3[i] if h.F3 is not None else None)}
-                           for h in hist
-                           for i, (tt, f2) in enumerate(zip(h.t, h.F2))
-                           if not detail or h.detail[0] <= tt <= h.detail[1]])
+        rows = [{"case": h.case, "model": h.model, **{csv_column(k): display(k, v) for k, v in h.params.items()},
+                 "t [s]": tt, "F2 [N]": f2, "F3 [N]": (h.F3[i] if h.F3 is not None else None)}
+                for h in hist
+                for i, (tt, f2) in enumerate(zip(h.t, h.F2))
+                if not detail or h.detail[0] <= tt <= h.detail[1]]
+        if not detail:  # the envelopes drawn, one row per window, after the tails
+            rows += [{"case": h.case, "model": h.model, "envelope t [s]": tt, "F2 envelope [dB re 1 N]": L,
+                      "in decided window": bool(e.window is not None and e.window[0] <= tt <= e.window[1])}
+                     for h in hist if (e := envelopes[h.case]) is not None for tt, L in zip(e.t, e.level)]
+        _write_csv(fname, rows)
     if spectrum_path is not None:
         _spectra(groups, hist, spectrum_path)
     return hist

@@ -31,7 +31,7 @@ from . import store as st
 
 #: the seed's "case 5" (paper Figs. 3-4): gy = -0.01, mu = 0.4; default choice for time histories
 SEED_CASE = {"gy": -0.01, "mu": 0.4}
-_TAIL_VARS = ("F2_tail", "F3_tail")
+_TAIL_VARS = ("F2_tail", "F3_tail", "F2_envelope", "envelope_time")
 _MAX_TABLE_ROWS = 200
 
 
@@ -348,6 +348,12 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
             for name, stem in (("history", "time_history"), ("detail", "stick_slip"), ("spectrum", "spectrum")):
                 figure(name, stem)
     manifest["time_histories"] = [h.case for h in hist]
+    # the envelope panel's cases (issue 25): state, growth rate, decided window; None: no envelope stored
+    envelopes = [(h, fg.load_envelope(ds, h.case)) for h in hist]
+    manifest["envelopes"] = [None if e is None else
+                             {"case": h.case, "state": e.state, "growth_rate": e.growth_rate, "windows": int(e.t.size),
+                              "decided_window": list(e.window) if e.window else None,
+                              "fit": list(e.fit[:2]) if e.fit else None} for h, e in envelopes]
     manifest["sound_spectra"] = fg.sound_spectra(ds, figdir / "sound_spectrum.png", hist)
     if manifest["sound_spectra"]:
         figure("sound_spectrum", "sound_spectrum")
@@ -383,6 +389,9 @@ def write_report(store_url, out_dir, *, cases=None, storage_options: dict | None
         models=ag.models if ag is not None else ("spoint", "contact"),
         history=[{"caption": c, "labels": ls} for c, ls in groups.items()],
         history_window=sorted({h.window for h in hist}), window=fg.analysis_window(small),
+        envelopes=[{"label": h.label, "state": e.state.replace("_", " "), "rate": _fmt(e.growth_rate),
+                    "window": f"{e.window[0]:.3g}–{e.window[1]:.3g} s" if e.window else "—"}
+                   for h, e in envelopes if e is not None],
         detail_ms=[(g[0].caption, _fmt((g[0].detail[1] - g[0].detail[0]) * 1e3)) for g in fg.group_histories(hist)],
         asked_cases=chosen, status_rows=_status_summary(small, status),
         failed=_failed(small, status), reasons=_reasons(small, status),

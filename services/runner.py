@@ -193,6 +193,9 @@ def run_cases(cases, model: str, *, threads: int | None = None, tail: int = 0,
     for name in st.TAILS:
         if tail:
             res[name] = np.asarray(out.get(name, np.full((n, tail), np.nan)), float)
+    for name in st.ENVELOPES:  # the state monitor's envelope over the whole run (write_chunk pads it to the store)
+        res[name] = np.asarray(out.get(name, np.full((n, 0), np.nan)), float).reshape(n, -1).copy()
+        res[name][status != st.DONE] = np.nan
     for name in st.MODE_ARRAYS:
         if name in out:  # as wide as the store's wheel_mode (a batch whose cases all failed has none)
             v = np.asarray(out[name], float).reshape(n, -1)
@@ -642,11 +645,16 @@ def _concat(parts):
     order = np.argsort(idx)
     names = list(dict.fromkeys(k for p in parts for k in p[1]))
     like = {k: next(p[1][k] for p in parts if k in p[1]) for k in names}
+    # per-case arrays of different widths (envelopes of models with different caps) are NaN-padded to the widest
+    width = {k: max(np.shape(p[1][k])[1] for p in parts if k in p[1]) for k in names if np.ndim(like[k]) == 2}
 
     def part(p, k):
-        if k in p[1]:
-            return p[1][k]
-        return np.full((len(p[0]),) + np.shape(like[k])[1:], np.nan)
+        if k not in p[1]:
+            return np.full((len(p[0]),) + ((width[k],) if k in width else np.shape(like[k])[1:]), np.nan)
+        v = p[1][k]
+        if k in width and v.shape[1] < width[k]:
+            v = np.concatenate([v, np.full((len(v), width[k] - v.shape[1]), np.nan)], axis=1)
+        return v
     res = {k: np.concatenate([part(p, k) for p in parts])[order] for k in names}
     return idx[order], res
 

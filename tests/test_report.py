@@ -28,7 +28,7 @@ N_TAIL = 400
 
 
 def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=(), failed=(),
-                      tails=True, seed=0, durations=None) -> xr.Dataset:
+                      tails=True, seed=0, durations=None, envelopes=False) -> xr.Dataset:
     """A small results dataset with the store's schema (services/store/schema.py), metrics made up.
 
     L_F2 rises with |gy| and mu; squeal where L_F2 > 40 dB (tonality is set high there), so the
@@ -89,6 +89,8 @@ def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=
         ds["F3_tail"] = (("case", "tail_step"), np.where(done[:, None], 6.5e4 + 0 * F2, np.nan),
                          {"units": "N"})
         ds = ds.assign_coords(tail_time=(("case", "tail_step"), t, {"units": "s"}))
+    if envelopes:
+        ds = with_envelopes(ds, L)
     s = np.linspace(0, 0.7, 30)
     cmu = [m for _ in speeds for m in (0.3, 0.5)]  # one pair of curves per speed
     fmu = np.array([[m * np.tanh(x / 0.05) for x in s] for m in cmu])
@@ -102,6 +104,39 @@ def synthetic_results(models=("spoint", "contact"), speeds=(13.89,), *, pending=
                     spec_hash="abc123", code_version="test", created="2024-01-01T00:00:00Z",
                     machine="pytest", settings=json.dumps({"tail": N_TAIL, "window": 300}))
     return ds
+
+
+#: the synthetic envelopes: growth at ENV_RATE (1/s) from 60 dB below each case's level to a limit cycle there
+ENV_RATE = 20.0
+
+
+def with_envelopes(ds: xr.Dataset, L) -> xr.Dataset:
+    """``ds`` with the store's envelope (services/store/schema.py) for its done cases: a logistic growth at
+    :data:`ENV_RATE` to a limit cycle at the case's level ``L`` (dB), decided once flat, and the state metrics
+    the kernels derive from it (:func:`kernels.squeal.metrics.state_metrics`, window 1000 samples)."""
+    from kernels.squeal import state as st
+    from kernels.squeal.metrics import state_metrics
+    n = ds.sizes["case"]
+    dt = ds.dx.values / ds.speed.values
+    W = max(st.envelope_windows(int(round(1.5 / d)), d) for d in dt)
+    env = np.full((n, W), np.nan, np.float32)
+    t_env = np.zeros((n, W))
+    state = {k: np.full(n, np.nan) for k in ("state", "growth_rate", "growth_frequency", "window_start",
+                                              "simulated_time")}
+    for c in np.flatnonzero(ds.status.values == 1):
+        M = st.envelope_steps(dt[c])
+        t_env[c] = (np.arange(W) + 0.5) * M * dt[c]
+        a = np.log(10 ** (L[c] / 20)) - np.log1p(np.exp(-4 * ENV_RATE * (t_env[c] - 0.4))) / 4  # knee at 0.4 s
+        flat = np.flatnonzero(np.abs(np.diff(a)) * st.DB < 0.01)
+        n_dec = int(flat[flat > 20][0]) + st.STATE_WINDOWS  # decided STATE_WINDOWS flat windows on
+        n_run = n_dec * M + 1000  # the kernels' analysis window after the decision
+        m = state_metrics(st.LIMIT_CYCLE, n_dec * M - 1, a[:n_run // M], np.zeros(n_run // M), M, dt[c], n_run, 1000)
+        for k in state:
+            state[k][c] = m[k]
+        env[c, :n_run // M] = st.envelope_level_db(a[:n_run // M])
+    ds = ds.assign({k: ("case", v, {"units": METRICS[k][0], "long_name": METRICS[k][1]}) for k, v in state.items()})
+    ds["F2_envelope"] = (("case", "envelope_window"), env, {"units": "dB re 1 N", "long_name": "F2 envelope"})
+    return ds.assign_coords(envelope_time=(("case", "envelope_window"), t_env, {"units": "s", "long_name": "centre"}))
 
 
 def write_store(ds: xr.Dataset, path) -> str:
@@ -254,6 +289,70 @@ def test_friction_curves_and_histories(tmp_path):
     (h7,) = fg.time_histories(ds, tmp_path / "h.png", tmp_path / "d.png", [7])
     assert h7.detail == (h7.t[0], h7.t[-1])
     assert (tmp_path / "h.png").stat().st_size > 0 and (tmp_path / "d.png").stat().st_size > 0
+
+
+def test_time_history_draws_the_envelope_with_the_decided_window(tmp_path):
+    """The time-history figure's envelope panel (issue 25, item 7): the stored envelope over the whole run, the
+    decided window (window_start .. simulated_time), the state and the stored growth rate, and the fit line
+    over the span kernels.squeal.state.growth reads from the stored envelope with the stored rate's slope
+    (the synthetic envelope grows at ENV_RATE: the stored rate within 1 %); its CSV holds every window. A
+    store without an envelope (made before it was stored) says so in the panel."""
+    import matplotlib.pyplot as plt
+    import pandas as pd
+    from kernels.squeal import state as st
+    ds = synthetic_results(envelopes=True)
+    c = 19
+    e = fg.load_envelope(ds, c)
+    n = int(np.isfinite(ds.F2_envelope.values[c]).sum())
+    np.testing.assert_array_equal(e.level, ds.F2_envelope.values[c, :n])
+    np.testing.assert_array_equal(e.t, ds.envelope_time.values[c, :n])
+    assert e.window == (ds.window_start.values[c], ds.simulated_time.values[c]) and e.state == "limit_cycle"
+    assert e.growth_rate == ds.growth_rate.values[c] == pytest.approx(ENV_RATE, rel=0.01)
+    dt = float(ds.dx.values[c] / ds.speed.values[c])
+    M = st.envelope_steps(dt)
+    g = st.growth(ds.F2_envelope.values[c, :n] / st.DB, np.zeros(n), st.LIMIT_CYCLE,
+                  int(round(e.window[0] / dt)) // M, M, dt)
+    assert (e.fit[0], e.fit[1]) == (e.t[g.first], e.t[g.last]) and g.last - g.first >= 10
+    assert (e.fit[3] - e.fit[2]) / (e.fit[1] - e.fit[0]) == pytest.approx(st.DB * e.growth_rate, rel=1e-12)
+    assert e.fit[2] == pytest.approx(np.interp(e.fit[0], e.t, e.level), abs=0.5)  # on the curve it fits
+    hist = fg.time_histories(ds, tmp_path / "h.png", tmp_path / "d.png", [c, 39])
+    assert [h.case for h in hist] == [c, 39]
+    rows = pd.read_csv(tmp_path / "h.csv")
+    env = rows[rows["F2 envelope [dB re 1 N]"].notna()]
+    assert len(env[env["case"] == c]) == n and len(rows) - len(env) == 2 * N_TAIL
+    inside = env[(env["case"] == c) & env["in decided window"].astype(bool)]["envelope t [s]"]
+    assert len(inside) and inside.min() >= e.window[0] and inside.max() <= e.window[1]
+    assert "F2 envelope [dB re 1 N]" not in pd.read_csv(tmp_path / "d.csv")  # the detail has no envelope
+    # a store from before the envelope: no envelope, the panel says so
+    old = synthetic_results()
+    assert fg.load_envelope(old, c) is None
+    fig, ax = plt.subplots()
+    fg._envelope_panel(ax, fg.load_histories(old, [c]), {c: None})
+    assert [t.get_text() for t in ax.texts] == ["no envelope stored"]
+    plt.close(fig)
+    fig, ax = plt.subplots()
+    fg._envelope_panel(ax, hist[:1], {c: e})
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        f"SPOINT (case {c}): limit cycle, growth rate {e.growth_rate:.3g} 1/s", "decided window (its metrics are reported)",
+        "growth-rate fit over its span"]
+    plt.close(fig)
+
+
+def test_report_states_the_envelope_of_the_shown_cases(tmp_path):
+    """The report's time-history caption and manifest name each shown case's state, stored growth rate and
+    decided window; a store without envelopes says it has none."""
+    ds = synthetic_results(envelopes=True)
+    index = report.write_report(write_store(ds, tmp_path / "e.zarr"), tmp_path / "out", cases=[19])
+    man = check_rendered(index, ds)
+    (e,) = man["envelopes"]
+    assert e["case"] == 19 and e["state"] == "limit_cycle" and e["growth_rate"] == ds.growth_rate.values[19]
+    assert e["decided_window"] == [ds.window_start.values[19], ds.simulated_time.values[19]] and e["fit"]
+    text = " ".join(parse(index).text)
+    assert f"SPOINT (case 19): limit cycle, growth rate {report._fmt(e['growth_rate'])} 1/s" in text
+    old = report.write_report(write_store(synthetic_results(), tmp_path / "o.zarr"), tmp_path / "out-old",
+                              cases=[19])
+    assert json.loads((old.parent / "report.json").read_text())["envelopes"] == [None]
+    assert "no envelope stored" in " ".join(parse(old).text)
 
 
 def check_rendered(index: Path, ds: xr.Dataset) -> dict:
@@ -613,14 +712,17 @@ def _chromium(tmp_path, index, *args):
 @pytest.mark.skipif(not os.access(CHROMIUM, os.X_OK),
                     reason=f"Chromium not installed at {CHROMIUM} (Debian: apt-get install -y chromium)")
 def test_report_screenshot_in_headless_chromium(tmp_path):
-    ds = synthetic_results(speeds=(20 / 3.6, 50 / 3.6), failed=[2], durations={"contact": 0.05})
+    ds = synthetic_results(speeds=(20 / 3.6, 50 / 3.6), failed=[2], durations={"contact": 0.05}, envelopes=True)
     index = report.write_report(write_store(ds, tmp_path / "r.zarr"), tmp_path / "out")
     # the page as the browser has it (after parsing): no raw Python reprs anywhere in it
     dom = _chromium(tmp_path, index, "--dump-dom")
     assert "<h1>curve-squeal report: synthetic</h1>" in dom
     for bad in REPRS:
         assert bad not in dom, bad
-    assert dom.count("<img") == 8 and "km/h" in dom
+    # 8 figures, and the state and growth-rate maps of the state metrics the envelopes come with
+    assert dom.count("<img") == 10 and "km/h" in dom
+    assert 'src="figures/stability_state.png"' in dom and 'src="figures/stability_growth_rate.png"' in dom
+    assert "the decided window shaded" in dom and "limit cycle, growth rate" in dom  # the envelope panel
     _screenshot_is_drawn(tmp_path, index)
 
 

@@ -332,6 +332,7 @@ def _fake_kernel(fail_model=None, status_fail_mu=None, nan_mu=None, error=None):
             out["F2_tail"] = np.zeros((n, tail))
             out["F3_tail"] = np.zeros((n, tail))
         out["sound_power_mode"] = np.full((n, 57), 1e-6)
+        out["F2_envelope"] = np.full((n, 3), 20.0)  # three windows, NaN after them in the store
         out["kernel_seconds"] = 0.5
         return out
     return fake

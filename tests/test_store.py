@@ -214,3 +214,60 @@ def test_friction_curves_at_creation_and_appended_by_extend(tmp_path):
     assert ds.attrs["spec_name"] == "store-test" and ds.attrs["spec_hash"] == bigger.hash
     with pytest.raises(ValueError, match="must not change"):
         st.extend(url, bigger.cases(), bigger, friction=([_Curve(0.3, 5)], np.ones(len(index), int)))
+
+
+def test_envelope_schema_writes_and_verify(made):
+    """F2_envelope (issue 25): float32 dB re 1 N along ``envelope_window``, as many windows as the cap holds
+    (0.1 s of 12 ms windows: 8), the windows' centres in s; a batch's narrower envelope is NaN-padded, a done
+    case's NaN after its stop is no damage but an all-NaN envelope is (a lost chunk); a case running past the
+    store's windows is refused, and so is an extension to a longer cap."""
+    from kernels.squeal.state import envelope_steps, envelope_windows
+    url, spec, cases = made
+    ds = xr.open_zarr(url)
+    n, W = len(cases), envelope_windows(cases[0].n_steps, cases[0].dt)
+    assert W == cases[0].n_steps // envelope_steps(cases[0].dt) == st.envelope_width(cases) == 8
+    env = ds.F2_envelope
+    assert env.dims == ("case", "envelope_window") and env.shape == (n, W) and env.dtype == np.float32
+    assert (env.attrs["units"], env.attrs["long_name"]) == st.ENVELOPES["F2_envelope"]
+    assert env.attrs["units"] == "dB re 1 N" and env.attrs["window_length"] == 0.012
+    assert ds.envelope_time.attrs["units"] == "s" and ds.envelope_time.attrs["long_name"]
+    T = envelope_steps(cases[0].dt) * cases[0].dt
+    np.testing.assert_allclose(ds.envelope_time.values[0], (np.arange(W) + 0.5) * T, rtol=1e-12)
+    assert np.isnan(env.values).all()
+    res = _results(np.arange(4), 7)
+    res["status"][:] = st.DONE
+    res["F2_envelope"] = np.array([[10.0, 20.5, 30.25]] * 4) + np.arange(4)[:, None]  # three windows: a short run
+    st.write_chunk(url, slice(0, 4), res)
+    got = st.open_dataset(url).F2_envelope.values
+    np.testing.assert_array_equal(got[:4, :3], res["F2_envelope"])  # exact in float32
+    assert np.isnan(got[:4, 3:]).all() and np.isnan(got[4:]).all()
+    assert not [d for d in st.verify(url).damage if d.variable == "F2_envelope"]
+    res["F2_envelope"][:] = np.nan  # done cases that hold no window: their chunk was lost
+    st.write_chunk(url, slice(0, 4), res)
+    assert [(d.variable, d.start, d.stop) for d in st.verify(url).damage if d.variable == "F2_envelope"] == [
+        ("F2_envelope", 0, 4)]
+    res["F2_envelope"] = np.full((4, W + 1), 1.0)
+    with pytest.raises(ValueError, match=r"F2_envelope holds 9 envelope windows, store .* 8"):
+        st.write_chunk(url, slice(0, 4), res)
+    longer = parse_spec(SPEC.replace("duration = 0.1", "duration = 0.2").replace("mu = [0.3, 0.4, 0.5]", "mu = [0.6]"),
+                        "longer.toml")
+    with pytest.raises(ValueError, match=r"longer.toml: cannot extend .* 16 envelope windows .* holds 8"):
+        st.extend(url, longer.cases(), longer)
+
+
+def test_a_store_without_envelope_takes_writes_and_opens(made):
+    """A store made before the envelope was stored (here: its envelope variables removed) opens, and a write
+    holding an envelope writes the rest (upgrade does not add the envelope)."""
+    import zarr
+    url, spec, cases = made
+    g = zarr.open_group(url, mode="r+", use_consolidated=False)
+    for name in ("F2_envelope", "envelope_time", "envelope_window"):
+        del g[name]
+    st._commit(url)
+    res = _results(np.arange(4), 7)
+    res["F2_envelope"] = np.full((4, 8), 30.0)
+    st.write_chunk(url, slice(0, 4), res)
+    ds = st.open_dataset(url)
+    assert "F2_envelope" not in ds and "envelope_window" not in ds.dims
+    np.testing.assert_array_equal(ds.L_F2.values[:4], res["L_F2"])
+    assert st.upgrade(url) == [] and "F2_envelope" not in st.open_dataset(url)

@@ -14,6 +14,10 @@ Layout (dimension ``case``, one entry per simulated case, in run order)::
                  friction_curve (int32 index into ``curve``, -1 if none)
     optional     F2_tail, F3_tail (case, tail_step) N with coordinates tail_step (int, steps before the
                  last) and tail_time (case, tail_step) s relative to the end of the case
+    envelope     F2_envelope (case, envelope_window) float32 dB re 1 N, the state monitor's level per 12 ms
+                 window over the whole run (NaN after the case stopped), with coordinates envelope_window
+                 (int) and envelope_time (case, envelope_window) s, the window's centre from the start;
+                 as many windows as the longest cap holds (absent in stores made before it)
     wheel modes  sound_power_mode (case, wheel_mode) W with coordinates wheel_mode (int),
                  wheel_mode_frequency (Hz), wheel_mode_nodal_diameters (the default wheel's modes)
     friction     friction_s, friction_mu (curve, curve_point), friction_coulomb_mu, friction_source (curve)
@@ -68,9 +72,9 @@ from . import commit, integrity, schema, urls, views  # noqa: F401  (the modules
 from .commit import (_commit, check_extend, check_target, create, extend, rewrite_friction, upgrade,  # noqa: F401
                      write_chunk)
 from .integrity import Damage, Verification, dimension_conflicts, meta_file, repair, verify  # noqa: F401
-from .schema import (CALIBRATION_UNITS, CASE_ARRAYS, DONE, FAILED, FRICTION_VARS, MODE_ARRAYS,  # noqa: F401
-                     PENDING, RESULT_ATTRS, STATUS_ATTRS, STATUS_NAMES, TAILS, _wheel_modes, computes,
-                     n_wheel_modes)
+from .schema import (CALIBRATION_UNITS, CASE_ARRAYS, DONE, ENVELOPES, FAILED, FRICTION_VARS,  # noqa: F401
+                     MODE_ARRAYS, PENDING, RESULT_ATTRS, STATUS_ATTRS, STATUS_NAMES, TAILS, _wheel_modes, computes,
+                     envelope_width, n_wheel_modes)
 from .urls import (LOCK_NAME, StoreDamaged, StoreWriteError, check_out_dir, exists, fs_root,  # noqa: F401
                    is_local, quiet, read_json, resolve_url, state)
 from .views import (SweepInfo, calibrations, case_of, case_status, chunk_slices, flags,  # noqa: F401

@@ -17,8 +17,9 @@ import numpy as np
 # _put_atomic through its module: the tests that count (and kill at) object writes patch that one name
 from . import urls
 from .integrity import _read_spans, dimension_conflicts
-from .schema import (CASE_ARRAYS, FRICTION_VARS, MODE_ARRAYS, PENDING, _calibrations_attr, _case_block, _codecs,
-                     _code_version, _encoding, _for_store, _friction_dataset, _now, _provenance, _wheel_modes)
+from .schema import (CASE_ARRAYS, ENVELOPES, FRICTION_VARS, MODE_ARRAYS, PENDING, _calibrations_attr, _case_block,
+                     _codecs, _code_version, _encoding, _for_store, _friction_dataset, _now, _provenance,
+                     _wheel_modes, envelope_width)
 from .urls import LOCK_NAME, StoreDamaged, _writing, _zarr_store, fs_root, is_local, quiet, read_json, state
 from .views import open_dataset, sweep_info, values
 
@@ -196,6 +197,11 @@ def extend(url: str, cases, spec, *, friction=None, calibrations=None,
     have = set(values(ds, "case_key").tolist())
     new = [c for c in cases if case_key(c) not in have]
     n_old = ds.sizes["case"]
+    width = int(ds.sizes.get("envelope_window", 0))
+    if any(n in ds.variables for n in ENVELOPES) and envelope_width(new) > width:
+        raise ValueError(f"{spec.source}: cannot extend store {url!r}: its new cases run up to {envelope_width(new)} "
+                         f"envelope windows (their cap), the store holds {width} per case (the longest cap of "
+                         "its cases); lower [run] duration or use another --store")
     with _writing(url, "extending it", "the committed dataset is unchanged (readers see it); free space "
                   "and rerun the --extend, which finishes it"):
         _extend_arrays(url, storage_options, ds, spec, new, n_old, friction, calibrations)
@@ -409,6 +415,18 @@ def _add_parameters(group, ds, names, n, chunk, stamp) -> None:
             a.attrs["coordinates"] = " ".join(list(dict.fromkeys(str(coords).split() + list(names))))
 
 
+def _envelope_width(name, v, width: int, url) -> np.ndarray:
+    """The envelopes ``v`` (cases, windows) as wide as the store's ``width``: NaN after a narrower batch's
+    longest run (the store is as wide as its longest cap); a value beyond the store's width is refused."""
+    v = np.asarray(v, float).reshape(len(v), -1)
+    if v.shape[1] > width and np.isfinite(v[:, width:]).any():
+        raise ValueError(f"write_chunk: {name} holds {v.shape[1]} envelope windows, store {url!r} {width}: a case "
+                         "ran past the longest cap the store was made for")
+    out = np.full((len(v), width), np.nan)
+    out[:, :min(width, v.shape[1])] = v[:, :width]
+    return out
+
+
 def write_chunk(url: str, region: slice, results: dict, *, index=None,
                 storage_options: dict | None = None) -> float:
     """Write results of the cases ``index`` (default: all of ``region``) into one chunk ``region``.
@@ -421,7 +439,8 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
         One ``case`` chunk of the store (:func:`chunk_slices`); the caller must be its only writer.
     results : dict
         Arrays over ``index``: any of the per-case data variables (metrics, status, reason, runtime,
-        F2_tail, F3_tail); ``written_at`` is set here.
+        F2_tail, F3_tail, F2_envelope: padded with NaN to the store's windows, and left out of a store made
+        before it); ``written_at`` is set here.
     index : array of int, optional
         Absolute case indices inside ``region``; other entries of the chunk keep their stored values.
 
@@ -445,7 +464,8 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
     except (ValueError, KeyError, OSError) as e:  # also a broken root zarr.json
         raise StoreDamaged(f"write_chunk: store {url!r} cannot be opened for writing "
                            f"({type(e).__name__}: {e})") from e
-    names = [n for n in results if n != "written_at"]
+    # a store made before the envelope was stored has none (upgrade does not add it): nothing to write there
+    names = [n for n in results if n != "written_at" and not (n in ENVELOPES and n not in group)]
     for n in names + ["written_at"]:
         try:
             present = n in group
@@ -463,6 +483,8 @@ def write_chunk(url: str, region: slice, results: dict, *, index=None,
         cur = np.full((region.stop - region.start,) + arr.shape[1:], np.nan) if full and n == "written_at" \
             else (None if full else np.asarray(arr[region.start:region.stop]))
         v = np.full(idx.size, time.time()) if n == "written_at" else _for_store(n, results[n])
+        if n in ENVELOPES:
+            v = _envelope_width(n, v, arr.shape[1], url)
         if cur is None:
             data[n] = v
         else:

@@ -15,7 +15,7 @@ import numpy as np
 
 # _put_atomic through its module: the tests that count (and kill at) object writes patch that one name
 from . import urls
-from .schema import DONE, FAILED, PENDING, _result_vars, computes
+from .schema import DONE, ENVELOPES, FAILED, PENDING, _result_vars, computes
 from .urls import StoreDamaged, _zarr_store, fs_root, quiet, read_json, state
 
 def dimension_conflicts(meta: dict) -> list[str]:
@@ -294,8 +294,8 @@ def verify(url, storage_options: dict | None = None) -> Verification:
             if name not in results or name in ("status", "reason"):
                 continue
             missing = np.isnan(vals.astype(float))
-            if missing.ndim > 1:
-                missing = missing.any(axis=tuple(range(1, missing.ndim)))
+            if missing.ndim > 1:  # an envelope is NaN after its case stopped: lost only when all of it is
+                missing = (missing.all if name in ENVELOPES else missing.any)(axis=tuple(range(1, missing.ndim)))
             need = (finished if name == "written_at" else done) & ~undecodable.get(name, False) & \
                 computes(name, analysis, n)
             added = (cons[name].get("attributes") or {}).get("added_at")

@@ -31,8 +31,14 @@ RESULT_ATTRS = {
 TAILS = ("F2_tail", "F3_tail")
 #: per-case arrays along the wheel's modes (dimension ``wheel_mode``, in the order of the shipped wheel modes)
 MODE_ARRAYS = {"sound_power_mode": ("W", "sound power radiated by each wheel mode, window mean")}
+#: per-case arrays along the envelope windows of the state monitor (dimension ``envelope_window``, windows of
+#: kernels.squeal.state.envelope_steps steps from the start of the case, as many as the longest cap holds):
+#: NaN after the case stopped, so a done case holds at least one value, not all
+ENVELOPES = {"F2_envelope": ("dB re 1 N", "level of the lateral force change from the static state per envelope window, "
+                                   "20 log10(rms about the window mean / 1 N), the envelope the state is decided from "
+                                   "(NaN after the case stopped)")}
 #: the per-case arrays with a second dimension: NaN-filled until a case is computed, written whole per case
-CASE_ARRAYS = TAILS + tuple(MODE_ARRAYS)
+CASE_ARRAYS = TAILS + tuple(MODE_ARRAYS) + tuple(ENVELOPES)
 FRICTION_VARS = ("friction_s", "friction_mu", "friction_coulomb_mu", "friction_source")
 #: units of the fields of a stored calibration table (attribute ``calibrations``)
 CALIBRATION_UNITS = {"xi": "1", "K": "m/N", "beta": "1", "key": "mu, A (1/m), B (1/m), N (N), G (Pa), nu, V (m/s), "
@@ -117,6 +123,7 @@ def _case_block(cases, spec, start: int):
             data[name] = (("case", "tail_step"), da.full((n, spec.tail), np.nan,
                                                          chunks=(spec.chunk, spec.tail)),
                           {"units": "N", "long_name": ln})
+    coords, data = _envelope_block(cases, spec, coords, data)
     modes = _wheel_modes()
     coords.update(modes)
     for name, (units, ln) in MODE_ARRAYS.items():
@@ -124,6 +131,40 @@ def _case_block(cases, spec, start: int):
                                                       chunks=(spec.chunk, modes["wheel_mode"][1].size)),
                       {"units": units, "long_name": ln})
     return xr.Dataset(data, coords=coords)
+
+
+def envelope_width(cases) -> int:
+    """Length of the ``envelope_window`` dimension for ``cases``: the most complete envelope windows a time-loop
+    case's cap holds (:func:`kernels.squeal.state.envelope_windows`; 250 for the default 3 s), 0 when none
+    runs the time loop (the linear pre-screen)."""
+    from kernels.squeal.state import envelope_windows  # noqa: PLC0415
+    return max([envelope_windows(c.n_steps, c.dt) for c in cases if c.analysis != "linear"], default=0)
+
+
+def _envelope_block(cases, spec, coords: dict, data: dict):
+    """Add the envelope variables of ``cases`` (:data:`ENVELOPES`, float32: a level to 1e-5 dB) and their
+    coordinates ``envelope_window`` (index) and ``envelope_time`` (case, envelope_window), the centre of each
+    window from the start of the case, s (window j covers steps j M .. (j + 1) M - 1, M = round(12 ms / dt)),
+    with the window length on the variable (``window_length``, s, nominal); none when no case runs the time
+    loop."""
+    import dask.array as da  # noqa: PLC0415
+    from kernels.squeal.state import ENVELOPE_WINDOW, envelope_steps  # noqa: PLC0415
+    width = envelope_width(cases)
+    if not width:
+        return coords, data
+    j = np.arange(width)
+    T = np.array([envelope_steps(c.dt) * c.dt for c in cases])
+    coords["envelope_window"] = ("envelope_window", j, {"units": "1", "long_name": "envelope window index"})
+    coords["envelope_time"] = (("case", "envelope_window"), T[:, None] * (j[None, :] + 0.5),
+                               {"units": "s", "long_name": "centre of the envelope window, from the start of the case"})
+    for name, (units, ln) in ENVELOPES.items():
+        # lazy, like the tails: pending entries cost no writes (the fill value is NaN)
+        data[name] = (("case", "envelope_window"), da.full((len(cases), width), np.nan, dtype=np.float32,
+                                                           chunks=(spec.chunk, width)),
+                      {"units": units, "long_name": ln, "window_length": ENVELOPE_WINDOW,
+                       "comment": "window j covers steps j M .. (j + 1) M - 1 of the case, M = round(window_length "
+                                  "/ dt), window_length in s; envelope_time is its centre"})
+    return coords, data
 
 
 def n_wheel_modes() -> int:

@@ -13,13 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .integrity import _damaged, _lost, _lost_curves
-from .schema import DONE, FAILED, PENDING, TAILS, _linear_metrics, computes
+from .schema import DONE, ENVELOPES, FAILED, PENDING, TAILS, _linear_metrics, computes
 from .urls import StoreDamaged, quiet, state
 
 def open_dataset(url, storage_options: dict | None = None, *, load: bool = True, check: bool = True):
     """Open a committed sweep store with xarray (its consolidated metadata), read-only.
 
-    Every variable but the force tails is loaded (``load=True``), so a damaged chunk fails here, with
+    Every variable but the force tails and envelopes is loaded (``load=True``), so a damaged chunk fails here, with
     the variable, the cases and the file named, not later in a figure. With ``check`` (and ``load``) a
     value that a lost chunk left empty -- a result of a case marked done, a case parameter, a failed
     case's reason, a friction curve in use (:func:`lost_values`) -- fails here too, named by variable,
@@ -55,7 +55,7 @@ def open_dataset(url, storage_options: dict | None = None, *, load: bool = True,
     if load:
         import dask  # noqa: PLC0415
         for name, var in ds.variables.items():
-            if "tail_step" not in var.dims:
+            if "tail_step" not in var.dims and "envelope_window" not in var.dims:  # those stay lazy
                 try:  # here, whatever dask scheduler is active: these are small reads
                     with quiet(), dask.config.set(scheduler="synchronous"):
                         var.load()
@@ -279,8 +279,8 @@ def open_grid(url, storage_options: dict | None = None, *, tails: bool = False, 
     variables are loaded; string variables (``reason``, ``case_key``, ``model`` ...) are plain numpy
     strings (``""`` in grid cells without a case), numbers NaN there (``status`` too); the friction
     curves (dimension ``curve``) stay in :func:`open_dataset`, so ``to_dataframe()`` is one row per
-    cell. Tails (``F2_tail``, ``F3_tail``, ``tail_time``) are left out
-    unless ``tails``, then they stay lazy (dask) as in the store; the per-mode arrays (``sound_power_mode``
+    cell. Tails (``F2_tail``, ``F3_tail``, ``tail_time``) and envelopes (``F2_envelope``, ``envelope_time``)
+    are left out unless ``tails``, then they stay lazy (dask) as in the store; the per-mode arrays (``sound_power_mode``
     along ``wheel_mode``) unless ``modes``.
 
     Parameters
@@ -290,7 +290,7 @@ def open_grid(url, storage_options: dict | None = None, *, tails: bool = False, 
     storage_options : dict, optional
         fsspec options of ``url``.
     tails : bool
-        Include the stored force tails (lazily).
+        Include the stored force tails and envelopes (lazily).
     modes : bool
         Include the per-wheel-mode arrays (the sound power spectrum by mode) and their coordinates.
 
@@ -301,9 +301,9 @@ def open_grid(url, storage_options: dict | None = None, *, tails: bool = False, 
     ds = open_dataset(url, storage_options)
     if not modes:
         ds = ds.drop_vars([n for n in ds.variables if "wheel_mode" in ds[n].dims])
-    drop = [n for n in (*TAILS, "tail_time") if n in ds.variables]
+    drop = [n for n in (*TAILS, "tail_time", *ENVELOPES, "envelope_time") if n in ds.variables]
     if not tails:
-        ds = ds.drop_vars(drop + (["tail_step"] if "tail_step" in ds.coords else []))
+        ds = ds.drop_vars(drop + [d for d in ("tail_step", "envelope_window") if d in ds.coords])
     grid = gridded(ds)
     first = [d for d in ("model", "speed") if d in grid.dims]
     grid = grid.transpose(*first, *[d for d in grid.dims if d not in first])
