@@ -95,7 +95,7 @@ def _direct(cases, tail):
         idx = [i for i, c in enumerate(cases) if c.model == model]
         res = kb.simulate_batch([cases[i] for i in idx], model, tail=tail, n_window=WINDOW)
         for j, i in enumerate(idx):
-            out[case_key(cases[i])] = {n: np.asarray(res[n][j], float) for n in COMPARED}
+            out[case_key(cases[i])] = {n: np.asarray(res[n][j], float) for n in COMPARED + ["F2_envelope"]}
     return out
 
 
@@ -145,7 +145,17 @@ def test_local_run_equals_direct_kernel_calls(spec, local_run):
     ds = xr.open_zarr(url).load()
     # batch models first, then by model; CONTACT (a dask task) last
     assert [str(m) for m in ds.model.values] == ["fastsim"] * 2 + ["spoint"] * 4 + ["contact"]
-    _assert_store_equals(ds, _direct(cases, spec.tail))
+    want = _direct(cases, spec.tail)
+    _assert_store_equals(ds, want)
+    # the envelope (issue 25): the kernels' levels in float32, NaN-padded to the store's longest cap (0.05 s: 4
+    # windows; CONTACT's 0.01 s holds none)
+    assert ds.F2_envelope.shape == (7, 4) and ds.F2_envelope.dtype == np.float32
+    for k, key in enumerate(str(x) for x in ds.case_key.values):
+        w = np.full(4, np.nan)
+        w[:want[key]["F2_envelope"].size] = want[key]["F2_envelope"]
+        np.testing.assert_allclose(ds.F2_envelope.values[k], w.astype(np.float32), rtol=1e-6, err_msg=key)
+    assert np.isfinite(ds.F2_envelope.values[:6]).all() and np.isnan(ds.F2_envelope.values[6]).all()
+    assert st.verify(url).ok
     assert (ds.runtime.values > 0).all() and np.isfinite(ds.written_at.values).all()
     # SPOINT cases point at their friction curve, for their mu
     sp = np.flatnonzero(_str(ds.model.values) == "spoint")

@@ -226,6 +226,8 @@ def test_envelope_schema_writes_and_verify(made):
     ds = xr.open_zarr(url)
     n, W = len(cases), envelope_windows(cases[0].n_steps, cases[0].dt)
     assert W == cases[0].n_steps // envelope_steps(cases[0].dt) == st.envelope_width(cases) == 8
+    # a cap under one 12 ms window holds no envelope value (verify asks none of it)
+    assert list(st.schema.holds_envelope([0.01, 0.012, 0.1], [5e-4] * 3, [50 / 3.6] * 3)) == [False, True, True]
     env = ds.F2_envelope
     assert env.dims == ("case", "envelope_window") and env.shape == (n, W) and env.dtype == np.float32
     assert (env.attrs["units"], env.attrs["long_name"]) == st.ENVELOPES["F2_envelope"]

@@ -15,7 +15,7 @@ import numpy as np
 
 # _put_atomic through its module: the tests that count (and kill at) object writes patch that one name
 from . import urls
-from .schema import DONE, ENVELOPES, FAILED, PENDING, _result_vars, computes
+from .schema import DONE, ENVELOPES, FAILED, PENDING, _result_vars, computes, holds_envelope
 from .urls import StoreDamaged, _zarr_store, fs_root, quiet, read_json, state
 
 def dimension_conflicts(meta: dict) -> list[str]:
@@ -298,6 +298,8 @@ def verify(url, storage_options: dict | None = None) -> Verification:
                 missing = (missing.all if name in ENVELOPES else missing.any)(axis=tuple(range(1, missing.ndim)))
             need = (finished if name == "written_at" else done) & ~undecodable.get(name, False) & \
                 computes(name, analysis, n)
+            if name in ENVELOPES and all(p in arrays and arrays[p].shape == (n,) for p in ("duration", "dx", "speed")):
+                need &= holds_envelope(arrays["duration"], arrays["dx"], arrays["speed"])  # a cap under one window
             added = (cons[name].get("attributes") or {}).get("added_at")
             if added is not None and "written_at" in arrays:  # upgrade(): older cases never had it
                 need &= ~(arrays["written_at"].astype(float) < float(added))

@@ -141,6 +141,16 @@ def envelope_width(cases) -> int:
     return max([envelope_windows(c.n_steps, c.dt) for c in cases if c.analysis != "linear"], default=0)
 
 
+def holds_envelope(duration, dx, speed) -> np.ndarray:
+    """Per case (arrays of its ``duration`` s, ``dx`` m, ``speed`` m/s): whether its cap holds a complete
+    envelope window, so that a done case has at least one envelope value (a run stops no earlier than its first
+    window, :mod:`kernels.squeal.state`)."""
+    from kernels.squeal.state import envelope_windows  # noqa: PLC0415
+    dt = np.asarray(dx, float) / np.asarray(speed, float)
+    return np.array([envelope_windows(int(round(T / d)), d) >= 1 if np.isfinite(T / d) and d > 0 else False
+                     for T, d in zip(np.asarray(duration, float), dt)], bool)
+
+
 def _envelope_block(cases, spec, coords: dict, data: dict):
     """Add the envelope variables of ``cases`` (:data:`ENVELOPES`, float32: a level to 1e-5 dB) and their
     coordinates ``envelope_window`` (index) and ``envelope_time`` (case, envelope_window), the centre of each
