@@ -197,11 +197,6 @@ def extend(url: str, cases, spec, *, friction=None, calibrations=None,
     have = set(values(ds, "case_key").tolist())
     new = [c for c in cases if case_key(c) not in have]
     n_old = ds.sizes["case"]
-    width = int(ds.sizes.get("envelope_window", 0))
-    if any(n in ds.variables for n in ENVELOPES) and envelope_width(new) > width:
-        raise ValueError(f"{spec.source}: cannot extend store {url!r}: its new cases run up to {envelope_width(new)} "
-                         f"envelope windows (their cap), the store holds {width} per case (the longest cap of "
-                         "its cases); lower [run] duration or use another --store")
     with _writing(url, "extending it", "the committed dataset is unchanged (readers see it); free space "
                   "and rerun the --extend, which finishes it"):
         _extend_arrays(url, storage_options, ds, spec, new, n_old, friction, calibrations)
@@ -242,12 +237,18 @@ def _extend_arrays(url, storage_options, ds, spec, new, n_old, friction, calibra
 
 
 def check_extend(ds, spec, url) -> None:
-    """Refuse to extend the store ``ds`` with ``spec`` unless their shared settings are equal."""
+    """Refuse to extend the store ``ds`` with ``spec`` unless their shared settings are equal and the store's
+    envelopes hold as many windows as the spec's longest cap (the stored cases fit: a case's key fixes its cap)."""
     settings = sweep_info(ds).settings
     if settings != spec.settings():
         diff = {k: (settings.get(k), v) for k, v in spec.settings().items() if settings.get(k) != v}
         raise ValueError(f"{spec.source}: cannot extend store {url!r}: settings differ (store, spec): "
                          f"{diff}; these must match to extend -- use another --store")
+    width = int(ds.sizes.get("envelope_window", 0))
+    if any(n in ds.variables for n in ENVELOPES) and envelope_width(spec.cases()) > width:
+        raise ValueError(f"{spec.source}: cannot extend store {url!r}: its cases run up to "
+                         f"{envelope_width(spec.cases())} envelope windows (their cap), the store holds {width} per "
+                         "case (the longest cap of its cases); lower [run] duration or use another --store")
 
 
 def _root_attrs(url, storage_options) -> dict:
