@@ -333,8 +333,8 @@ def test_time_history_draws_the_envelope_with_the_decided_window(tmp_path):
     fig, ax = plt.subplots()
     fg._envelope_panel(ax, hist[:1], {c: e})
     assert [t.get_text() for t in ax.get_legend().get_texts()] == [
-        f"SPOINT (case {c}): limit cycle, growth rate {e.growth_rate:.3g} 1/s", "decided window (its metrics are reported)",
-        "growth-rate fit over its span"]
+        f"SPOINT (case {c}): limit cycle, growth rate {e.growth_rate:.3g} 1/s",
+        "decided window (its metrics are reported)", "growth-rate fit over its span"]
     plt.close(fig)
 
 

@@ -34,9 +34,9 @@ MODE_ARRAYS = {"sound_power_mode": ("W", "sound power radiated by each wheel mod
 #: per-case arrays along the envelope windows of the state monitor (dimension ``envelope_window``, windows of
 #: kernels.squeal.state.envelope_steps steps from the start of the case, as many as the longest cap holds):
 #: NaN after the case stopped, so a done case holds at least one value, not all
-ENVELOPES = {"F2_envelope": ("dB re 1 N", "level of the lateral force change from the static state per envelope window, "
-                                   "20 log10(rms about the window mean / 1 N), the envelope the state is decided from "
-                                   "(NaN after the case stopped)")}
+ENVELOPES = {"F2_envelope": ("dB re 1 N", "level of the lateral force change from the static state per envelope "
+                                          "window, 20 log10(rms about the window mean / 1 N), the envelope the state "
+                                          "is decided from (NaN after the case stopped)")}
 #: the per-case arrays with a second dimension: NaN-filled until a case is computed, written whole per case
 CASE_ARRAYS = TAILS + tuple(MODE_ARRAYS) + tuple(ENVELOPES)
 FRICTION_VARS = ("friction_s", "friction_mu", "friction_coulomb_mu", "friction_source")
