@@ -91,6 +91,21 @@ def test_growth_to_a_limit_cycle():
     assert t_sat < m.k_decided * DT < t_sat + 0.4
 
 
+def test_growth_to_a_limit_cycle_below_the_seed_level():
+    """A seed transient 10 dB above a low limit cycle, decaying at 300 1/s, over a mode growing at 10 1/s
+    from 36 dB below it to saturation (the envelope of mu = 0.4, gy = -0.007: seed window 14.8 dB, trough
+    -11.7 dB, limit cycle 25 dB): the exponential phase is the one after the trough, not the seed's window
+    (which lies within EXP_END_DB of the limit cycle; before the fix the rate came out 0.95 1/s)."""
+    t = np.arange(int(3.0 / DT)) * DT
+    sigma, As = 10.0, 10.0
+    A = saturating(t, sigma, As * 10 ** (-36 / 20), As) + 3.0 * As * np.exp(-300.0 * t)
+    m = _monitor(A * np.cos(2 * np.pi * 444.4 * t))
+    g = _growth(m)
+    assert m.state == st.LIMIT_CYCLE
+    assert m.a[0] * st.DB > st.DB * np.log(As) - st.EXP_END_DB  # the seed window is near the plateau
+    assert g.rate == pytest.approx(sigma, rel=0.02)
+
+
 def test_growth_hidden_under_a_decaying_transient_is_not_called_decaying():
     """The seed's fast transient (here 60 dB above a mode growing at 12 1/s, decaying at 300 1/s) falls
     more than DECAY_DROP_DB in the first windows: the case must not be called decaying before its growth

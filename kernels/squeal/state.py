@@ -322,7 +322,12 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
         return line(last)
     # saturated level: the decision line's mean; growing: no saturation, the phase runs to the end
     sat = float(np.mean(a[-STATE_WINDOWS:])) if state in (LIMIT_CYCLE, IRREGULAR) else np.inf
+    # saturation is reached after the trough before the decision line: the seed's window itself may lie within
+    # EXP_END_DB of a low limit cycle (mu = 0.4, gy = -0.007: seed 14.8 dB, limit cycle 25 dB), and taking it
+    # as the saturation left no exponential phase (0.95 1/s stored against 10.4 linear)
+    trough = int(np.argmin(a[:max(len(a) - STATE_WINDOWS, 1)]))
     reach = np.flatnonzero(a >= sat - EXP_END_DB / DB)
+    reach = reach[reach > trough]
     i_sat = int(reach[0]) if len(reach) else len(a) - 1
     i_min = int(np.argmin(a[:i_sat + 1]))
     lo, hi = a[i_min] + EXP_START_DB / DB, sat - EXP_END_DB / DB
