@@ -318,18 +318,19 @@ def _beat(ref, stop: threading.Event, period: float) -> None:
 # phases before and between the cases: friction curves, wave solutions, Green's functions, kernel
 # compilation, the report
 
-#: measured cost of the phases (low, high), s, 2 shared cores, cold cache (issue 30, README "First run"):
-#: a friction curve 2.9-10.5 s each (8 in 34 s); the waveguide rail's speed-independent wave solutions
-#: ~52 s of CPU, 242 s wall measured on a loaded machine; one (speed, dx) set 8-30 s; the Taichi
-#: kernel's compilation from a cold offline cache 30-113 s (SPOINT), 30-73 s (FASTSIM), 2-14 s with a
-#: warm one; the demo's report 20-40 s
+#: measured cost of the phases (low, high), s, cold cache (issue 30, README "First run"): low from a quiet
+#: 2-core AMD EPYC (2026-12-25: a friction curve 0.5-0.6 s, the FASTSIM and SPOINT compiles with their first
+#: batch 13 and 18 s, the demo's report 4-5 s), high from 2 cores shared at load 3-12 (2026-12-21: a friction
+#: curve up to 10.5 s, compiles 30-113 s, the report 20-40 s); the waveguide rail's speed-independent wave
+#: solutions ~52 s of CPU, 242 s wall loaded; one (speed, dx) set 8-30 s; a compile from a warm offline
+#: cache 2-14 s
 PHASE_SECONDS = {
-    "friction curve": (1.5, 10.0),
+    "friction curve": (0.5, 10.0),
     "wave solutions": (52.0, 250.0),
     "Green's functions": (8.0, 30.0),
-    "kernel compile, cold": (30.0, 120.0),
+    "kernel compile, cold": (12.0, 120.0),
     "kernel compile, warm": (2.0, 20.0),
-    "report": (10.0, 40.0),
+    "report": (4.0, 40.0),
 }
 #: seconds between the heartbeat lines of a phase (issue 30: at least every 10 s)
 PHASE_HEARTBEAT = 10.0

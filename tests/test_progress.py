@@ -182,7 +182,8 @@ def test_runner_logs_its_phases_and_the_cli_writes_them_to_a_log_file(tmp_path, 
     assert cli.main(["sweep", str(spec), "--store", str(store), "--log-file", str(log_file)]) == 0
     err = capsys.readouterr().err
     # stderr: the phases at INFO (the friction curves: the count, then each as it finishes) ...
-    assert "friction curves (2): started, expected 0:00:03-0:00:20 (CONTACT steady states" in err
+    lo, hi = pg.PHASE_SECONDS["friction curve"]
+    assert f"friction curves (2): started, expected {pg.hms(2 * lo)}-{pg.hms(2 * hi)} (CONTACT steady states" in err
     assert "friction curves (2): done in " in err
     assert err.count("friction curve mu = ") == 2 and "at 50 km/h ready in" in err
     # ... and the progress line once per update (not doubled by its log records); no DEBUG lines
@@ -247,8 +248,9 @@ def test_first_batch_of_a_model_is_announced_once_with_the_cold_or_warm_compile(
     assert lines[4].startswith("running SPOINT on 1 new Green's function set(s), 16 cases: started, expected "
                                "0:00:02-0:02:01 (compiles the kernel again if its Green's function term count")
     lines = lines[:4]
+    cold = pg.hms(pg.PHASE_SECONDS["kernel compile, cold"][0])
     assert lines[0] == ("compiling the SPOINT Taichi kernel and running its first 12 cases: started, expected "
-                        "0:00:30-0:02:01 (first run: Taichi compiles it once, then it is cached in the cache "
+                        f"{cold}-0:02:01 (first run: Taichi compiles it once, then it is cached in the cache "
                         "folder's taichi/)")
     assert lines[2].startswith("compiling the FASTSIM Taichi kernel and running its first 4 cases: started, "
                                "expected 0:00:02-0:00:21 (offline cache warm")
