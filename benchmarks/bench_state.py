@@ -9,6 +9,14 @@
   simulated case-step of ``simulate_batch`` on the demo grid run to the cap (``run_until = "duration"``,
   every lane busy to the end) and run to the decided state (lanes idle once they stop, until their block's
   last lane stops), min of ``--repeats``, alternated in the same process.
+* **The kernel alone**: the same, timed around the model's batch runner only (packing, the kernel, the
+  read-back; no metrics after it, whose share per case-step is larger in the shorter decided runs).
+* **Where a decided run's case-steps/s go** (issue 25): the lanes' schedule of the decided run, rebuilt from
+  each case's stop (:func:`lane_schedule`): the share of lane-steps idle (a group's queue empty, its last
+  cases still running: the tail's imbalance), and the share of block steps in which some lane is in its
+  analysis window (``n_window`` steps after the decision, and the step before), against the cap's, where
+  the windows of a block's lanes coincide. A block does the window's sound work for all its lanes whenever
+  one lane needs it.
 * ``--baseline-tree DIR``: the same fixed-duration batch through another checkout (e.g. a worktree of the
   commit before issue 25, whose kernel has no envelope, decision or ring-buffer tail), run in a child process
   alternately with this tree's, so the cost of the state logic per case-step is a ratio measured in one run.
@@ -62,6 +70,64 @@ print(json.dumps(out))
 """
 
 
+def lane_schedule(stop, group, lanes: int, blocks_per_group: int, n_window: int, key=None):
+    """The lanes' schedule of a batch whose cases run ``stop`` steps each (the kernel's queue,
+    :mod:`kernels.batch.common`): each of a group's ``blocks_per_group`` blocks of ``lanes`` lanes takes the
+    group's next case (:func:`kernels.batch.common.pack_queue`'s order by ``key``, the runner's: the step
+    cap) whenever one of its lanes is free, lower lanes first, blocks assumed equally fast.
+
+    Returns a dict: ``block_steps`` (sum over blocks of their time loops' iterations), ``lane_use`` (case-steps
+    over lanes x block steps; 1 - lane_use is the tail's idle share), ``window_steps`` (the share of block
+    steps in which some lane is in its last ``n_window`` steps or the step before, the window's sound work).
+    """
+    import heapq
+
+    from kernels.batch.common import pack_queue
+
+    stop = np.asarray(stop, np.int64)
+    queue, group_start, group_end, _ = pack_queue(group, lanes, key, blocks_per_group)
+    total = window = 0
+    for g in np.unique(group):
+        heap = [(0, b, l) for b in range(blocks_per_group) for l in range(lanes)]
+        ends = {}
+        for c in queue[group_start[g]:group_end[g]]:
+            t, b, l = heapq.heappop(heap)
+            ends.setdefault(b, []).append((t, t + stop[c]))
+            heapq.heappush(heap, (t + stop[c], b, l))
+        for b, spans in ends.items():
+            T = max(e for _, e in spans)
+            total += T
+            inwin = np.zeros(T + 1, np.int64)  # +1 / -1 at each window's start / end
+            for t0, t1 in spans:
+                inwin[max(t0, t1 - n_window - 1)] += 1
+                inwin[t1] -= 1
+            window += int(np.count_nonzero(np.cumsum(inwin)[:T]))
+    return {"block_steps": total, "lane_use": float(stop.sum() / (lanes * total)),
+            "window_steps": window / total}
+
+
+class _RunnerClock:
+    """Times the model's batch runner inside ``simulate_batch`` (process CPU seconds of its last call) and
+    keeps its :class:`kernels.batch.simulate.BatchRun`."""
+
+    def __init__(self, model):
+        import importlib
+
+        from kernels.registry import CONTACT_MODELS
+
+        module, _, attr = CONTACT_MODELS[model].batch.partition(":")
+        self.module, self.attr = importlib.import_module(module), attr
+        self.inner = getattr(self.module, attr)
+        self.seconds, self.run = None, None
+        setattr(self.module, attr, self)
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.process_time()
+        self.run = self.inner(*args, **kwargs)
+        self.seconds = time.process_time() - t0
+        return self.run
+
+
 def _cases(duration, run_until, copies=1):
     from kernels import default_case
     return [default_case(mu=mu, gy=gy, duration=duration, run_until=run_until)
@@ -82,15 +148,19 @@ def main():
     from kernels.squeal.state import STATE_NAMES
 
     decided, fixed = _cases(args.cap, "decided", args.copies), _cases(args.cap, "duration", args.copies)
+    clock = _RunnerClock(args.model)
     simulate_batch(decided[:8], args.model, threads=args.threads)  # compile
-    t_dec, t_fix, t_base = [], [], []
+    t_dec, t_fix, t_base, k_dec, k_fix = [], [], [], [], []
     for r in range(args.repeats):
         t0 = time.process_time()
         out = simulate_batch(decided, args.model, threads=args.threads)
         t_dec.append(time.process_time() - t0)
+        k_dec.append(clock.seconds)
+        run_dec = clock.run
         t0 = time.process_time()
         simulate_batch(fixed, args.model, threads=args.threads)
         t_fix.append(time.process_time() - t0)
+        k_fix.append(clock.seconds)
         if args.baseline_tree:
             child = json.dumps({"mu": DEMO_MU, "gy": DEMO_GY, "duration": args.cap, "model": args.model,
                                 "threads": args.threads, "repeats": 1, "copies": args.copies})
@@ -117,6 +187,26 @@ def main():
     print(f"CPU per run: decided {min(t_dec):.2f} s, to the cap {min(t_fix):.2f} s (min of {args.repeats}); "
           f"simulated case-steps per CPU-second: decided {cps_dec / 1e6:.2f} M, to the cap {cps_fix / 1e6:.2f} M "
           f"(decided / cap {cps_dec / cps_fix:.2f}: lanes idle after they stop)")
+    kps_dec, kps_fix = steps_dec / min(k_dec), steps_fix / min(k_fix)
+    print(f"the kernel alone (the batch runner: packing, kernel, read-back): decided {min(k_dec):.3f} s, to the cap "
+          f"{min(k_fix):.3f} s; {kps_dec / 1e6:.2f} M and {kps_fix / 1e6:.2f} M case-steps per CPU-second, "
+          f"decided / cap {kps_dec / kps_fix:.3f}")
+    from kernels.batch.common import pack_dynamics
+    from kernels.batch.runtime import taichi_config
+    from kernels.dynamics.case import case_dynamics
+    from kernels.registry import CONTACT_MODELS, load
+    from kernels.squeal.metrics import N_WINDOW
+
+    lanes = load(CONTACT_MODELS[args.model].batch.replace(":run_batch", ":LANES"))
+    cfg = taichi_config()
+    group = pack_dynamics([case_dynamics(c) for c in decided])[0]
+    per_group = cfg["threads"] if cfg["arch"] == "cpu" and lanes > 1 else -(-len(decided) // lanes)
+    sched = lane_schedule(run_dec.stop, group, lanes, per_group, N_WINDOW, [c.n_steps for c in decided])
+    cap_window = (N_WINDOW + 1) / decided[0].n_steps
+    print(f"decided run's schedule ({lanes} lanes, {per_group} block(s) per group): lanes idle "
+          f"{1 - sched['lane_use']:.1%} of lane-steps (the queue's tail); some lane in its analysis window in "
+          f"{sched['window_steps']:.1%} of block steps (to the cap {cap_window:.1%}); the windows are "
+          f"{N_WINDOW * n / steps_dec:.1%} of the decided case-steps ({N_WINDOW * n / steps_fix:.1%} to the cap)")
     if t_base:
         fix_b = min(t["duration"][0] for t in t_base)
         line = (f"baseline tree: to the cap {fix_b:.2f} s CPU, {steps_fix / fix_b / 1e6:.2f} M case-steps per CPU-second; "
