@@ -7,8 +7,8 @@
   with the states reached.
 * **The kernel's throughput with per-lane stopping**: CPU seconds (``time.process_time``, all threads) per
   simulated case-step of ``simulate_batch`` on the demo grid run to the cap (``run_until = "duration"``,
-  every lane busy to the end) and run to the decided state (lanes idle once they stop, until their block's
-  last lane stops), min of ``--repeats``, alternated in the same process.
+  every lane busy to the end) and run to the decided state (a lane takes its group's next case when its
+  case stops), min of ``--repeats``, alternated in the same process.
 * **The kernel alone**: the same, timed around the model's batch runner only (packing, the kernel, the
   read-back; no metrics after it, whose share per case-step is larger in the shorter decided runs).
 * **Where a decided run's case-steps/s go** (issue 25): the lanes' schedule of the decided run, rebuilt from
@@ -46,8 +46,19 @@ import dataclasses
 import numpy as np
 from kernels import default_case, simulate_batch
 from kernels.params import Case
+from kernels.registry import CONTACT_MODELS
 args = json.loads(sys.argv[1])
 out = {}
+# the batch runner timed alone, as in this tree (_RunnerClock)
+mod_name, _, attr = CONTACT_MODELS[args["model"]].batch.partition(":")
+module = __import__(mod_name, fromlist=[attr])
+inner, clock = getattr(module, attr), {}
+def timed(*a, **k):
+    t0 = time.process_time()
+    r = inner(*a, **k)
+    clock["t"] = time.process_time() - t0
+    return r
+setattr(module, attr, timed)
 for ru in ("decided", "duration"):
     # a tree from before issue 25 has no run_until: every case runs to the cap
     if "run_until" not in {f.name for f in dataclasses.fields(Case)}:
@@ -59,13 +70,14 @@ for ru in ("decided", "duration"):
     cases = [default_case(mu=mu, gy=gy, duration=args["duration"], **extra)
              for mu in args["mu"] for gy in args["gy"]] * args["copies"]
     simulate_batch(cases[:8], args["model"], threads=args["threads"])  # compile
-    best, steps = float("inf"), 0.0
+    best, steps, kern = float("inf"), 0.0, float("inf")
     for _ in range(args["repeats"]):
         t0 = time.process_time()
         r = simulate_batch(cases, args["model"], threads=args["threads"])
         best = min(best, time.process_time() - t0)
+        kern = min(kern, clock["t"])
         steps = float(np.sum(np.round(np.asarray(r["simulated_time"]) / cases[0].dt)))
-    out[ru] = [best, steps]
+    out[ru] = [best, steps, kern]
 print(json.dumps(out))
 """
 
@@ -186,7 +198,8 @@ def main():
     cps_fix = steps_fix / min(t_fix)
     print(f"CPU per run: decided {min(t_dec):.2f} s, to the cap {min(t_fix):.2f} s (min of {args.repeats}); "
           f"simulated case-steps per CPU-second: decided {cps_dec / 1e6:.2f} M, to the cap {cps_fix / 1e6:.2f} M "
-          f"(decided / cap {cps_dec / cps_fix:.2f}: lanes idle after they stop)")
+          f"(decided / cap {cps_dec / cps_fix:.2f}; the metrics after the kernel weigh more per step in the shorter "
+          f"decided runs)")
     kps_dec, kps_fix = steps_dec / min(k_dec), steps_fix / min(k_fix)
     print(f"the kernel alone (the batch runner: packing, kernel, read-back): decided {min(k_dec):.3f} s, to the cap "
           f"{min(k_fix):.3f} s; {kps_dec / 1e6:.2f} M and {kps_fix / 1e6:.2f} M case-steps per CPU-second, "
@@ -217,6 +230,10 @@ def main():
             line += (f"; decided {dec_b:.2f} s CPU, {steps_b / dec_b / 1e6:.2f} M, decided / cap "
                      f"{(steps_b / dec_b) / (steps_fix / fix_b):.2f}")
         print(line)
+        kfix_b = min(t["duration"][2] for t in t_base)
+        print(f"the kernel alone, baseline tree: to the cap {kfix_b:.3f} s, {steps_fix / kfix_b / 1e6:.2f} M case-steps per "
+              f"CPU-second; this tree's decided / the baseline's to the cap {kps_dec / (steps_fix / kfix_b):.3f}, "
+              f"this tree's to the cap / the baseline's {kps_fix / (steps_fix / kfix_b):.3f}")
 
 if __name__ == "__main__":
     main()
