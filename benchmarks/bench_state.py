@@ -20,6 +20,8 @@
 * ``--baseline-tree DIR``: the same fixed-duration batch through another checkout (e.g. a worktree of the
   commit before issue 25, whose kernel has no envelope, decision or ring-buffer tail), run in a child process
   alternately with this tree's, so the cost of the state logic per case-step is a ratio measured in one run.
+  The child times each batch twice and keeps the faster (the first run of a fresh process pays for the first
+  touch of its memory, which this process's later repeats do not).
 
 Compilation is outside the timing (a warm-up call first).
 """
@@ -175,7 +177,7 @@ def main():
         k_fix.append(clock.seconds)
         if args.baseline_tree:
             child = json.dumps({"mu": DEMO_MU, "gy": DEMO_GY, "duration": args.cap, "model": args.model,
-                                "threads": args.threads, "repeats": 1, "copies": args.copies})
+                                "threads": args.threads, "repeats": 2, "copies": args.copies})
             res = subprocess.run([sys.executable, "-c", _CHILD, child], cwd=args.baseline_tree, text=True,
                                  capture_output=True, env={**os.environ, "PYTHONPATH": args.baseline_tree})
             if res.returncode:
