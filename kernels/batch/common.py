@@ -469,6 +469,12 @@ def batch_kernel(model):
                                     wstart[l] = k + 1
                 h = advance_lanes(q, terms, gi, nt, d2, d3)
                 if ti.static(sound):
+                    # the window's sound work for every lane whenever one needs it: run to the decided state
+                    # some lane is in its window in 43 % of a block's steps (demo grid; 1.2 % to the cap), and
+                    # that costs the decided run 10-14 % of its case-steps/s (without the sound work decided /
+                    # cap is 1.01), but the work for the needing lanes alone (a per-lane loop, a per-lane branch,
+                    # or the vel stores skipped) measured 1.09-1.25x slower per step, to the cap too, and the
+                    # first two moved P_wheel's rounding (2e-14) (issue 25, branch queue2)
                     need = 0  # a lane needs its modal displacement from the step before its window
                     for l in ti.static(range(W)):
                         if active[l] == 1 and kl[l] >= wstart[l] - 1 and kl[l] < kstop[l]:
