@@ -45,6 +45,10 @@ FRICTION_LAWS = ("coulomb", "linear", "rational", "exponential")
 #: contact models that take a falling friction law so far (issue 28, first slice): SPOINT through its global
 #: curve derived from CONTACT with the law, CONTACT with the law per element
 FRICTION_LAW_MODELS = ("spoint", "contact", "contact-implicit")
+#: contact models that take friction memory (``Case.friction_memory`` > 0): CONTACT per element
+#: (:meth:`kernels.contact.friction_law.FrictionLaw.relax`), SPOINT on its global curve's level
+#: (:class:`kernels.squeal.steppers.SpointStepper`; numpy only, the batch kernel refuses it)
+FRICTION_MEMORY_MODELS = ("spoint", "contact", "contact-implicit")
 
 
 def _field(default, units: str, long_name: str):
@@ -225,7 +229,13 @@ class Case:
     friction_velocity : float
         v, slip velocity at which the falling part is halved, m/s (default 1.0).
     friction_memory : float
-        Friction memory distance, m; only 0 (no memory) so far.
+        Friction memory distance d_c, m, >= 0 (default 0: no memory): the coefficient relaxes towards the
+        law's mu(s) over a slid distance d_c (:meth:`kernels.contact.friction_law.FrictionLaw.relax`);
+        models ``FRICTION_MEMORY_MODELS``, a falling law only (a constant law has nothing to remember), and
+        not with ``analysis = "linear"`` (the linearisation has no memory state yet).
+    friction_memory_velocity : float
+        Background slip velocity s_0 of the memory, m/s, >= 0 (default 0.01, Vollebregt's CONTACT
+        ``mem_s0``): below it the relaxation does not slow further. Used only with a memory.
     analysis : str
         What is computed, one of ``ANALYSES``: ``"time"`` (default) runs the time loop; ``"linear"`` gives
         the growth rate, frequency and wheel mode of the least stable root of the loop with contact model
@@ -262,6 +272,7 @@ class Case:
     mu_kinetic: float = _field(math.nan, "1", "kinetic friction coefficient (at large slip velocity)")
     friction_velocity: float = _field(1.0, "m/s", "slip velocity halving the falling friction")
     friction_memory: float = _field(0.0, "m", "friction memory distance")
+    friction_memory_velocity: float = _field(0.01, "m/s", "background slip velocity of the friction memory")
     analysis: str = _field("time", "1", "what is computed: the time loop, or the loop linearised about steady "
                            "rolling")
 
@@ -323,11 +334,18 @@ class Case:
             object.__setattr__(self, "mu_kinetic", float(self.mu))
         v.real("Case.mu_kinetic", self.mu_kinetic, lo=0.0, lo_open=True, hi=2.0)
         v.real("Case.friction_velocity", self.friction_velocity, lo=0.0, lo_open=True, hi=150.0)
-        v.real("Case.friction_memory", self.friction_memory, lo=0.0)
-        if self.friction_memory != 0:
-            raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed: must be 0 "
-                             "(friction memory is built in CONTACT's solver, kernels.contact.contact, not yet for "
-                             "SPOINT and the squeal cases, issue 28)")
+        # m: Vollebregt's examples use 0.1-10 mm; a metre is a unit slip
+        v.real("Case.friction_memory", self.friction_memory, lo=0.0, hi=1.0)
+        v.real("Case.friction_memory_velocity", self.friction_memory_velocity, lo=0.0, hi=150.0)
+        if self.friction_memory != 0 and self.friction_law != "coulomb" and self.mu_kinetic != self.mu:
+            if self.model not in FRICTION_MEMORY_MODELS:
+                raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed with model "
+                                 f"{self.model!r}: friction memory is built for models "
+                                 f"{list(FRICTION_MEMORY_MODELS)} (issue 28); use friction_memory = 0")
+            if self.analysis != "time":
+                raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed with analysis "
+                                 f"{self.analysis!r}: the linearisation (kernels.stability) has no memory state; "
+                                 "use analysis = 'time' or friction_memory = 0")
         if self.friction_law != "coulomb" and self.mu_kinetic != self.mu and self.model not in FRICTION_LAW_MODELS:
             raise ValueError(f"Case.friction_law = {self.friction_law!r} is not allowed with model "
                              f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "
@@ -396,17 +414,25 @@ class Case:
     def local_friction(self):
         """The case's local friction law, a :class:`kernels.contact.friction_law.FrictionLaw`."""
         return _friction_law(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
-                             self.friction_memory)
+                             self.friction_memory, self.friction_memory_velocity)
+
+    @property
+    def curve_friction(self):
+        """The local law the case's global friction curve is derived from: :attr:`local_friction` without
+        its memory (SPOINT relaxes its global curve itself, :class:`kernels.squeal.steppers.SpointStepper`,
+        so the memory must not enter the curve too; cases differing only in memory share one curve)."""
+        return _friction_law(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity, 0.0, 0.01)
 
     @property
     def friction_key(self) -> tuple:
         """(mu, A, B, preload, G, nu, speed, dx), and the local law's key
         (:attr:`kernels.contact.friction_law.FrictionLaw.key`) appended when it is not constant: the inputs
         of the case's global friction curve (:mod:`kernels.contact.global_friction`); cases with equal keys
-        share one curve, and Coulomb cases keep the key they had before falling friction."""
+        share one curve, and Coulomb cases keep the key they had before falling friction. The law is
+        :attr:`curve_friction` (no memory): a memory case has the key of its case without memory."""
         g, m = self.geometry, self.material
         key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
-        law = self.local_friction
+        law = self.curve_friction
         return key if law.is_constant else key + (law.key,)
 
 
@@ -428,12 +454,12 @@ def _digest(stat: tuple) -> str:
 
 
 @functools.lru_cache(maxsize=1024)
-def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance):
+def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance, memory_velocity):
     """:class:`kernels.contact.friction_law.FrictionLaw` cached by value (it is immutable): its validation
     ran for every case on every ``friction_key`` (issue 32: 0.03-0.07 s of a 1000-case batch)."""
     from .contact.friction_law import FrictionLaw
 
-    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance)
+    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance, memory_velocity)
 
 
 # -- case identity: the flat record the store and the specs use, and the case key -----------------------
@@ -480,6 +506,7 @@ UNUSED_OPTIONS = (
      lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
     (("analysis",), lambda c: c.analysis == "time"),
+    (("friction_memory_velocity",), lambda c: not c.local_friction.has_memory),
     (("wheel",), lambda c: c.wheel == DEFAULT_WHEEL),
 )
 

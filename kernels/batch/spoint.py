@@ -16,12 +16,20 @@ is that of the scalar iteration (the same sequence of trial points), and the com
 into SIMD registers. The friction curve is the numpy reference's PCHIP with an O(1) interval look-up
 (:mod:`kernels.batch.friction_table`). The iteration is :func:`newton_lanes`, which SPOINT-T
 (:mod:`kernels.batch.spoint_t`) shares with the load term of its slip.
+
+Friction memory (:class:`kernels.contact.spoint.MemoryCurve`): a batch with a memory case is packed with
+``dims = (steps, 1)`` and runs a kernel variant whose step multiplies the curve by the memory factor
+:math:`R(s) = \theta m'/\mu_L(s) + 1 - \theta` (the local law :math:`\mu_L` per lane, :func:`law_lanes`)
+and keeps the level :math:`m` per lane in the local state; a lane without memory there has
+:math:`d_c = 0`, so :math:`\theta = 0`, :math:`R = 1`, :math:`R' = 0` exactly. A batch without memory cases
+(``dims = (steps, 0)``) compiles the step without any of it: its arithmetic is the one before memory.
 """
 
 import taichi as ti
 
 from ..contact.spoint import (FULL_SLIP_FRACTION, LINE_SEARCH_HALVINGS, NEWTON_MAX_ITER, NEWTON_RTOL, S_EPS,
                               SUFFICIENT_DECREASE)
+from ..contact.friction_law import KINDS, _LN2
 from .common import Columns, lanes_of
 from .friction_table import friction_lanes
 
@@ -30,18 +38,24 @@ NAME = "spoint"
 LANES = 8
 #: per-case parameter columns (f64), from kernels.contact.spoint.spoint_constants
 PRM = ("V", "dt", "g1", "g2", "K", "N0", "delta0", "C_H", "Fs1", "Fs2", "Fs3",
-       "g00", "g01", "g10", "g11", "mu_max", "seed")
-#: per-case integer columns: the row of the case's friction curve in the tables
-IPRM = ("curve",)
+       "g00", "g01", "g10", "g11", "mu_max", "seed",
+       # friction memory (read by the memory variant only): d_c (m), s_0 (m/s), the local law's mu_s, mu_k,
+       # v (m/s), and the level at the start (the law at the rigid slip)
+       "mem_d", "mem_s0", "law_mus", "law_muk", "law_v", "level0")
+#: per-case integer columns: the row of the case's friction curve in the tables; the law's kind (index in
+#: kernels.contact.friction_law.KINDS)
+IPRM = ("curve", "law_kind")
 C = Columns(PRM)
 IC = Columns(IPRM)
-#: the local state per lane: previous forces F1, F2, F3 and relative lateral displacement x2
-_F1, _F2, _F3, _X2 = 0, 1, 2, 3
+#: the local state per lane: previous forces F1, F2, F3 and relative lateral displacement x2; with memory
+#: the level m
+_F1, _F2, _F3, _X2, _LEVEL = 0, 1, 2, 3, 4
+_LINEAR, _RATIONAL = KINDS.index("linear"), KINDS.index("rational")
 
 
 def STATE(dims):
-    """Size of the local state (previous F1, F2, F3, x2 per lane)."""
-    return 4 * LANES
+    """Size of the local state (previous F1, F2, F3, x2 per lane, and the level m with memory, ``dims[1]``)."""
+    return (5 if dims[1] else 4) * LANES
 
 
 @ti.func
@@ -53,7 +67,38 @@ def init(cst: ti.template(), icst: ti.template(), ms: ti.template(), ftab: ti.te
         ms[_F2 * LANES + l] = cst[C.Fs2, l]
         ms[_F3 * LANES + l] = cst[C.Fs3, l]
         ms[_X2 * LANES + l] = 0.0
+        if ti.static(dims[1]):
+            ms[_LEVEL * LANES + l] = cst[C.level0, l]
     return ti.Matrix.rows([lanes_of(cst, C.Fs2), lanes_of(cst, C.Fs3)])
+
+
+@ti.func
+def law_lanes(kind, mus, muk, v, s):
+    r"""The local law :math:`\mu_L(s)` and :math:`\mu_L'(s)` of every lane (lane vectors; ``kind`` the index
+    in ``KINDS`` of a falling kind), as :meth:`kernels.contact.friction_law.FrictionLaw.mu` and ``dmu_ds``:
+    :math:`\mu_k + (\mu_s - \mu_k) f(s/v)`."""
+    r = s / v
+    one = ti.Vector([1.0] * LANES)
+    zero = ti.Vector([0.0] * LANES)
+    rp = 1.0 + r
+    ex = ti.exp(-_LN2 * r)
+    f = ti.select(kind == _LINEAR, ti.max(0.0, 1.0 - 0.5 * r), ti.select(kind == _RATIONAL, 1.0 / rp, ex))
+    df = ti.select(kind == _LINEAR, ti.select(r < 2.0, -0.5 * one, zero),
+                   ti.select(kind == _RATIONAL, -1.0 / (rp * rp), -_LN2 * ex))
+    return muk + (mus - muk) * f, (mus - muk) / v * df
+
+
+@ti.func
+def memory_factor(d, s0, dt, level, L, dL, s):
+    r"""The memory factor :math:`R = \theta m'/\mu_L + 1 - \theta`, its derivative :math:`R'` (s/m) and
+    :math:`\theta` of every lane (:class:`kernels.contact.spoint.MemoryCurve`)."""
+    se = ti.max(s, s0)
+    den = d + dt * se
+    theta = d / den
+    dtheta = ti.select(s > s0, -d * dt / (den * den), 0.0 * s)
+    R = theta * level / L + 1.0 - theta
+    dR = dtheta * (level / L - 1.0) - theta * level * dL / (L * L)
+    return R, dR, theta
 
 
 @ti.func
@@ -86,7 +131,7 @@ def solve_jacobian(j00, j01, j02, j10, j11, j12, j21, j22, b0, b1, b2):
 @ti.func
 def newton_lanes(cst: ti.template(), icst: ti.template(), C: ti.template(), IC: ti.template(), ms: ti.template(), h,
                  active, ftab: ti.template(), itab: ti.template(), dims: ti.template(), a, b1, b2,
-                 load_term: ti.template()):
+                 load_term: ti.template(), memory: ti.template()):
     r"""The lock-step Newton iteration of a point model's step (module docstring), every lane, for the slip
 
     .. math::
@@ -112,6 +157,9 @@ def newton_lanes(cst: ti.template(), icst: ti.template(), C: ti.template(), IC: 
     load_term : static bool
         False for SPOINT (:func:`step`): no arithmetic is spent on the term, so SPOINT's rounding is its own;
         True for SPOINT-T (:func:`kernels.batch.spoint_t.step`).
+    memory : static bool
+        Friction memory (SPOINT's, module docstring): the curve times the memory factor, and the level of
+        the active lanes committed to ``ms`` after the step; False compiles none of it.
 
     Returns
     -------
@@ -150,6 +198,18 @@ def newton_lanes(cst: ti.template(), icst: ti.template(), C: ti.template(), IC: 
     if ti.static(load_term):
         S02 = -a * b1
         S12 = S12 - a * b2
+    # friction memory: the lanes' laws and previous levels (zero-cost placeholders without memory)
+    mem_d, mem_s0, lmus, lmuk, lv, lvl = zero, zero, zero, zero, one, zero
+    lkind = ti.Vector([0] * LANES)
+    if ti.static(memory):
+        mem_d = lanes_of(cst, C.mem_d)
+        mem_s0 = lanes_of(cst, C.mem_s0)
+        lmus = lanes_of(cst, C.law_mus)
+        lmuk = lanes_of(cst, C.law_muk)
+        lv = lanes_of(cst, C.law_v)
+        lvl = _state(ms, _LEVEL)
+        lkind = ti.Vector([icst[IC.law_kind, l] for l in ti.static(range(LANES))])
+    L_acc, th_acc = zero, zero
     # the accepted point, its residual, Jacobian row data, displacement, slip, mu; the correction
     F1, F2, F3 = Fp1, Fp2, Fp3
     x0, s1, s2, mu_acc = zero, zero, zero, zero
@@ -185,8 +245,19 @@ def newton_lanes(cst: ti.template(), icst: ti.template(), C: ti.template(), IC: 
         mu = ti.Vector([md[0, l] for l in ti.static(range(LANES))])
         dmu = ti.Vector([md[1, l] for l in ti.static(range(LANES))])
         i_s = ti.select(small, zero, 1.0 / ti.select(small, one, s))
-        q = ti.select(small, d0, mu * i_s)
-        dq = ti.select(small, zero, dmu - q)
+        L, th = zero, zero
+        q, dq = zero, zero
+        if ti.static(memory):
+            # mu(s) R(s) and its derivative; at s ~ 0 the limit mu'(0) R(0) + mu(0) R'(0)
+            se = ti.select(small, zero, s)
+            L, dL = law_lanes(lkind, lmus, lmuk, lv, se)
+            R, dR, th = memory_factor(mem_d, mem_s0, dt, lvl, L, dL, se)
+            mum = mu * R
+            q = ti.select(small, d0 * R + mu * dR, mum * i_s)
+            dq = ti.select(small, zero, dmu * R + mu * dR - q)
+        else:
+            q = ti.select(small, d0, mu * i_s)
+            dq = ti.select(small, zero, dmu - q)
         f1 = q * ts1
         f2 = q * ts2
         dp = ti.max(delta, 0.0)
@@ -214,7 +285,10 @@ def newton_lanes(cst: ti.template(), icst: ti.template(), C: ti.template(), IC: 
         x0 = ti.select(take, tx0, x0)
         s1 = ti.select(take, ts1, s1)
         s2 = ti.select(take, ts2, s2)
-        mu_acc = ti.select(take, mu, mu_acc)
+        mu_acc = ti.select(take, mu, mu_acc)  # the curve's (full slip is its plateau, with memory too)
+        if ti.static(memory):
+            L_acc = ti.select(take, L, L_acc)
+            th_acc = ti.select(take, th, th_acc)
         norm0 = ti.select(take, nrm2, norm0)  # |r|^2 at the accepted point
         # the Newton correction at the trial point (kept by the lanes that accept it); the F3 column is
         # T3 (D_t0 S02 + D_t1 S12) + f_t, and T3 D_t1 S12 + f_t without the load term (S02 = 0)
@@ -248,6 +322,8 @@ def newton_lanes(cst: ti.template(), icst: ti.template(), C: ti.template(), IC: 
             ms[_F2 * LANES + l] = F2[l]
             ms[_F3 * LANES + l] = F3[l]
             ms[_X2 * LANES + l] = x0[l]
+            if ti.static(memory):  # FrictionLaw.relax at the accepted slip: the next step's level
+                ms[_LEVEL * LANES + l] = th_acc[l] * lvl[l] + (1.0 - th_acc[l]) * L_acc[l]
     return ti.Matrix.rows([F1, F2, F3, s1, s2, mu_acc, ti.cast(ok, ti.f64)])
 
 
@@ -257,7 +333,7 @@ def step(cst: ti.template(), icst: ti.template(), ms: ti.template(), h, active, 
     """One SPOINT step of every lane (module docstring); commits F and x2 of the active lanes to ``ms``."""
     a = lanes_of(cst, C.K) / lanes_of(cst, C.dt)
     zero = ti.Vector([0.0] * LANES)
-    r = newton_lanes(cst, icst, C, IC, ms, h, active, ftab, itab, dims, a, zero, zero, False)
+    r = newton_lanes(cst, icst, C, IC, ms, h, active, ftab, itab, dims, a, zero, zero, False, dims[1])
     for l in ti.static(range(LANES)):  # full slip: mu at the saturation of the curve
         r[5, l] = ti.select(r[5, l] >= FULL_SLIP_FRACTION * cst[C.mu_max, l], 1.0, 0.0)
     return r
@@ -280,7 +356,8 @@ def checked_g0(dynamics, seen: dict):
 
 def pack_parameters(cases, dynamics, friction):
     """The per-case parameter arrays (columns :data:`PRM` from :func:`kernels.contact.spoint.spoint_constants`,
-    :data:`IPRM`), the friction tables and their look-up's forward steps."""
+    :data:`IPRM`), the friction tables, their look-up's forward steps and whether a case has memory (the
+    kernel variant, ``dims[1]``). A case without memory has d_c = 0 (theta = 0: its lane's factor is 1)."""
     from ..contact.spoint import spoint_constants
     from .common import pack_columns
     from .friction_table import pack_friction
@@ -293,11 +370,30 @@ def pack_parameters(cases, dynamics, friction):
         rows.append({"V": k.V, "dt": k.dt, "g1": k.gamma[0], "g2": k.gamma[1], "K": k.K, "N0": k.N0,
                      "delta0": k.delta0, "C_H": k.C_H, "Fs1": k.F_static[0], "Fs2": k.F_static[1],
                      "Fs3": k.F_static[2], "g00": k.g0[0, 0], "g01": k.g0[0, 1], "g10": k.g0[1, 0],
-                     "g11": k.g0[1, 1], "mu_max": fr.mu_max, "seed": c.seed_force})
+                     "g11": k.g0[1, 1], "mu_max": fr.mu_max, "seed": c.seed_force, **_memory_columns(c, k)})
     import numpy as np
 
-    return (pack_columns(rows, PRM, np.float64), pack_columns([{"curve": i} for i in curve], IPRM, np.int32),
-            ftab, itab, steps)
+    kinds = [{"curve": i, "law_kind": _law_kind(c)} for i, c in zip(curve, cases)]
+    memory = int(any(c.local_friction.has_memory for c in cases))
+    return (pack_columns(rows, PRM, np.float64), pack_columns(kinds, IPRM, np.int32), ftab, itab, steps, memory)
+
+
+def _law_kind(case) -> int:
+    law = case.local_friction
+    return KINDS.index(law.kind) if law.has_memory else _LINEAR
+
+
+def _memory_columns(case, k) -> dict:
+    """The memory columns of a case: its law and starting level with memory; without, d_c = 0 and a
+    constant law mu_s = mu_k = 1 (theta = 0, R = 1 exactly; s_0 = 1 keeps theta's 0 / (0 + dt s_0) defined)."""
+    import numpy as np
+
+    law = case.local_friction
+    if not law.has_memory:
+        return {"mem_d": 0.0, "mem_s0": 1.0, "law_mus": 1.0, "law_muk": 1.0, "law_v": 1.0, "level0": 1.0}
+    return {"mem_d": law.memory_distance, "mem_s0": law.memory_velocity, "law_mus": law.mu_static,
+            "law_muk": law.mu_kinetic, "law_v": law.velocity,
+            "level0": float(law.mu(float(np.hypot(*(k.V * k.gamma)))))}
 
 
 def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads, n_window=None, sound=True):
@@ -306,8 +402,8 @@ def run_batch(cases, dynamics, friction, n_tail, hist_ids, threads, n_window=Non
 
     from .common import run_model
 
-    prm, iprm, ftab, itab, steps = pack_parameters(cases, dynamics, friction)
+    prm, iprm, ftab, itab, steps, memory = pack_parameters(cases, dynamics, friction)
     return run_model(sys.modules[__name__], cases, dynamics, prm=prm, iprm=iprm, ftab=ftab, itab=itab,
-                     dims=(steps,), n_tail=n_tail, hist_ids=hist_ids, threads=threads,
+                     dims=(steps, memory), n_tail=n_tail, hist_ids=hist_ids, threads=threads,
                      why="SPOINT Newton iteration did not converge", key=[c.n_steps for c in cases],
                      n_window=n_window, sound=sound)

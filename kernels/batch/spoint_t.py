@@ -43,8 +43,12 @@ C = Columns(PRM)
 IC = Columns(IPRM)
 #: utilisation of the padding nodes of a calibration row (the utilisation of a step is <= 1)
 XI_PAD = 2.0
-#: the local state is SPOINT's (previous F1, F2, F3, x2 per lane)
-STATE = sp.STATE
+
+
+def STATE(dims):
+    """Size of the local state: SPOINT's without memory (previous F1, F2, F3, x2 per lane)."""
+    return 4 * LANES
+
 
 
 @ti.func
@@ -105,7 +109,8 @@ def step(cst: ti.template(), icst: ti.template(), ms: ti.template(), h, active, 
     kb = table_lanes(ftab, row, ti.min(ti.sqrt(pf1 * pf1 + pf2 * pf2) / mu_max, 1.0), dims[1])
     a = ti.Vector([kb[0, l] for l in ti.static(range(LANES))]) / lanes_of(cst, C.dt)
     beta = ti.Vector([kb[1, l] for l in ti.static(range(LANES))])
-    r = sp.newton_lanes(cst, icst, C, IC, ms, h, active, ftab, itab, dims, a, beta * pf1, beta * pf2, True)
+    r = sp.newton_lanes(cst, icst, C, IC, ms, h, active, ftab, itab, dims, a, beta * pf1, beta * pf2, True,
+                        False)
     for l in ti.static(range(LANES)):  # full slip: the utilisation of the accepted forces
         F3 = r[2, l]
         util = ti.sqrt(r[0, l] * r[0, l] + r[1, l] * r[1, l]) / ti.max(F3, 1e-300)

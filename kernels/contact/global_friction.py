@@ -126,9 +126,10 @@ def _cached_law(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points, law):
 
 
 def friction_curve_for(case) -> FrictionCurve:
-    """The global friction curve SPOINT uses for ``case`` (a :class:`kernels.params.Case`), cached."""
+    """The global friction curve SPOINT uses for ``case`` (a :class:`kernels.params.Case`), cached: derived
+    from the case's law without its memory (:attr:`kernels.params.Case.curve_friction`)."""
     mu, A, B, N, G, nu, V, dx = case.friction_key[:8]
-    return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx, friction=case.local_friction)
+    return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx, friction=case.curve_friction)
 
 
 def check_friction(case, friction: FrictionCurve):
@@ -136,7 +137,7 @@ def check_friction(case, friction: FrictionCurve):
     if not np.isclose(friction.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
         raise ValueError(f"friction curve is for Coulomb mu = {friction.coulomb_mu:g} but Case.mu = "
                          f"{case.mu:g}: derive the curve for the case's mu (friction_curve_for(case))")
-    law = case.local_friction
+    law = case.curve_friction  # the curve is derived without the memory (SPOINT relaxes it itself)
     want = () if law.is_constant else law.key
     if tuple(friction.law) != want:
         raise ValueError(f"friction curve is for the local law {friction.law or 'coulomb'} but the case's is "

@@ -17,6 +17,23 @@ and :math:`\Delta F` the force change from the static state), the equations are
 to the rail, :math:`K = K_3/1.2` the tangential contact compliance from the normal stiffness
 :math:`k_3 = 1/K_3` at the preload, :math:`\mu(s)` the global friction curve. The system is solved by
 Newton-Raphson with the analytic Jacobian; the contact may open (:math:`\delta \le 0 \Rightarrow F = 0`).
+
+Friction memory (``Case.friction_memory`` :math:`d_c > 0`, :class:`MemoryCurve`): the global curve
+:math:`\mu_g(s)`, derived from CONTACT with the local law :math:`\mu_L(s)` without memory, is split into
+its level :math:`\mu_L(s)` and its creep shape :math:`c(s) = \mu_g(s)/\mu_L(s)` (0 at zero slip, 1 in
+full slip); the level relaxes as the law's memory does (:meth:`kernels.contact.friction_law.FrictionLaw.relax`),
+the shape stays instantaneous:
+
+.. math::
+    \mu(s) = c(s)\, m, \qquad m = \theta\, m' + (1 - \theta)\, \mu_L(s), \qquad
+    \theta = \frac{d_c}{d_c + \Delta t\, \max(s, s_0)},
+
+with :math:`m'` the previous step's level (the steady :math:`\mu_L` at the rigid slip at the start) and
+:math:`s` this step's slip speed (implicit, inside the Newton iteration). In full slip (:math:`c = 1`) this
+is CONTACT's memory of every element slipping at :math:`s`; relaxing :math:`\mu_g` itself instead would
+give :math:`\mu(0) = \theta m' > 0`, a Coulomb jump at zero slip where the step's equations have no root
+once the contact sticks. The memory is applied once: the curve itself is derived without it
+(:attr:`kernels.params.Case.curve_friction`).
 """
 
 from __future__ import annotations
@@ -71,6 +88,57 @@ class SpointConstants:
     C_H: float
     F_static: np.ndarray
     g0: np.ndarray
+
+
+@dataclass(frozen=True)
+class MemoryCurve:
+    r"""The global curve of one SPOINT step with friction memory (module docstring):
+    :math:`\mu(s) = \mu_g(s)\,R(s)`, :math:`R = \theta m'/\mu_L(s) + 1 - \theta`, with the value and
+    derivative a :class:`~kernels.contact.friction.FrictionCurve` has, so that :func:`spoint_step` takes it.
+
+    Parameters
+    ----------
+    curve : FrictionCurve
+        Global curve :math:`\mu_g(s)` derived without memory.
+    law : FrictionLaw
+        The local law :math:`\mu_L(s)` with its ``memory_distance`` :math:`d_c` (m) > 0 and
+        ``memory_velocity`` :math:`s_0` (m/s).
+    level : float
+        The previous step's level :math:`m'`, -.
+    dt : float
+        Time step, s.
+    """
+
+    curve: object
+    law: object
+    level: float
+    dt: float
+
+    def _theta(self, s):
+        d, s0 = self.law.memory_distance, self.law.memory_velocity
+        se = np.maximum(s, s0)
+        theta = d / (d + self.dt * se)
+        # d theta / ds: 0 below s0, where the relaxation runs at its background rate
+        dtheta = np.where(s > s0, -d * self.dt / (d + self.dt * se) ** 2, 0.0)
+        return theta, dtheta
+
+    def relaxed(self, s):
+        """The level :math:`m` after the step at slip speed ``s`` (m/s): the next step's :math:`m'`."""
+        return float(self.law.relax(self.level, s, self.dt))
+
+    def value(self, s):
+        s = np.asarray(s, float)
+        theta, _ = self._theta(s)
+        return self.curve.value(s) * (theta * self.level / self.law.mu(s) + 1.0 - theta)
+
+    def derivative(self, s):
+        r""":math:`\mu_g' R + \mu_g R'`, :math:`R' = \theta'(m'/\mu_L - 1) - \theta m' \mu_L'/\mu_L^2`."""
+        s = np.asarray(s, float)
+        theta, dtheta = self._theta(s)
+        L, dL = self.law.mu(s), self.law.dmu_ds(s)
+        R = theta * self.level / L + 1.0 - theta
+        dR = dtheta * (self.level / L - 1.0) - theta * self.level * dL / L ** 2
+        return self.curve.derivative(s) * R + self.curve.value(s) * dR
 
 
 def spoint_constants(case, g0, friction) -> SpointConstants:

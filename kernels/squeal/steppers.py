@@ -56,18 +56,31 @@ class SpointStepper:
 
     ``lag=True`` drops that term, so the dynamics lag one step as in the paper's coupling of CONTACT and
     FASTSIM: a research switch that compares the two time integrations with the same contact.
+
+    With friction memory (the case's law ``has_memory``) each step solves with the global curve's level
+    relaxed from the previous step's (:class:`kernels.contact.spoint.MemoryCurve`), starting from the
+    steady level at the rigid slip.
     """
 
     def __init__(self, case: Case, dynamics, friction, *, lag: bool = False):
         self.friction = friction
         self.c = sp.spoint_constants(case, np.zeros((2, 2)) if lag else dynamics.total.g0, friction)
         self.F_prev, self.x_prev = self.c.F_static.copy(), np.zeros(2)
+        law = case.local_friction
+        self.law = law if law.has_memory else None
+        # the memory's level starts steady: the law at the rigid slip (no start-up shock)
+        self.level = float(law.mu(float(np.hypot(*(case.speed * self.c.gamma))))) if self.law else None
 
     def start(self) -> np.ndarray:
         return self.c.F_static.copy()
 
     def step(self, h):
-        F, x, s, _ = sp.spoint_step(self.c, self.friction, self.F_prev, self.x_prev, h)
+        if self.law is None:
+            F, x, s, _ = sp.spoint_step(self.c, self.friction, self.F_prev, self.x_prev, h)
+        else:
+            curve = sp.MemoryCurve(self.friction, self.law, self.level, self.c.dt)
+            F, x, s, _ = sp.spoint_step(self.c, curve, self.F_prev, self.x_prev, h)
+            self.level = curve.relaxed(float(np.hypot(*s)))
         self.F_prev, self.x_prev = F, x
         return F, s, bool(full_slip_flag(self.friction, np.hypot(*s)))
 

@@ -180,7 +180,8 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     Raises
     ------
     ValueError
-        Before any work: an unknown model, dynamics for another time step, a friction curve for another mu.
+        Before any work: an unknown model, dynamics for another time step, a friction curve for another mu,
+        a case with friction memory (not linearised).
     """
     from ..contact.global_friction import check_friction, friction_curve_for
     from ..dynamics.case import case_dynamics
@@ -192,6 +193,11 @@ def linear_stability(case: Case, model: str | None = "spoint", *, dynamics=None,
     if model not in LINEAR_MODELS:
         raise ValueError(f"linear_stability: model = {model!r} is not allowed: must be one of "
                          f"{list(LINEAR_MODELS)}")
+    if case.local_friction.has_memory:
+        # the memory is a lag on mu: one more state per contact that the step Jacobians do not carry yet
+        raise ValueError(f"linear_stability: Case.friction_memory = {case.friction_memory!r} is not allowed: "
+                         "the linearisation has no friction memory state (issue 28); must be 0 (or run the "
+                         "case in the time domain)")
     case = case.replace(model=model)
     dyn = case_dynamics(case) if dynamics is None else dynamics
     dyn.check_case(case)
