@@ -41,7 +41,7 @@ def test_case_fields_and_keys():
     (dict(friction_law="stribeck"), "Case.friction_law"),
     (dict(LAW, mu_kinetic=0.0), "Case.mu_kinetic"),
     (dict(LAW, friction_velocity=-1.0), "Case.friction_velocity"),
-    (dict(LAW, friction_memory=1e-3), "Case.friction_memory"),
+    (dict(LAW, friction_memory=1e-3, model="fastsim"), "Case.friction_memory"),
     (dict(LAW, model="fastsim"), "Case.friction_law"),
     (dict(LAW, model="spoint-t"), "Case.friction_law"),
 ])
