@@ -53,7 +53,8 @@ def law_groups(ds) -> list[LawGroup]:
         if kind[c] == "coulomb":
             continue
         if cols[c] not in laws:  # one Case rebuilt per distinct law, not per case
-            laws[cols[c]] = st.case_of(ds, c).local_friction
+            # the law its curve is derived from: cases differing only in memory share law and curve
+            laws[cols[c]] = st.case_of(ds, c).curve_friction
         law = laws[cols[c]]
         if law.is_constant:
             continue
