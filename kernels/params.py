@@ -226,6 +226,12 @@ class Case:
         v, slip velocity at which the falling part is halved, m/s (default 1.0).
     friction_memory : float
         Friction memory distance, m; only 0 (no memory) so far.
+    friction_amplitude2, friction_velocity2 : float
+        The second term of a two-term law (CONTACT's second term, :class:`kernels.contact.friction_law.FrictionLaw`
+        ``terms``): amplitude a_2 (-, in [-2, 2]) and halving velocity v_2 (m/s, default 1.0) of
+        mu(s) = mu_k + a_1 f(s/v_1) + a_2 f_2(s/v_2), with a_1 = mu - mu_k - a_2 and v_1 = ``friction_velocity``
+        (so ``mu`` stays mu at zero slip); default a_2 = 0: the one-term law (both fields then out of the case
+        key). ``"coulomb"`` has no second term: a_2 is set to 0 there, v_2 to 1.0 wherever a_2 = 0.
     analysis : str
         What is computed, one of ``ANALYSES``: ``"time"`` (default) runs the time loop; ``"linear"`` gives
         the growth rate, frequency and wheel mode of the least stable root of the loop with contact model
@@ -262,6 +268,9 @@ class Case:
     mu_kinetic: float = _field(math.nan, "1", "kinetic friction coefficient (at large slip velocity)")
     friction_velocity: float = _field(1.0, "m/s", "slip velocity halving the falling friction")
     friction_memory: float = _field(0.0, "m", "friction memory distance")
+    friction_amplitude2: float = _field(0.0, "1", "amplitude of the second term of the local friction law")
+    friction_velocity2: float = _field(1.0, "m/s", "slip velocity halving the second term of the local friction "
+                                       "law")
     analysis: str = _field("time", "1", "what is computed: the time loop, or the loop linearised about steady "
                            "rolling")
 
@@ -324,15 +333,28 @@ class Case:
         v.real("Case.mu_kinetic", self.mu_kinetic, lo=0.0, lo_open=True, hi=2.0)
         v.real("Case.friction_velocity", self.friction_velocity, lo=0.0, lo_open=True, hi=150.0)
         v.real("Case.friction_memory", self.friction_memory, lo=0.0)
+        v.real("Case.friction_amplitude2", self.friction_amplitude2, lo=-2.0, hi=2.0)
+        v.real("Case.friction_velocity2", self.friction_velocity2, lo=0.0, lo_open=True, hi=150.0)
+        if self.friction_law == "coulomb":  # no second term either (as mu_kinetic above)
+            object.__setattr__(self, "friction_amplitude2", 0.0)
+        if self.friction_amplitude2 == 0:  # no second term: one identity, whatever its velocity
+            object.__setattr__(self, "friction_velocity2", 1.0)
         if self.friction_memory != 0:
             raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed: must be 0 "
                              "(friction memory is built in CONTACT's solver, kernels.contact.contact, not yet for "
                              "SPOINT and the squeal cases, issue 28)")
-        if self.friction_law != "coulomb" and self.mu_kinetic != self.mu and self.model not in FRICTION_LAW_MODELS:
+        if (self.friction_law != "coulomb" and (self.mu_kinetic != self.mu or self.friction_amplitude2 != 0)
+                and self.model not in FRICTION_LAW_MODELS):
             raise ValueError(f"Case.friction_law = {self.friction_law!r} is not allowed with model "
                              f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "
                              "far (issue 28)")
         object.__setattr__(self, "mu_kinetic", float(self.mu_kinetic))
+        if self.friction_amplitude2 != 0:  # the law's own checks (mu(s) > 0), named as the Case's fields
+            try:
+                self.local_friction
+            except ValueError as e:
+                raise ValueError(f"Case.friction_amplitude2 = {self.friction_amplitude2!r} is not allowed with mu = "
+                                 f"{self.mu!r}, mu_kinetic = {self.mu_kinetic!r}: {e}") from None
         # every model has a linearisation (kernels.stability.LINEAR_MODELS; a spec's [prescreen] checks it)
         v.choice("Case.analysis", self.analysis, ANALYSES)
         _floats(self)
@@ -396,7 +418,7 @@ class Case:
     def local_friction(self):
         """The case's local friction law, a :class:`kernels.contact.friction_law.FrictionLaw`."""
         return _friction_law(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
-                             self.friction_memory)
+                             self.friction_memory, self.friction_amplitude2, self.friction_velocity2)
 
     @property
     def friction_key(self) -> tuple:
@@ -428,12 +450,16 @@ def _digest(stat: tuple) -> str:
 
 
 @functools.lru_cache(maxsize=1024)
-def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance):
+def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance, amplitude2=0.0, velocity2=1.0):
     """:class:`kernels.contact.friction_law.FrictionLaw` cached by value (it is immutable): its validation
-    ran for every case on every ``friction_key`` (issue 32: 0.03-0.07 s of a 1000-case batch)."""
+    ran for every case on every ``friction_key`` (issue 32: 0.03-0.07 s of a 1000-case batch). A second
+    term (``amplitude2`` != 0) makes the two-term law with a_1 = mu_static - mu_kinetic - amplitude2."""
     from .contact.friction_law import FrictionLaw
 
-    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance)
+    if amplitude2 == 0.0:
+        return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance)
+    terms = ((mu_static - mu_kinetic - amplitude2, velocity), (amplitude2, velocity2))
+    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance, terms=terms)
 
 
 # -- case identity: the flat record the store and the specs use, and the case key -----------------------
@@ -476,6 +502,7 @@ def case_from_record(rec: dict) -> Case:
 #: option existed (and cases that differ only in an unused option's settings share one key)
 UNUSED_OPTIONS = (
     (("friction_law", "mu_kinetic", "friction_velocity", "friction_memory"), lambda c: c.local_friction.is_constant),
+    (("friction_amplitude2", "friction_velocity2"), lambda c: c.friction_amplitude2 == 0.0),
     (("pad_modulus", "pad_loss_factor"),
      lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),

@@ -1,7 +1,8 @@
 r"""The report's local friction laws (issue 28): each case group's local law :math:`\mu(s)` beside its global curve.
 
 A store's cases carry their local law (``friction_law``, ``mu`` = :math:`\mu_s`, ``mu_kinetic``,
-``friction_velocity``; :class:`kernels.contact.friction_law.FrictionLaw`). Cases with the same law form a
+``friction_velocity``, and a second term's ``friction_amplitude2``, ``friction_velocity2``;
+:class:`kernels.contact.friction_law.FrictionLaw`). Cases with the same law form a
 group; a group's global curve is the stored SPOINT curve its cases use (``friction_curve``, derived from
 CONTACT with the law, paper §3.3.1), absent for a group of CONTACT cases alone. The figure has one panel
 per group with a non-Coulomb law: the law (what each contact element obeys, dashed) and the global
@@ -20,6 +21,14 @@ from . import store as st
 
 #: the Case fields of a local law, in FrictionLaw's order
 LAW_FIELDS = ("friction_law", "mu", "mu_kinetic", "friction_velocity")
+#: the Case fields of a law's second term (absent from stores written before two-term laws: one term there)
+SECOND_TERM_FIELDS = ("friction_amplitude2", "friction_velocity2")
+
+
+def law_name(law) -> str:
+    """A law in a few characters: ``kind mu_s->mu_k v=v`` and, for two terms, ``+ a2 at v2``."""
+    name = f"{law.kind} {law.mu_static:g}->{law.mu_kinetic:g} v={law.velocity:g}"
+    return name + "".join(f" + {a:g} at v={vel:g}" for a, vel in law.terms[1:])
 
 
 @dataclass(frozen=True)
@@ -34,8 +43,9 @@ class LawGroup:
     @property
     def label(self) -> str:
         law = self.law
-        return (f"{law.kind} μs = {law.mu_static:.3g} → μk = {law.mu_kinetic:.3g}, v = {law.velocity:.3g} m/s "
-                f"({len(self.cases)} case{'s' if len(self.cases) != 1 else ''}: {', '.join(self.models)})")
+        second = "".join(f", + {a:.3g} at v2 = {vel:.3g} m/s" for a, vel in law.terms[1:])
+        return (f"{law.kind} μs = {law.mu_static:.3g} → μk = {law.mu_kinetic:.3g}, v = {law.velocity:.3g} m/s"
+                f"{second} ({len(self.cases)} case{'s' if len(self.cases) != 1 else ''}: {', '.join(self.models)})")
 
 
 def law_groups(ds) -> list[LawGroup]:
@@ -46,7 +56,8 @@ def law_groups(ds) -> list[LawGroup]:
     model = [str(m) for m in st.values(ds, "model")] if "model" in ds.variables else ["?"] * len(kind)
     idx = np.asarray(st.values(ds, "friction_curve"), int) if "friction_curve" in ds.variables else None
     curves = st.friction_curves(ds)
-    cols = list(zip(*(st.values(ds, f).tolist() for f in LAW_FIELDS)))
+    fields = LAW_FIELDS + tuple(f for f in SECOND_TERM_FIELDS if f in ds.variables)
+    cols = list(zip(*(st.values(ds, f).tolist() for f in fields)))
     groups: dict = {}
     laws: dict = {}
     for c in range(len(kind)):
@@ -78,7 +89,7 @@ def local_law_figure(ds, path) -> list[LawGroup]:
     rows = []
     for k, (g, ax) in enumerate(zip(groups, axes)):
         law = g.law
-        s_max = float(g.curve.s[-1]) if g.curve is not None else 10.0 * law.velocity
+        s_max = float(g.curve.s[-1]) if g.curve is not None else 10.0 * max(law.velocities)
         s = np.concatenate([[0.0], np.geomspace(1e-4, s_max, 400)])
         ax.plot(s, law.mu(s), "k--", lw=1.2, label="local law μ(s)")
         if g.curve is not None:
@@ -91,7 +102,7 @@ def local_law_figure(ds, path) -> list[LawGroup]:
         ax.set_ylabel("friction / traction coefficient")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-        name = f"{law.kind} {law.mu_static:g}->{law.mu_kinetic:g} v={law.velocity:g}"
+        name = law_name(law)
         # at the global curve's own nodes (exact, no interpolation); the law alone on its grid otherwise
         nodes, gvals = (g.curve.s, g.curve.mu) if g.curve is not None else (s, np.full(s.shape, np.nan))
         rows += [{"group": k, "law": name, "cases": " ".join(map(str, g.cases)), "s [m/s]": float(x),
@@ -102,4 +113,4 @@ def local_law_figure(ds, path) -> list[LawGroup]:
     return groups
 
 
-__all__ = ["LawGroup", "law_groups", "local_law_figure"]
+__all__ = ["LawGroup", "law_groups", "law_name", "local_law_figure"]

@@ -125,3 +125,67 @@ def test_contact_time_loop_takes_the_law(model):
     mu_s0 = falling.local_friction.mu(abs(case.gy) * case.speed)
     assert h.F2[0] / h.F3[0] == pytest.approx(mu_s0, rel=0.02)
     assert h.F2[0] < 0.99 * ref.F2[0]  # mu(s0) = 0.391 against Coulomb's 0.3999
+
+
+# -- a second term (CONTACT's two-term laws) ----------------------------------------------------------------
+
+TWO = dict(LAW, mu_kinetic=0.25, friction_velocity=0.5, friction_amplitude2=0.05, friction_velocity2=0.05)
+
+
+def test_second_term_fields_and_keys():
+    """friction_amplitude2, friction_velocity2 make the two-term law with a_1 = mu - mu_k - a_2 (mu stays
+    mu(0)); unused (a_2 = 0) they stay out of the case key, so every one-term and Coulomb case keeps its key,
+    and the default case its 2e2746441a280e2f; a Coulomb case has no second term."""
+    from kernels.contact.friction_law import FrictionLaw
+    from kernels.params import case_from_record, case_key, case_record
+
+    c = default_case(**TWO)
+    law = c.local_friction
+    assert law == FrictionLaw("exponential", mu_kinetic=0.25, terms=((0.4 - 0.25 - 0.05, 0.5), (0.05, 0.05)))
+    assert law.mu_static == 0.4 and law.mu(0.0) == pytest.approx(0.4, rel=1e-15)
+    assert law.mu(0.05) == pytest.approx(0.25 + 0.1 * 0.5 ** 0.1 + 0.05 * 0.5, rel=1e-14)
+    assert c.friction_key[8] == law.key and "terms" in law.key
+    one = default_case(**dict(TWO, friction_amplitude2=0.0))
+    assert one.local_friction == FrictionLaw("exponential", 0.4, 0.25, 0.5) and one.local_friction.terms == ()
+    assert case_key(one) == case_key(one.replace(friction_velocity2=3.0))
+    assert case_key(one) != case_key(c) != case_key(c.replace(friction_velocity2=0.06))
+    assert case_key(default_case()) == "2e2746441a280e2f"
+    assert case_key(default_case(friction_velocity2=0.3)) == "2e2746441a280e2f"
+    assert default_case(friction_amplitude2=0.05) == default_case()  # Coulomb: no second term
+    assert case_from_record(case_record(c)) == c
+    # a record written before the fields existed reads as the one-term law
+    rec = case_record(one)
+    del rec["friction_amplitude2"], rec["friction_velocity2"]
+    assert case_from_record(rec) == one
+
+
+@pytest.mark.parametrize("kw, field", [
+    (dict(TWO, friction_amplitude2=2.5), "Case.friction_amplitude2"),
+    (dict(TWO, friction_amplitude2=float("nan")), "Case.friction_amplitude2"),
+    (dict(TWO, friction_velocity2=0.0), "Case.friction_velocity2"),
+    (dict(TWO, friction_velocity2=-1.0), "Case.friction_velocity2"),
+    # a_1 = 0.45 falling, a_2 = -0.3 rising: mu(s) would reach 0.25 - 0.3 < 0
+    (dict(TWO, friction_amplitude2=-0.3), "Case.friction_amplitude2"),
+    (dict(TWO, model="fastsim"), "Case.friction_law"),
+    (dict(TWO, mu_kinetic=0.4, model="fastsim"), "Case.friction_law"),  # mu_k = mu, still not constant
+])
+def test_bad_second_term_fields(kw, field):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        default_case(**kw)
+
+
+def test_global_curve_with_two_terms(cache):
+    """SPOINT's curve from CONTACT with a two-term law: in full slip it is the two-term law at the rigid
+    slip (as the one-term curve above), its tail reaches 10 times the larger velocity, and check_friction
+    tells it from the one-term law's curve."""
+    case = default_case(**dict(TWO, friction_velocity=1.0, friction_amplitude2=0.1, friction_velocity2=0.1))
+    law = case.local_friction
+    curve = friction_curve_for(case)
+    assert curve.source == "contact-law" and curve.law == law.key
+    tail = curve.s >= 1.0
+    assert np.allclose(curve.mu[tail], law.mu(curve.s[tail]), rtol=2e-3, atol=0)
+    assert curve.s[-1] >= 10 * 1.0
+    check_friction(case, curve)
+    with pytest.raises(ValueError, match="local law"):
+        check_friction(case.replace(friction_amplitude2=0.0), curve)
+    assert FrictionCurve.from_dict(curve.to_dict()) == curve

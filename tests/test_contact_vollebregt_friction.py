@@ -105,8 +105,19 @@ def _vollebregt_mu(L, fkin, f1, sabsh1, f2, sabsh2, slpvel):
 
 def _law(c):
     L = c["law"]
+    if "terms" in L:  # two_term_cases
+        return FrictionLaw(L["kind"], mu_kinetic=L["mu_kinetic"], terms=tuple(map(tuple, L["terms"])),
+                           memory_distance=L["memory_distance"])
     return FrictionLaw(L["kind"], L["mu_static"], L["mu_kinetic"], velocity=L["velocity"],
                        memory_distance=L["memory_distance"], memory_velocity=L.get("memory_velocity", 0.01))
+
+
+def _max_slope(law):
+    """max |mu'(s)| over s >= 0 (s/m): on 0 and 40001 geometric points from 1e-6 to 100 times the largest
+    term velocity. A one-term law's is |mu'(0)| exactly (0 is on the grid and the slope is largest there);
+    a two-term rational law's second term is flat at 0 and steepest at s = v_2 / sqrt(3)."""
+    s = np.concatenate([[0.0], np.geomspace(1e-6, 100.0 * max(law.velocities), 40001)])
+    return float(np.abs(law.dmu_ds(s)).max())
 
 
 @pytest.mark.parametrize("kind", ["linear", "rational", "exponential"])
@@ -129,13 +140,13 @@ def test_law_is_vollebregts_as_written_to_his_input(kind, mu_k, vel):
 
 def _estimate(law, ref, r, slope=None):
     """His outer iteration's error estimate for one step (module docstring): (force, of mu F3; slip
-    velocity, m/s); ``slope``: the bound's sensitivity to the slip velocity (s/m), default |mu'(0)|
-    (with friction memory :func:`_memory_slope`)."""
+    velocity, m/s); ``slope``: the bound's sensitivity to the slip velocity (s/m), default max |mu'|
+    (:func:`_max_slope`: |mu'(0)| for one term; with friction memory :func:`_memory_slope`)."""
     q = ref["dslip"] / ref["dslip_prev"] if ref["dslip_prev"] else 0.0
     assert q < 1.0, "his outer iteration did not contract at the end: no error estimate"
     ds = ref["dslip"] / (1.0 - q)
     p = r.p[r.contact]
-    slope = abs(law.dmu_ds(0.0)) if slope is None else slope
+    slope = _max_slope(law) if slope is None else slope
     return slope / law.mu_static * ds * np.sqrt(p.size * np.sum(p ** 2)) / p.sum(), ds
 
 
@@ -310,3 +321,67 @@ def test_friction_memory_removes_the_chatter_in_both_codes(kind):
         for mem in ("_mem10um_s10mm", "_mem100um_s50mm"):
             change, alternation = _variation(fz[mem][code])
             assert change < 0.005 and alternation < 0.002, (code, mem, change, alternation)
+
+
+# -- two-term laws (``two_term_cases``) -------------------------------------------------------------------
+
+TWO_TERM = DATA["two_term_cases"]
+TWO_TERM_STEADY = [k for k, c in TWO_TERM.items() if c["kind"] == "steady"]
+TWO_TERM_TRANSIENT = [k for k, c in TWO_TERM.items() if c["kind"] == "transient"]
+
+
+@pytest.mark.parametrize("kind", ["linear", "rational", "exponential"])
+@pytest.mark.parametrize("mu_k, terms", [(mu_k, terms) for k, mu_k, terms in MAKE.TWO_TERM_LAWS if k == "linear"]
+                         + [(0.1, ((0.3, 0.05), (0.2, 3.0)))])
+def test_two_term_law_is_vollebregts_as_written_to_his_input(kind, mu_k, terms):
+    """The FKIN, F1, SABSH1, F2, SABSH2 that make_contact_vollebregt writes for a two-term law, put into
+    his formula (his rational second term 1/(1 + (s/sabsh2)^2)), give our mu(s), his fstat our mu_static,
+    at slip velocities up to 6 times the larger velocity (both linear kinks on the grid)."""
+    law = FrictionLaw(kind, mu_kinetic=mu_k, terms=terms)
+    lines = MAKE._case(True, 3, fn=40e3, law=law, speed=13.9).splitlines()
+    row = next(ln for ln in lines if ln.rstrip().endswith("SABSH2"))
+    fkin, f1, sabsh1, f2, sabsh2 = (float(x) for x in row.split()[:5])
+    assert (fkin, f1, sabsh1, f2, sabsh2) == (mu_k, terms[0][0], terms[0][1] * 1e3, terms[1][0], terms[1][1] * 1e3)
+    vmax = max(v for _, v in terms)
+    s = np.concatenate([np.linspace(0.0, 6.0 * vmax, 601), [2.0 * v for _, v in terms]])
+    his = _vollebregt_mu(MAKE.L_DIGIT[kind], fkin, f1, sabsh1, f2, sabsh2, s * 1e3)
+    np.testing.assert_allclose(law.mu(s), his, rtol=1e-14, atol=0.0)
+    assert fkin + f1 + f2 == pytest.approx(law.mu_static, rel=1e-15)
+
+
+def test_two_term_references_are_two_term():
+    """Every two-term reference's law keeps both terms (none is the one-term law under another name), and
+    his second term mattered: the forces of a case differ from those of the law without it."""
+    assert len(TWO_TERM) == 60
+    for c in TWO_TERM.values():
+        assert len(_law(c).terms) == 2
+    c = TWO_TERM["exponential_a0.05v2_a0.1v0.1_steady_eta-0.003"]
+    one = FrictionLaw("exponential", mu_kinetic=c["law"]["mu_kinetic"], terms=(tuple(c["law"]["terms"][0]),))
+    r = TransientContact(D["A"], D["B"], D["G"], D["nu"], one.mu_static, D["dx"], D["dx"], tuple(D["window"]),
+                         friction=one, speed=c["speed"]).steady(load=c["load"], gy=c["gy"])
+    assert abs(r.F2 - c["steps"][0]["F2"]) > 0.05 * 0.4 * c["load"]
+
+
+@pytest.mark.parametrize("name", TWO_TERM_STEADY)
+def test_steady_rolling_with_two_term_friction_matches_vollebregt(name):
+    """Steady rolling with his two-term laws: the one-term cases' check and tolerance (his outer
+    iteration's estimate with the law's largest slope, :func:`_max_slope`)."""
+    c = TWO_TERM[name]
+    law, ref = _law(c), c["steps"][0]
+    r = _solver(c).steady(load=c["load"], gx=c["gx"], gy=c["gy"], gw=c["gw"])
+    eps, ds = _estimate(law, ref, r)
+    _check(r, ref, law, eps, ds, c["speed"])
+
+
+@pytest.mark.parametrize("solver", ["krylov", "newton"])
+@pytest.mark.parametrize("name", TWO_TERM_TRANSIENT)
+def test_transient_rolling_with_two_term_friction_matches_vollebregt(name, solver):
+    """Every step from rest with his two-term laws; the tolerance sums the steps' estimates, as for one term."""
+    c = TWO_TERM[name]
+    law, s = _law(c), _solver(c, solver)
+    eps_sum = ds_sum = 0.0
+    for k, ref in enumerate(c["steps"]):
+        r = s.step(load=c["load"], gx=c["gx"], gy=c["gy"][k], gw=c["gw"])
+        eps, ds = _estimate(law, ref, r)
+        eps_sum, ds_sum = eps_sum + eps, ds_sum + ds
+        _check(r, ref, law, eps_sum, ds_sum, c["speed"])

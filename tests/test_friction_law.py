@@ -101,3 +101,98 @@ def test_memory_in_the_key():
     m2 = FrictionLaw("linear", 0.4, 0.25, velocity=0.1, memory_distance=1e-5, memory_velocity=0.05)
     assert m1.key == ("linear", 0.4, 0.25, 0.1, 1e-5, 0.01) and m1.key != m2.key != base.key
     assert FrictionLaw("linear", 0.4, 0.4, memory_distance=1e-5).key == FrictionLaw.coulomb(0.4).key
+
+
+# -- two terms (CONTACT's second term) ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("kind", FALLING)
+def test_two_terms_against_their_formulas(kind):
+    """mu(s) = mu_k + a1 f(s/v1) + a2 f2(s/v2) with CONTACT's shapes (the rational's second 1/(1 + r^2)),
+    written out by hand; mu_static = mu_k + a1 + a2 = mu(0); both terms halve at their velocity."""
+    law = FrictionLaw(kind, mu_kinetic=0.2, terms=((0.15, 0.8), (0.1, 0.05)))
+    s = np.linspace(0.0, 4.0, 41)
+    f = {"linear": (lambda r: np.clip(1 - r / 2, 0, None),) * 2,
+         "rational": (lambda r: 1 / (1 + r), lambda r: 1 / (1 + r * r)),
+         "exponential": (lambda r: 0.5 ** r,) * 2}[kind]
+    np.testing.assert_allclose(law.mu(s), 0.2 + 0.15 * f[0](s / 0.8) + 0.1 * f[1](s / 0.05), rtol=2e-15)
+    assert law.mu_static == 0.2 + 0.15 + 0.1 == law.mu(0.0)
+    assert law.velocity == 0.8 and law.velocities == (0.8, 0.05)
+    assert not law.is_constant and law.all_terms == ((0.15, 0.8), (0.1, 0.05))
+    # each term's shape is halved at its own velocity
+    assert f[1](1.0) == 0.5 and f[0](1.0) == 0.5
+
+
+@pytest.mark.parametrize("kind", FALLING)
+def test_two_term_derivative_matches_central_difference(kind):
+    law = FrictionLaw(kind, mu_kinetic=0.25, terms=((0.1, 0.5), (0.08, 0.07)))
+    s = np.array([0.01, 0.04, 0.2, 0.6, 0.9, 3.0])  # away from the linear kinks at 0.14 and 1.0
+    h = 1e-7
+    fd = (law.mu(s + h) - law.mu(s - h)) / (2 * h)
+    np.testing.assert_allclose(law.dmu_ds(s), fd, rtol=1e-6, atol=1e-9)
+
+
+def test_one_term_forms_are_one_law_with_the_old_key():
+    """A one-term law given as terms, or a two-term law with a zero term, is the one-term law: the same
+    fields, the same key as before terms existed (caches and stores keep theirs), the same mu(s)."""
+    old = FrictionLaw("exponential", 0.4, 0.25, velocity=0.5)
+    assert old.terms == () and old.key == ("exponential", 0.4, 0.25, 0.5, 0.0)
+    assert old.all_terms == ((0.4 - 0.25, 0.5),)
+    for law in (FrictionLaw("exponential", mu_kinetic=0.25, terms=((0.4 - 0.25, 0.5),)),
+                FrictionLaw("exponential", mu_kinetic=0.25, terms=((0.4 - 0.25, 0.5), (0.0, 0.01))),
+                FrictionLaw("exponential", mu_kinetic=0.25, terms=((0.0, 3.0), (0.4 - 0.25, 0.5))),
+                FrictionLaw("exponential", 0.4, 0.25, 0.5, terms=[[0.4 - 0.25, 0.5]])):
+        assert law == old and law.key == old.key
+    s = np.linspace(0, 3, 31)
+    assert np.array_equal(FrictionLaw("exponential", mu_kinetic=0.25, terms=((0.15, 0.5),)).mu(s), old.mu(s))
+    # all amplitudes zero: the constant law, Coulomb's key
+    assert FrictionLaw("linear", mu_kinetic=0.3, terms=((0.0, 1.0), (0.0, 2.0))).key == FrictionLaw.coulomb(0.3).key
+
+
+def test_rational_keeps_a_lone_second_term():
+    """The rational kind's second term has its own shape (1/(1 + r^2)): with a zero first term it stays the
+    second term (not the one-term law 1/(1 + r)); the linear and exponential kinds' become the one-term law."""
+    rat = FrictionLaw("rational", mu_kinetic=0.3, terms=((0.0, 1.0), (0.1, 0.2)))
+    assert rat.terms == ((0.0, 1.0), (0.1, 0.2)) and rat.mu(0.2) == pytest.approx(0.35, rel=1e-15)
+    assert rat.dmu_ds(0.0) == 0.0  # flat at zero slip
+    one = FrictionLaw("rational", 0.4, 0.3, velocity=0.2)
+    assert rat.key != one.key and rat.mu(0.1) != pytest.approx(one.mu(0.1), rel=1e-3)
+    lin = FrictionLaw("linear", mu_kinetic=0.3, terms=((0.0, 1.0), (0.1, 0.2)))
+    assert lin.terms == () and lin == FrictionLaw("linear", 0.4, 0.3, velocity=0.2)
+
+
+def test_two_term_key():
+    """A two-term law's key: the one-term key of its mu_s, mu_k, v_1, memory, then "terms" and the four
+    numbers (flat: it survives a JSON round trip); the memory velocity enters with a memory."""
+    law = FrictionLaw("linear", mu_kinetic=0.25, terms=((0.1, 0.5), (0.05, 0.2)))
+    assert law.key == ("linear", 0.25 + 0.1 + 0.05, 0.25, 0.5, 0.0, "terms", 0.1, 0.5, 0.05, 0.2)
+    import json
+    assert tuple(json.loads(json.dumps(law.key))) == law.key
+    mem = FrictionLaw("linear", mu_kinetic=0.25, terms=((0.1, 0.5), (0.05, 0.2)), memory_distance=1e-5)
+    assert mem.key == law.key[:4] + (1e-5, 0.01, "terms", 0.1, 0.5, 0.05, 0.2)
+    assert FrictionLaw("linear", mu_kinetic=0.25, terms=((0.1, 0.5), (0.05, 0.3))).key != law.key
+    # a given mu_static equal to mu_k + the amplitudes to round-off is kept (a Case's mu), velocity too
+    given = FrictionLaw("linear", 0.4, 0.25, 0.5, terms=((0.4 - 0.25 - 0.05, 0.5), (0.05, 0.2)))
+    assert given.mu_static == 0.4 and given.mu(0.0) == pytest.approx(0.4, rel=1e-15)
+    # a rising second term on a falling first, allowed while mu(s) > 0
+    mixed = FrictionLaw("exponential", mu_kinetic=0.3, terms=((0.2, 0.1), (-0.1, 2.0)))
+    assert mixed.mu(0.0) == pytest.approx(0.4) and mixed.mu(50.0) == pytest.approx(0.3, abs=1e-6)
+    assert mixed.mu(0.5) < mixed.mu(50.0)  # fallen below mu_k on the way, then risen back
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(kind="coulomb", terms=((0.1, 1.0),)), "FrictionLaw.terms"),
+    (dict(kind="linear", terms=((0.1, 1.0), (0.1, 0.5))), "FrictionLaw.mu_kinetic"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((0.1, 1.0), (0.1, 0.5), (0.1, 0.1))), "FrictionLaw.terms"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((0.1, 1.0, 3.0),)), "FrictionLaw.terms"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=(0.1, 1.0)), "FrictionLaw.terms"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((0.1, 0.0), (0.1, 0.5))), r"FrictionLaw.terms[0] velocity"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((0.1, 1.0), (0.1, -0.5))), r"FrictionLaw.terms[1] velocity"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((float("nan"), 1.0), (0.1, 0.5))), r"FrictionLaw.terms[0] amplitude"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((0.3, 1.0), (-0.25, 0.5))), "FrictionLaw.terms"),
+    (dict(kind="linear", mu_static=0.5, mu_kinetic=0.2, terms=((0.1, 1.0), (0.1, 0.5))), "FrictionLaw.mu_static"),
+    (dict(kind="linear", mu_kinetic=0.2, velocity=0.5, terms=((0.1, 1.0), (0.1, 0.5))), "FrictionLaw.velocity"),
+    (dict(kind="linear", mu_kinetic=0.2, terms=((1.9, 1.0), (0.1, 0.5))), "FrictionLaw.mu_static"),
+])
+def test_bad_terms_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.").replace("[", r"\[").replace("]", r"\]")):
+        FrictionLaw(**kwargs)

@@ -11,8 +11,8 @@ With a local falling law (issue 28) CONTACT solves each steady state with the la
 (:class:`kernels.contact.contact.TransientContact`, ``friction=``); the curve then rises, peaks and falls
 towards the law's kinetic level (``source="contact-law"``, not made monotone). The paper's ramp ends at
 :math:`|\gamma_{lim}| V` (0.69 m/s at the default case), often before the law has fallen, so the curve
-gets tail nodes at twice, four times ... that slip velocity up to :math:`10 v` (the law's velocity)
-or :math:`|\gamma_2| = 1`; SPOINT holds the last node's value beyond.
+gets tail nodes at twice, four times ... that slip velocity up to :math:`10 v` (the law's velocity,
+the largest of a two-term law's) or :math:`|\gamma_2| = 1`; SPOINT holds the last node's value beyond.
 """
 
 from __future__ import annotations
@@ -28,10 +28,12 @@ from .friction_law import FrictionLaw, as_law
 
 
 def _tail(law, V, gy_lim):
-    """Extra creepages beyond ``gy_lim`` for a falling law: doubling up to s = 10 v or |gy| = 1."""
+    """Extra creepages beyond ``gy_lim`` for a falling law: doubling up to s = 10 v (the largest term
+    velocity of a two-term law) or |gy| = 1."""
     out = []
     gy = gy_lim
-    while abs(gy) * V < 10.0 * law.velocity and abs(2 * gy) <= 1.0:
+    v_max = max(law.velocities)
+    while abs(gy) * V < 10.0 * v_max and abs(2 * gy) <= 1.0:
         gy *= 2.0
         out.append(gy)
     return out

@@ -28,6 +28,10 @@ results are: his example ``examples/veldep_fric.inp`` run with this build prints
 ``veldep_fric.ref_out`` in 3 of its 4 printed cases, the fourth (a time step started from above, the
 example's multiple-solution demonstration) Fx/(mu Fn) 0.5637 against 0.5638.
 
+Two-term laws (issue 28, ``two_term_cases``): ``python tests/data/make_contact_vollebregt.py
+/path/to/contact_exe twoterm`` adds them (same build), the rest untouched: the laws of :data:`TWO_TERM_LAWS`
+(his FKIN, F1, SABSH1, F2, SABSH2, MEMDST = 0) at :data:`FRICTION_STEADY` and :data:`FRICTION_TRANSIENT`.
+
 Friction memory (issue 28, ``friction_memory_cases``): ``python tests/data/make_contact_vollebregt.py
 /path/to/contact_exe memory`` adds them (same build), the rest untouched: the laws of :data:`MEMORY_LAWS`
 with his MEMDST (mm) and MEM_S0 (mm/s) from the law's ``memory_distance`` and ``memory_velocity``, at
@@ -100,9 +104,7 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
         if law is None:
             lines.append(f"   {MU}  {MU}    FSTAT, FKIN")
         else:
-            lines += [f"   {law.mu_kinetic!r}  {law.mu_static - law.mu_kinetic!r}  {law.velocity * 1e3!r}  0.0  0.0"
-                      f"    FKIN, {TERM[law.kind]}, SABSH1, 2nd term, SABSH2",
-                      _memory_line(law)]
+            lines += [_law_line(law), _memory_line(law)]
         veloc = "13888.9" if speed is None else f"{speed * 1e3!r}"
         lines += [f"   0.000  {dq}   {veloc}     CHI, DQ, VELOC",
                   f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
@@ -111,6 +113,15 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
                   "    1    1      IBASE, IPLAN",
                   f"  {A * 1e-3!r}  0.0  {B * 1e-3!r}  0.0  0.0  0.0     B(1:6)"]
     return "\n".join(lines) + "\n"
+
+
+def _law_line(law):
+    """CONTACT's FKIN, F1, SABSH1 (mm/s), F2, SABSH2 (mm/s) line of ``law``: a one-term law with
+    F1 = mu_s - mu_k, F2 = SABSH2 = 0 (as the first friction references), a two-term law its terms."""
+    (a1, v1), *second = law.all_terms
+    a2, v2 = second[0] if second else (0.0, 0.0)
+    return (f"   {law.mu_kinetic!r}  {a1!r}  {v1 * 1e3!r}  {a2!r}  {v2 * 1e3!r}"
+            f"    FKIN, {TERM[law.kind]}, SABSH1, 2nd term, SABSH2")
 
 
 def _memory_line(law):
@@ -337,14 +348,58 @@ def friction_memory(exe):
     print(f"wrote {path}: {len(cases)} friction memory cases")
 
 
+#: two-term references (issue 28): mu_k and CONTACT's two terms ((F1, SABSH1), (F2, SABSH2)) in SI (m/s), each
+#: kind: a mild law (a slow and a moderate term) and one whose second term is steep (0.1 falling over 0.1 m/s
+#: on a slow 0.05 over 2 m/s)
+TWO_TERM_LAWS = [(kind, 0.25, terms) for terms in (((0.1, 0.5), (0.05, 0.2)), ((0.05, 2.0), (0.1, 0.1)))
+                 for kind in ("linear", "rational", "exponential")]
+
+
+def two_term(exe):
+    """Two-term references (issue 28) added to the JSON as ``two_term_cases``, the rest untouched: as
+    :func:`friction`, for the laws of :data:`TWO_TERM_LAWS` (his FKIN, F1, SABSH1, F2, SABSH2; MEMDST = 0)
+    at :data:`FRICTION_STEADY` and :data:`FRICTION_TRANSIENT`."""
+    from kernels import default_case
+    from kernels.contact.friction_law import FrictionLaw
+    speed = default_case().speed
+    cases = {}
+    for kind, mu_k, terms in TWO_TERM_LAWS:
+        law = FrictionLaw(kind, mu_kinetic=mu_k, terms=terms)
+        assert len(law.terms) == 2, law
+        rec = {"law": {"kind": kind, "mu_static": law.mu_static, "mu_kinetic": mu_k,
+                       "terms": [list(t) for t in terms], "memory_distance": 0.0}, "speed": speed, "load": N}
+        tag = f"{kind}_" + "_".join(f"a{a:g}v{v:g}" for a, v in terms)
+        for name, (gx, gy, gw) in FRICTION_STEADY.items():
+            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
+                         friction_speed=speed)
+            cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
+        for name, (gys, gw) in FRICTION_TRANSIENT.items():
+            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
+                           for k, g in enumerate(gys))
+            steps = _run(exe, text, friction_speed=speed)
+            assert len(steps) == len(gys), name
+            cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
+    with open(path) as f:
+        out = json.load(f)
+    out["two_term_source"] = out["friction_source"]
+    out["two_term_cases"] = cases
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"wrote {path}: {len(cases)} two-term cases")
+
+
 if __name__ == "__main__":
-    # python make_contact_vollebregt.py EXE [friction | memory]: all references, or only the friction ones,
-    # or only the friction memory ones
+    # python make_contact_vollebregt.py EXE [friction | memory | twoterm]: all references, or only the friction
+    # ones, the friction memory ones or the two-term ones
     if sys.argv[2:] == ["friction"]:
         friction(os.path.abspath(sys.argv[1]))
     elif sys.argv[2:] == ["memory"]:
         friction_memory(os.path.abspath(sys.argv[1]))
+    elif sys.argv[2:] == ["twoterm"]:
+        two_term(os.path.abspath(sys.argv[1]))
     else:
         main(os.path.abspath(sys.argv[1]))
         friction(os.path.abspath(sys.argv[1]))
         friction_memory(os.path.abspath(sys.argv[1]))
+        two_term(os.path.abspath(sys.argv[1]))
