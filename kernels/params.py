@@ -24,6 +24,8 @@ from . import registry
 KMH = 1.0 / 3.6  # m/s per km/h
 #: the shipped wheel (kernels/data/wheel_c20_modes.npz); Case.wheel may name a section file instead
 DEFAULT_WHEEL = "c20"
+#: Case.traction_curve of a case whose SPOINT curve is derived from CONTACT (the default; else a CSV's path)
+DERIVED_CURVE = "contact"
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
 DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
 #: the seed's rail pad (kernels.dynamics.rail_beam.RailPad): Young's modulus, Pa, and loss factor
@@ -232,6 +234,13 @@ class Case:
         mu(s) = mu_k + a_1 f(s/v_1) + a_2 f_2(s/v_2), with a_1 = mu - mu_k - a_2 and v_1 = ``friction_velocity``
         (so ``mu`` stays mu at zero slip); default a_2 = 0: the one-term law (both fields then out of the case
         key). ``"coulomb"`` has no second term: a_2 is set to 0 there, v_2 to 1.0 wherever a_2 = 0.
+    traction_curve : str
+        SPOINT's global friction curve as a measured traction curve: the path of a CSV of slip velocity
+        (m/s) or creepage against traction coefficient (:func:`kernels.contact.friction_fit.read_traction_curve`;
+        :func:`kernels.contact.global_friction.friction_curve_from_traction`), used instead of the curve derived
+        from CONTACT; ``"contact"`` (default, ``DERIVED_CURVE``): derived. Model ``"spoint"`` with ``friction_law = "coulomb"`` only (the
+        curve is the whole friction model), and ``mu`` must be the curve's largest traction coefficient (checked
+        where the curve is read, before the case runs). Its bytes, not its path, enter the case key.
     analysis : str
         What is computed, one of ``ANALYSES``: ``"time"`` (default) runs the time loop; ``"linear"`` gives
         the growth rate, frequency and wheel mode of the least stable root of the loop with contact model
@@ -273,6 +282,8 @@ class Case:
                                        "law")
     analysis: str = _field("time", "1", "what is computed: the time loop, or the loop linearised about steady "
                            "rolling")
+    traction_curve: str = _field(DERIVED_CURVE, "1", "SPOINT's global friction curve: a measured traction curve "
+                                 "file, or 'contact' (derived from CONTACT)")
 
     def __post_init__(self):
         # physical ranges: a value outside them is a unit slip or a typo, and would otherwise fail (or
@@ -355,6 +366,20 @@ class Case:
             except ValueError as e:
                 raise ValueError(f"Case.friction_amplitude2 = {self.friction_amplitude2!r} is not allowed with mu = "
                                  f"{self.mu!r}, mu_kinetic = {self.mu_kinetic!r}: {e}") from None
+        if self.traction_curve != DERIVED_CURVE:
+            if not isinstance(self.traction_curve, str) or not os.path.isfile(self.traction_curve):
+                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed: no such file; must be "
+                                 f"{DERIVED_CURVE!r} (the curve derived from CONTACT) or the path of a traction-curve "
+                                 "CSV (header slip_velocity,traction or creepage,traction)")
+            # its contents are read where the curve is built (kernels.contact.global_friction), not here:
+            # params stays below CONTACT
+            if self.model != "spoint":
+                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed with model "
+                                 f"{self.model!r}: a measured curve is SPOINT's global friction curve (model 'spoint')")
+            if self.friction_law != "coulomb":
+                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed with friction_law = "
+                                 f"{self.friction_law!r}: the measured curve is the whole friction model of SPOINT; "
+                                 "a local law's curve is derived from CONTACT (give one or the other)")
         # every model has a linearisation (kernels.stability.LINEAR_MODELS; a spec's [prescreen] checks it)
         v.choice("Case.analysis", self.analysis, ANALYSES)
         _floats(self)
@@ -415,6 +440,11 @@ class Case:
         return (wheel_digest(self.wheel), str(self.wheel))
 
     @property
+    def uses_traction_curve(self) -> bool:
+        """True when SPOINT's global curve is the measured ``traction_curve`` file, not derived from CONTACT."""
+        return self.traction_curve != DERIVED_CURVE
+
+    @property
     def local_friction(self):
         """The case's local friction law, a :class:`kernels.contact.friction_law.FrictionLaw`."""
         return _friction_law(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
@@ -425,9 +455,13 @@ class Case:
         """(mu, A, B, preload, G, nu, speed, dx), and the local law's key
         (:attr:`kernels.contact.friction_law.FrictionLaw.key`) appended when it is not constant: the inputs
         of the case's global friction curve (:mod:`kernels.contact.global_friction`); cases with equal keys
-        share one curve, and Coulomb cases keep the key they had before falling friction."""
+        share one curve, and Coulomb cases keep the key they had before falling friction. With a measured
+        ``traction_curve`` ``("traction_curve", digest)`` (:func:`wheel_digest` of the file) is appended
+        instead."""
         g, m = self.geometry, self.material
         key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
+        if self.uses_traction_curve:  # a measured curve: what the file is (its bytes)
+            return key + (("traction_curve", wheel_digest(self.traction_curve)),)
         law = self.local_friction
         return key if law.is_constant else key + (law.key,)
 
@@ -438,8 +472,8 @@ def _stat(path) -> tuple:
 
 
 def wheel_digest(path) -> str:
-    """SHA-256 (16 hex digits) of a wheel section file's bytes: what the file is, wherever it lies; read
-    once per file state (every case of a sweep asks)."""
+    """SHA-256 (16 hex digits) of a case's input file's bytes (a wheel section file, a traction curve):
+    what the file is, wherever it lies; read once per file state (every case of a sweep asks)."""
     return _digest(_stat(path))
 
 
@@ -508,6 +542,7 @@ UNUSED_OPTIONS = (
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
     (("analysis",), lambda c: c.analysis == "time"),
     (("wheel",), lambda c: c.wheel == DEFAULT_WHEEL),
+    (("traction_curve",), lambda c: not c.uses_traction_curve),
 )
 
 
@@ -521,6 +556,8 @@ def case_key(case: Case) -> str:
                 del rec[f]
     if "wheel" in rec:  # what the wheel is, not where its file lies
         rec["wheel"] = case.wheel_identity[0]
+    if "traction_curve" in rec:  # likewise the measured curve
+        rec["traction_curve"] = wheel_digest(case.traction_curve)
     text = json.dumps(rec, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -532,7 +532,8 @@ def test_a_store_from_before_a_case_field_is_upgraded_and_extended(monkeypatch, 
     url = str(tmp_path / "old.zarr")
     assert runner.run_sweep(sub, url, progress=None).done == 6
     new = ("pad_modulus", "pad_loss_factor", "wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family",
-           "friction_law", "mu_kinetic", "friction_velocity", "friction_memory")
+           "friction_law", "mu_kinetic", "friction_velocity", "friction_memory", "friction_amplitude2",
+           "friction_velocity2", "traction_curve")
     keys = st.values(st.open_dataset(url), "case_key").tolist()
     for name in new:
         shutil.rmtree(Path(url) / name)

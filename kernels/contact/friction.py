@@ -25,9 +25,12 @@ from scipy.interpolate import PchipInterpolator
 
 from .. import _validate as v
 
-#: ``"contact-law"``: derived from CONTACT with a local friction law (issue 28); the only source whose
-#: curve may fall (a falling law makes the global curve fall past its peak)
-SOURCES = ("coulomb", "kalker-simplified", "contact", "table", "contact-law")
+#: ``"contact-law"``: derived from CONTACT with a local friction law (issue 28); ``"measured"``: a measured
+#: traction curve given as SPOINT's global curve (``Case.traction_curve``); the sources whose curve may fall
+#: (a falling law, or a measurement, falls past its peak)
+SOURCES = ("coulomb", "kalker-simplified", "contact", "table", "contact-law", "measured")
+#: the sources whose curve may fall
+FALLING_SOURCES = ("contact-law", "measured")
 
 
 def hermite_eval(s_nodes, mu_nodes, d_nodes, s):
@@ -71,7 +74,7 @@ def simplified_theory_ratio(u):
 @dataclass(frozen=True, eq=False)
 class FrictionCurve:
     """Tabulated friction curve mu(s) of slip-velocity magnitude (see module docstring), monotone
-    except for ``source="contact-law"``.
+    except for ``source="contact-law"`` and ``"measured"``.
 
     Parameters
     ----------
@@ -79,11 +82,11 @@ class FrictionCurve:
         Slip-velocity nodes, m/s; strictly increasing, ``s[0] = 0``, n >= 2.
     mu : array (n,)
         Traction coefficient at the nodes, -; finite, >= 0, ``mu[0] = 0``, non-decreasing unless
-        ``source="contact-law"`` (a falling local law).
+        ``source="contact-law"`` (a falling local law) or ``"measured"`` (a measured traction curve).
     coulomb_mu : float
         The Coulomb friction coefficient the curve represents (its saturation level), -.
     source : str
-        ``"coulomb" | "kalker-simplified" | "contact" | "table" | "contact-law"``.
+        ``"coulomb" | "kalker-simplified" | "contact" | "table" | "contact-law" | "measured"``.
     law : tuple
         ``"contact-law"``: the :attr:`kernels.contact.friction_law.FrictionLaw.key` of the local law the
         curve was derived with; empty otherwise.
@@ -116,7 +119,7 @@ class FrictionCurve:
             raise ValueError(f"FrictionCurve.law = {self.law!r} is not allowed with source = {self.source!r}: "
                              "a FrictionLaw.key with source 'contact-law', empty otherwise")
         dm = np.diff(mu)
-        if self.source != "contact-law" and np.any(dm < 0):
+        if self.source not in FALLING_SOURCES and np.any(dm < 0):
             i = int(np.argmax(dm < 0))
             raise ValueError(f"FrictionCurve.mu = {mu[i + 1]!r} at index {i + 1} is not allowed: must be "
                              f"non-decreasing (previous {mu[i]!r})")
@@ -261,4 +264,4 @@ class FrictionCurve:
         return cls(s, m, mu, "kalker-simplified")
 
 
-__all__ = ["FrictionCurve", "SOURCES", "hermite_eval", "simplified_theory_ratio"]
+__all__ = ["FrictionCurve", "SOURCES", "FALLING_SOURCES", "hermite_eval", "simplified_theory_ratio"]

@@ -24,14 +24,18 @@ Grid: the fit is as good as CONTACT's grid (``Contact.dx``). Measured (2 shared 
 v = 1.005 m/s, rms 1.1e-3 (3 s); at 2 mm 0.394, 0.199, 1.05 m/s, rms 5.1e-3 (2 s).
 
 CSV format of :func:`read_traction_curve`: a header ``slip_velocity,traction`` (m/s, -) or
-``creepage,traction`` (-, -), one point per row, ``#`` lines are comments; the abscissa nonnegative and
-strictly increasing, the traction in [0, 2).
+``creepage,traction`` (-, -), each name optionally with its unit in brackets (``slip_velocity [m/s],traction
+[1]``; :data:`UNITS` lists the spellings allowed, a wrong unit is refused), one point per row, ``#`` lines are
+comments; the abscissa nonnegative and strictly increasing, the traction in [0, 2). The same file is SPOINT's
+global curve when a case names it (``Case.traction_curve``,
+:func:`kernels.contact.global_friction.friction_curve_from_traction`).
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,6 +49,9 @@ from .friction_law import KINDS, FrictionLaw
 
 #: abscissa columns of a traction-curve CSV and their units
 QUANTITIES = {"slip_velocity": "m/s", "creepage": "1"}
+#: the units a header may name in brackets after each column (``slip_velocity [m/s]``), per column
+UNITS = {"slip_velocity": ("m/s",), "creepage": ("1", "-"), "traction": ("1", "-")}
+_HEADER_CELL = re.compile(r"\s*([A-Za-z_]+)\s*(?:\[\s*([^\]]*?)\s*\])?\s*")
 #: bounds of the fitted friction coefficients and of the law's velocity (m/s)
 MU_BOUNDS = (1e-3, 1.999)
 VELOCITY_BOUNDS = (0.02, 50.0)
@@ -105,10 +112,17 @@ def read_traction_curve(path) -> TractionCurve:
         raise ValueError(f"traction curve {path}: empty, needs a header slip_velocity,traction or creepage,traction")
     n0, head = rows[0]
     head = [c.strip() for c in head]
-    if len(head) != 2 or head[0] not in QUANTITIES or head[1] != "traction":
+    cells = [_HEADER_CELL.fullmatch(c) for c in head]
+    names = [m.group(1) if m else c for m, c in zip(cells, head)]
+    if len(head) != 2 or names[0] not in QUANTITIES or names[1] != "traction":
         raise ValueError(f"traction curve {path}: header {','.join(head)!r} (line {n0}) is not allowed: must be "
-                         "'slip_velocity,traction' or 'creepage,traction'")
-    quantity = head[0]
+                         "'slip_velocity,traction' or 'creepage,traction' (units optional in brackets: "
+                         "'slip_velocity [m/s],traction [1]')")
+    for name, m in zip(names, cells):
+        if m.group(2) is not None and m.group(2) not in UNITS[name]:
+            raise ValueError(f"traction curve {path}: column {name} [{m.group(2)}] (line {n0}) is not allowed: "
+                             f"its unit must be {' or '.join(UNITS[name])}")
+    quantity = names[0]
     x, t, where = [], [], []
     for n, r in rows[1:]:
         if len(r) != 2:

@@ -13,6 +13,13 @@ towards the law's kinetic level (``source="contact-law"``, not made monotone). T
 :math:`|\gamma_{lim}| V` (0.69 m/s at the default case), often before the law has fallen, so the curve
 gets tail nodes at twice, four times ... that slip velocity up to :math:`10 v` (the law's velocity,
 the largest of a two-term law's) or :math:`|\gamma_2| = 1`; SPOINT holds the last node's value beyond.
+
+A measured traction curve instead (issue 28, ``Case.traction_curve``, a CSV of
+:func:`kernels.contact.friction_fit.read_traction_curve`): its points are the curve's nodes as they are
+(a creepage :math:`\gamma` at :math:`s = \gamma V`), the origin prepended when the file starts above zero
+slip, interpolated by the same PCHIP (``source="measured"``, :func:`friction_curve_from_traction`); no
+CONTACT is run. A curve written from a derived curve's nodes (slip velocity, ``repr`` digits) is that
+curve again, bit for bit.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import numpy as np
 from .. import _validate as v
 from .contact import TransientContact, hertz_window
 from .friction import FrictionCurve
+from .friction_fit import read_traction_curve
 from .friction_law import FrictionLaw, as_law
 
 
@@ -127,17 +135,63 @@ def _cached_law(mu, A, B, N, G, nu, V, gy_lim, t_end, dx, n_points, law):
     return FrictionCurve.from_table(data["s"], data["mu"], coulomb_mu=mu, source="contact-law", law=law.key)
 
 
+def friction_curve_from_traction(path, V: float) -> FrictionCurve:
+    r"""SPOINT's global curve from a measured traction curve (module docstring), cached per file content.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A traction-curve CSV (:func:`kernels.contact.friction_fit.read_traction_curve`: header
+        ``slip_velocity,traction`` or ``creepage,traction``, units optional in brackets).
+    V : float
+        Rolling speed, m/s: a creepage :math:`\gamma` is the slip velocity :math:`s = \gamma V`.
+
+    Returns
+    -------
+    FrictionCurve
+        Nodes :math:`(0, 0)` (prepended when the file starts above zero slip) and the file's points,
+        ``source="measured"``, ``coulomb_mu`` = the largest traction coefficient (the case's ``mu``).
+        Read each call, not cached: a file of some dozen points reads in well under a millisecond, and
+        the curve is then always the file's as it is now.
+    """
+    curve = read_traction_curve(path)
+    s, t = curve.slip_velocity(v.positive("V", V)), np.asarray(curve.traction, float)
+    if s[0] > 0.0:
+        s, t = np.concatenate([[0.0], s]), np.concatenate([[0.0], t])
+    elif t[0] != 0.0:
+        raise ValueError(f"traction curve {path}: traction = {float(t[0])!r} at {curve.quantity} = 0 is not allowed: must be "
+                         "0 (no slip, no creep force), or leave the point out (the origin is added)")
+    return FrictionCurve.from_table(s, t, coulomb_mu=float(t.max()), source="measured")
+
+
 def friction_curve_for(case) -> FrictionCurve:
-    """The global friction curve SPOINT uses for ``case`` (a :class:`kernels.params.Case`), cached."""
+    """The global friction curve SPOINT uses for ``case`` (a :class:`kernels.params.Case`), cached: its
+    measured traction curve (``Case.traction_curve``), else derived from CONTACT."""
+    if case.uses_traction_curve:
+        curve = friction_curve_from_traction(case.traction_curve, case.speed)
+        if not np.isclose(curve.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
+            raise ValueError(f"Case.mu = {case.mu!r} is not allowed with traction_curve = {case.traction_curve!r}: must "
+                             f"be the curve's largest traction coefficient {curve.coulomb_mu!r}")
+        return curve
     mu, A, B, N, G, nu, V, dx = case.friction_key[:8]
     return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx, friction=case.local_friction)
 
 
 def check_friction(case, friction: FrictionCurve):
-    """Refuse a friction curve derived for another Coulomb coefficient or local law than the case's."""
+    """Refuse a friction curve derived for another Coulomb coefficient or local law than the case's, or
+    another curve than the case's measured one (compared node by node with its file's)."""
     if not np.isclose(friction.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
         raise ValueError(f"friction curve is for Coulomb mu = {friction.coulomb_mu:g} but Case.mu = "
                          f"{case.mu:g}: derive the curve for the case's mu (friction_curve_for(case))")
+    if case.uses_traction_curve:
+        if friction != friction_curve_for(case):
+            raise ValueError(f"friction curve ({friction.source}, {len(friction.s)} nodes) is not the case's "
+                             f"measured traction curve Case.traction_curve = {case.traction_curve!r}: use "
+                             "friction_curve_for(case)")
+        return
+    if friction.source == "measured":
+        raise ValueError(f"friction curve is a measured traction curve but the case has none (Case.traction_curve "
+                         f"= {case.traction_curve!r}): derive the curve for the case (friction_curve_for(case))")
     law = case.local_friction
     want = () if law.is_constant else law.key
     if tuple(friction.law) != want:
@@ -145,4 +199,4 @@ def check_friction(case, friction: FrictionCurve):
                          f"{want or 'coulomb'}: derive the curve for the case (friction_curve_for(case))")
 
 
-__all__ = ["friction_curve_from_contact", "friction_curve_for", "check_friction"]
+__all__ = ["friction_curve_from_contact", "friction_curve_from_traction", "friction_curve_for", "check_friction"]
