@@ -238,9 +238,10 @@ class Case:
         SPOINT's global friction curve as a measured traction curve: the path of a CSV of slip velocity
         (m/s) or creepage against traction coefficient (:func:`kernels.contact.friction_fit.read_traction_curve`;
         :func:`kernels.contact.global_friction.friction_curve_from_traction`), used instead of the curve derived
-        from CONTACT; ``"contact"`` (default, ``DERIVED_CURVE``): derived. Model ``"spoint"`` with ``friction_law = "coulomb"`` only (the
-        curve is the whole friction model), and ``mu`` must be the curve's largest traction coefficient (checked
-        where the curve is read, before the case runs). Its bytes, not its path, enter the case key.
+        from CONTACT; ``"contact"`` (default, ``DERIVED_CURVE``): derived. Model ``"spoint"`` with
+        ``friction_law = "coulomb"`` only (the curve is the whole friction model), and ``mu`` must be the
+        curve's largest traction coefficient (checked where the curve is read, before the case runs). Its
+        bytes, not its path, enter the case key.
     analysis : str
         What is computed, one of ``ANALYSES``: ``"time"`` (default) runs the time loop; ``"linear"`` gives
         the growth rate, frequency and wheel mode of the least stable root of the loop with contact model

@@ -9,8 +9,9 @@ with his slip velocity ``slpvel`` and halving velocities ``sabsh1, sabsh2`` in m
 
 and ``fstat = fkin + flin1 + flin2`` etc. (``fric_update``, lines 303-305). One term of each is our
 :class:`kernels.contact.friction_law.FrictionLaw` with ``mu_kinetic = fkin``, ``mu_static - mu_kinetic =
-flin1 / frat1 / fexp1``, ``velocity = sabsh1 / 1000`` (m/s); nothing had to change. His second rational
-term is not ours (squared ratio); the references use none. The slip velocity: his ``|S| / dt``,
+flin1 / frat1 / fexp1``, ``velocity = sabsh1 / 1000`` (m/s); nothing had to change. Two terms are our
+``terms = ((flin1, sabsh1 / 1000), (flin2, sabsh2 / 1000))``, his rational second term's squared ratio
+included (``two_term_cases`` below). The slip velocity: his ``|S| / dt``,
 ``dt = dq / veloc`` (``m_stang.f90`` line 562, ``m_sdis.f90`` line 202), ours ``V |S| / dx`` with
 ``dq = dx``: the same. MEMDST = 0 gives his ``theta = 0`` (``m_stang.f90`` line 320): no memory.
 
@@ -64,6 +65,16 @@ that of the relaxed coefficient (:func:`_memory_slope`). Measured (32 cases, Kry
 force difference 3.8e-4 of mu F3 (the 10 um chatter run, linear), at most 0.21 of the tolerance; steady at
 most 5.6e-5; stick counts all equal. Changing our memory distance by 1 % fails 12 of the 32 cases, by 10 %
 27. The memory removes the chatter in both codes (:func:`test_friction_memory_removes_the_chatter_in_both_codes`).
+
+Two terms (``two_term_cases``, 60 cases): mu_k = 0.25 with a mild pair (0.1 over 0.5 m/s, 0.05 over 0.2
+m/s) and a steep pair (0.05 over 2 m/s, 0.1 over 0.1 m/s), each kind, at the steady creepages and transient
+runs above. Tolerance: the one-term cases', with the law's largest slope (:func:`_max_slope`; a rational
+second term is flat at zero slip). Measured (load 3.4 on 2 shared cores, 2026-12-25; Krylov and Newton): largest
+force difference 1.2e-5 of mu F3 steady (mild) and 1.7e-5 (steep), at most 0.17 of the tolerance; transient
+5.6e-4 (mild, at most 0.55 of the tolerance) and 2.2e-3 (steep, at most 0.38); stick counts all equal.
+Changing our second term's velocity by 0.1 % fails 7 of the 60 cases (Krylov), by 1 % 40.
+The steep linear and rational pairs chatter at eta = -0.01 from rest in both codes (full slip 0.30 / 0.31
+against stick-slip 0.37 / 0.38 of F3, from the fifth step on), the exponential pair damps out.
 """
 
 import importlib.util

@@ -159,8 +159,8 @@ def friction_curve_from_traction(path, V: float) -> FrictionCurve:
     if s[0] > 0.0:
         s, t = np.concatenate([[0.0], s]), np.concatenate([[0.0], t])
     elif t[0] != 0.0:
-        raise ValueError(f"traction curve {path}: traction = {float(t[0])!r} at {curve.quantity} = 0 is not allowed: must be "
-                         "0 (no slip, no creep force), or leave the point out (the origin is added)")
+        raise ValueError(f"traction curve {path}: traction = {float(t[0])!r} at {curve.quantity} = 0 is not allowed: "
+                         "must be 0 (no slip, no creep force), or leave the point out (the origin is added)")
     return FrictionCurve.from_table(s, t, coulomb_mu=float(t.max()), source="measured")
 
 
@@ -170,8 +170,8 @@ def friction_curve_for(case) -> FrictionCurve:
     if case.uses_traction_curve:
         curve = friction_curve_from_traction(case.traction_curve, case.speed)
         if not np.isclose(curve.coulomb_mu, case.mu, rtol=1e-9, atol=1e-12):
-            raise ValueError(f"Case.mu = {case.mu!r} is not allowed with traction_curve = {case.traction_curve!r}: must "
-                             f"be the curve's largest traction coefficient {curve.coulomb_mu!r}")
+            raise ValueError(f"Case.mu = {case.mu!r} is not allowed with traction_curve = {case.traction_curve!r}: "
+                             f"must be the curve's largest traction coefficient {curve.coulomb_mu!r}")
         return curve
     mu, A, B, N, G, nu, V, dx = case.friction_key[:8]
     return friction_curve_from_contact(mu, A, B, N, G, nu, V, dx=dx, friction=case.local_friction)
