@@ -189,3 +189,12 @@ def test_global_curve_with_two_terms(cache):
     with pytest.raises(ValueError, match="local law"):
         check_friction(case.replace(friction_amplitude2=0.0), curve)
     assert FrictionCurve.from_dict(curve.to_dict()) == curve
+
+
+def test_report_names_the_second_term():
+    """The report's law names (services.friction_laws.law_name): a one-term law as before, a two-term law
+    with its second term."""
+    from services.friction_laws import law_name
+
+    assert law_name(default_case(**LAW).local_friction) == "exponential 0.4->0.3 v=1"
+    assert law_name(default_case(**TWO).local_friction) == "exponential 0.4->0.25 v=0.5 + 0.05 at v=0.05"
