@@ -24,6 +24,8 @@ from . import registry
 KMH = 1.0 / 3.6  # m/s per km/h
 #: the shipped wheel (kernels/data/wheel_c20_modes.npz); Case.wheel may name a section file instead
 DEFAULT_WHEEL = "c20"
+#: Case.traction_curve of a case whose SPOINT curve is derived from CONTACT (the default; else a CSV's path)
+DERIVED_CURVE = "contact"
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
 DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
 #: the seed's rail pad (kernels.dynamics.rail_beam.RailPad): Young's modulus, Pa, and loss factor
@@ -226,6 +228,20 @@ class Case:
         v, slip velocity at which the falling part is halved, m/s (default 1.0).
     friction_memory : float
         Friction memory distance, m; only 0 (no memory) so far.
+    friction_amplitude2, friction_velocity2 : float
+        The second term of a two-term law (CONTACT's second term, :class:`kernels.contact.friction_law.FrictionLaw`
+        ``terms``): amplitude a_2 (-, in [-2, 2]) and halving velocity v_2 (m/s, default 1.0) of
+        mu(s) = mu_k + a_1 f(s/v_1) + a_2 f_2(s/v_2), with a_1 = mu - mu_k - a_2 and v_1 = ``friction_velocity``
+        (so ``mu`` stays mu at zero slip); default a_2 = 0: the one-term law (both fields then out of the case
+        key). ``"coulomb"`` has no second term: a_2 is set to 0 there, v_2 to 1.0 wherever a_2 = 0.
+    traction_curve : str
+        SPOINT's global friction curve as a measured traction curve: the path of a CSV of slip velocity
+        (m/s) or creepage against traction coefficient (:func:`kernels.contact.friction_fit.read_traction_curve`;
+        :func:`kernels.contact.global_friction.friction_curve_from_traction`), used instead of the curve derived
+        from CONTACT; ``"contact"`` (default, ``DERIVED_CURVE``): derived. Model ``"spoint"`` with
+        ``friction_law = "coulomb"`` only (the curve is the whole friction model), and ``mu`` must be the
+        curve's largest traction coefficient (checked where the curve is read, before the case runs). Its
+        bytes, not its path, enter the case key.
     analysis : str
         What is computed, one of ``ANALYSES``: ``"time"`` (default) runs the time loop; ``"linear"`` gives
         the growth rate, frequency and wheel mode of the least stable root of the loop with contact model
@@ -262,8 +278,13 @@ class Case:
     mu_kinetic: float = _field(math.nan, "1", "kinetic friction coefficient (at large slip velocity)")
     friction_velocity: float = _field(1.0, "m/s", "slip velocity halving the falling friction")
     friction_memory: float = _field(0.0, "m", "friction memory distance")
+    friction_amplitude2: float = _field(0.0, "1", "amplitude of the second term of the local friction law")
+    friction_velocity2: float = _field(1.0, "m/s", "slip velocity halving the second term of the local friction "
+                                       "law")
     analysis: str = _field("time", "1", "what is computed: the time loop, or the loop linearised about steady "
                            "rolling")
+    traction_curve: str = _field(DERIVED_CURVE, "1", "SPOINT's global friction curve: a measured traction curve "
+                                 "file, or 'contact' (derived from CONTACT)")
 
     def __post_init__(self):
         # physical ranges: a value outside them is a unit slip or a typo, and would otherwise fail (or
@@ -324,15 +345,42 @@ class Case:
         v.real("Case.mu_kinetic", self.mu_kinetic, lo=0.0, lo_open=True, hi=2.0)
         v.real("Case.friction_velocity", self.friction_velocity, lo=0.0, lo_open=True, hi=150.0)
         v.real("Case.friction_memory", self.friction_memory, lo=0.0)
+        v.real("Case.friction_amplitude2", self.friction_amplitude2, lo=-2.0, hi=2.0)
+        v.real("Case.friction_velocity2", self.friction_velocity2, lo=0.0, lo_open=True, hi=150.0)
+        if self.friction_law == "coulomb":  # no second term either (as mu_kinetic above)
+            object.__setattr__(self, "friction_amplitude2", 0.0)
+        if self.friction_amplitude2 == 0:  # no second term: one identity, whatever its velocity
+            object.__setattr__(self, "friction_velocity2", 1.0)
         if self.friction_memory != 0:
             raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed: must be 0 "
                              "(friction memory is built in CONTACT's solver, kernels.contact.contact, not yet for "
                              "SPOINT and the squeal cases, issue 28)")
-        if self.friction_law != "coulomb" and self.mu_kinetic != self.mu and self.model not in FRICTION_LAW_MODELS:
+        if (self.friction_law != "coulomb" and (self.mu_kinetic != self.mu or self.friction_amplitude2 != 0)
+                and self.model not in FRICTION_LAW_MODELS):
             raise ValueError(f"Case.friction_law = {self.friction_law!r} is not allowed with model "
                              f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "
                              "far (issue 28)")
         object.__setattr__(self, "mu_kinetic", float(self.mu_kinetic))
+        if self.friction_amplitude2 != 0:  # the law's own checks (mu(s) > 0), named as the Case's fields
+            try:
+                self.local_friction
+            except ValueError as e:
+                raise ValueError(f"Case.friction_amplitude2 = {self.friction_amplitude2!r} is not allowed with mu = "
+                                 f"{self.mu!r}, mu_kinetic = {self.mu_kinetic!r}: {e}") from None
+        if self.traction_curve != DERIVED_CURVE:
+            if not isinstance(self.traction_curve, str) or not os.path.isfile(self.traction_curve):
+                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed: no such file; must be "
+                                 f"{DERIVED_CURVE!r} (the curve derived from CONTACT) or the path of a traction-curve "
+                                 "CSV (header slip_velocity,traction or creepage,traction)")
+            # its contents are read where the curve is built (kernels.contact.global_friction), not here:
+            # params stays below CONTACT
+            if self.model != "spoint":
+                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed with model "
+                                 f"{self.model!r}: a measured curve is SPOINT's global friction curve (model 'spoint')")
+            if self.friction_law != "coulomb":
+                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed with friction_law = "
+                                 f"{self.friction_law!r}: the measured curve is the whole friction model of SPOINT; "
+                                 "a local law's curve is derived from CONTACT (give one or the other)")
         # every model has a linearisation (kernels.stability.LINEAR_MODELS; a spec's [prescreen] checks it)
         v.choice("Case.analysis", self.analysis, ANALYSES)
         _floats(self)
@@ -393,19 +441,28 @@ class Case:
         return (wheel_digest(self.wheel), str(self.wheel))
 
     @property
+    def uses_traction_curve(self) -> bool:
+        """True when SPOINT's global curve is the measured ``traction_curve`` file, not derived from CONTACT."""
+        return self.traction_curve != DERIVED_CURVE
+
+    @property
     def local_friction(self):
         """The case's local friction law, a :class:`kernels.contact.friction_law.FrictionLaw`."""
         return _friction_law(self.friction_law, self.mu, self.mu_kinetic, self.friction_velocity,
-                             self.friction_memory)
+                             self.friction_memory, self.friction_amplitude2, self.friction_velocity2)
 
     @property
     def friction_key(self) -> tuple:
         """(mu, A, B, preload, G, nu, speed, dx), and the local law's key
         (:attr:`kernels.contact.friction_law.FrictionLaw.key`) appended when it is not constant: the inputs
         of the case's global friction curve (:mod:`kernels.contact.global_friction`); cases with equal keys
-        share one curve, and Coulomb cases keep the key they had before falling friction."""
+        share one curve, and Coulomb cases keep the key they had before falling friction. With a measured
+        ``traction_curve`` ``("traction_curve", digest)`` (:func:`wheel_digest` of the file) is appended
+        instead."""
         g, m = self.geometry, self.material
         key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
+        if self.uses_traction_curve:  # a measured curve: what the file is (its bytes)
+            return key + (("traction_curve", wheel_digest(self.traction_curve)),)
         law = self.local_friction
         return key if law.is_constant else key + (law.key,)
 
@@ -416,8 +473,8 @@ def _stat(path) -> tuple:
 
 
 def wheel_digest(path) -> str:
-    """SHA-256 (16 hex digits) of a wheel section file's bytes: what the file is, wherever it lies; read
-    once per file state (every case of a sweep asks)."""
+    """SHA-256 (16 hex digits) of a case's input file's bytes (a wheel section file, a traction curve):
+    what the file is, wherever it lies; read once per file state (every case of a sweep asks)."""
     return _digest(_stat(path))
 
 
@@ -428,12 +485,16 @@ def _digest(stat: tuple) -> str:
 
 
 @functools.lru_cache(maxsize=1024)
-def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance):
+def _friction_law(kind, mu_static, mu_kinetic, velocity, memory_distance, amplitude2=0.0, velocity2=1.0):
     """:class:`kernels.contact.friction_law.FrictionLaw` cached by value (it is immutable): its validation
-    ran for every case on every ``friction_key`` (issue 32: 0.03-0.07 s of a 1000-case batch)."""
+    ran for every case on every ``friction_key`` (issue 32: 0.03-0.07 s of a 1000-case batch). A second
+    term (``amplitude2`` != 0) makes the two-term law with a_1 = mu_static - mu_kinetic - amplitude2."""
     from .contact.friction_law import FrictionLaw
 
-    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance)
+    if amplitude2 == 0.0:
+        return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance)
+    terms = ((mu_static - mu_kinetic - amplitude2, velocity), (amplitude2, velocity2))
+    return FrictionLaw(kind, mu_static, mu_kinetic, velocity, memory_distance, terms=terms)
 
 
 # -- case identity: the flat record the store and the specs use, and the case key -----------------------
@@ -476,11 +537,13 @@ def case_from_record(rec: dict) -> Case:
 #: option existed (and cases that differ only in an unused option's settings share one key)
 UNUSED_OPTIONS = (
     (("friction_law", "mu_kinetic", "friction_velocity", "friction_memory"), lambda c: c.local_friction.is_constant),
+    (("friction_amplitude2", "friction_velocity2"), lambda c: c.friction_amplitude2 == 0.0),
     (("pad_modulus", "pad_loss_factor"),
      lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
     (("analysis",), lambda c: c.analysis == "time"),
     (("wheel",), lambda c: c.wheel == DEFAULT_WHEEL),
+    (("traction_curve",), lambda c: not c.uses_traction_curve),
 )
 
 
@@ -494,6 +557,8 @@ def case_key(case: Case) -> str:
                 del rec[f]
     if "wheel" in rec:  # what the wheel is, not where its file lies
         rec["wheel"] = case.wheel_identity[0]
+    if "traction_curve" in rec:  # likewise the measured curve
+        rec["traction_curve"] = wheel_digest(case.traction_curve)
     text = json.dumps(rec, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
