@@ -115,6 +115,9 @@ NUMERIC_FIELDS, STRING_FIELDS, TABLE_FIELDS = _case_fields()
 SECTIONS = ("sweep", "axes", "fixed", "reference", "measure", "prescreen", "run", "metrics")
 RUN_KEYS = ("duration", "tail", "chunk", "max_cases", "max_steps")
 METRIC_KEYS = ("window", "squeal_level_db", "squeal_tonality_db")
+#: Case fields that name an input file, with the value that names none (kernels.params: DEFAULT_WHEEL,
+#: DERIVED_CURVE): relative paths are taken from the spec's folder
+INPUT_FILES = {"wheel": "c20", "traction_curve": "contact"}
 REFERENCE_KEYS = ("model", "duration", "cases")
 DEFAULT_CHUNK = 64
 #: spec keys in other units: key -> (Case field, factor to SI)
@@ -318,8 +321,8 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
             err.fail("axes", k, v, f"{name_} is already an axis (as {written[name_]}); give it once")
         given = _with_unit(err, "axes", k, v) if k in TEXT_UNITS else v
         axes[name_], written[name_] = _axis(err, k, given, max_cases, factor), k
-        if name_ == "wheel":
-            axes[name_] = tuple(_wheel_path(err, w) for w in axes[name_])
+        if name_ in INPUT_FILES:
+            axes[name_] = tuple(_input_path(err, name_, w) for w in axes[name_])
     size = math.prod(len(a) for a in axes.values())
     if size > max_cases:
         shape = " x ".join(f"{written[k]} {len(a)}" for k, a in axes.items())
@@ -423,12 +426,11 @@ def _string(err, section, key, value, required=False):
     return value
 
 
-def _wheel_path(err, value: str) -> str:
-    """A ``wheel`` value: the default wheel's name, or a section file's path made absolute, a relative one
-    taken from the spec file's folder (so a spec and its wheel travel together, and the store records
-    where the file was)."""
-    from kernels.params import DEFAULT_WHEEL  # noqa: PLC0415
-    if value == DEFAULT_WHEEL:
+def _input_path(err, key: str, value: str) -> str:
+    """A Case field that names an input file (:data:`INPUT_FILES`: ``wheel``, ``traction_curve``): its built-in
+    value as it is, or the file's path made absolute, a relative one taken from the spec file's folder (so a
+    spec and its files travel together, and the store records where each file was); other fields as given."""
+    if key not in INPUT_FILES or value == INPUT_FILES[key]:
         return value
     path = Path(value).expanduser()
     if not path.is_absolute():
@@ -528,8 +530,7 @@ def _fixed_value(err, key, value, factor: float = 1.0):
             err.fail("fixed", key, value, str(e))
         return out
     if key in STRING_FIELDS:
-        return _wheel_path(err, _string(err, "fixed", key, value)) if key == "wheel" else _string(err, "fixed", key,
-                                                                                                    value)
+        return _input_path(err, key, _string(err, "fixed", key, value))
     if not _is_number(value) or not math.isfinite(value):
         err.fail("fixed", key, value, "must be a finite number")
     return float(value) * factor

@@ -306,3 +306,18 @@ def test_a_polygon_section_refuses_a_mesh_too_coarse_for_its_thinnest_part():
         ws.parse_section({"polygon": doc, "mesh": {"element_size_mm": 5.5}}, "p.toml")
     with pytest.raises(ValueError, match="exactly one of"):
         ws.parse_section({"polygon": doc, "profile": {}}, "p.toml")
+
+
+def test_input_files_in_a_spec_are_taken_from_its_folder(tmp_path, own_wheels):
+    """`wheel` and `traction_curve` name files: a relative path in a spec file is its folder's; the
+    values that name no file (the kernels' own) stay as they are."""
+    from kernels import params
+    from sweeps import load_spec
+    from sweeps import spec as sp
+    assert sp.INPUT_FILES == {"wheel": params.DEFAULT_WHEEL, "traction_curve": params.DERIVED_CURVE}
+    sub = tmp_path / "specs"
+    sub.mkdir()
+    (sub / "w.toml").write_text(open(own_wheels[1]).read())
+    (sub / "s.toml").write_text('[sweep]\nname = "w"\n[axes]\nwheel = ["c20", "w.toml"]\n[fixed]\nmu = 0.4\n')
+    spec = load_spec(sub / "s.toml")
+    assert spec.axes["wheel"] == ("c20", str((sub / "w.toml").resolve()))
