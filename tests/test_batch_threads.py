@@ -192,3 +192,163 @@ def test_simulate_batch_metrics_equal_the_per_case_functions_on_its_records(monk
             np.testing.assert_allclose(out[k][i], v, rtol=1e-12, atol=0, err_msg=f"case {i}, {k}")
         np.testing.assert_array_equal(out["F2_tail"][i], tb[:, 1])
         np.testing.assert_array_equal(out["modal_velocity_ms"][i], ms)
+
+
+# -- the state metrics, the periodogram and the rail's window FFT of many cases (issue 32, second round) -----
+
+def _growth_polyfit(a, w, state, n_decided, M, dt):
+    """The growth rate and frequency as kernels.squeal.state.growth took them case by case before issue 32's
+    second round (np.polyfit per case): the independent reference of growth_many. Returns (rate, frequency,
+    first, last)."""
+    from kernels.squeal import state as st
+
+    a = np.asarray(a, float)[:n_decided]
+    w = np.asarray(w, float)[:n_decided]
+    T = M * dt
+
+    def freq(x):
+        x = x[x > 0]
+        return float(np.median(x)) / (2 * np.pi) if len(x) else 0.0
+
+    def line(idx):
+        return float(np.polyfit(idx.astype(float), a[idx], 1)[0] / T), freq(w[idx]), int(idx[0]), int(idx[-1])
+
+    if len(a) < 2:
+        return 0.0, 0.0, -1, -1
+    audible = np.flatnonzero(a * st.DB > st.QUIET_FLOOR_DB)[-st.STATE_WINDOWS:]
+    if len(audible) < 2:
+        return float((st.QUIET_FLOOR_DB / st.DB - a[0]) / T), freq(w[:1]), 0, 0
+    if state in (st.UNDECIDED, st.DECAYING, st.STATIONARY):
+        return line(audible)
+    sat = float(np.mean(a[-st.STATE_WINDOWS:])) if state in (st.LIMIT_CYCLE, st.IRREGULAR) else np.inf
+    reach = np.flatnonzero(a >= sat - st.EXP_END_DB / st.DB)
+    i_sat = int(reach[0]) if len(reach) else len(a) - 1
+    i_min = int(np.argmin(a[:i_sat + 1]))
+    lo, hi = a[i_min] + st.EXP_START_DB / st.DB, sat - st.EXP_END_DB / st.DB
+    idx = np.arange(i_min, i_sat + 1)
+    idx = idx[(a[idx] >= lo) & (a[idx] <= hi)]
+    if len(idx) < 3:
+        idx = np.arange(i_min, i_sat + 1)
+        if len(idx) < 3:
+            return line(audible)
+    slope = np.polyfit(idx.astype(float), a[idx], 1)[0]
+    return float(slope / T), freq(w[idx[len(idx) // 2:]]), int(idx[0]), int(idx[-1])
+
+
+def _envelopes(rng):
+    """Envelopes (ln N per window) of every kind growth distinguishes, with their window frequencies, states
+    and decided window counts: decaying to silence, limit cycles (rising from a trough, saturating), still
+    growing, flat (stationary / undecided), fewer windows than STATE_WINDOWS, too short (< 2), silent from the
+    second window, no frequency measured, a phase too short to fit (< 3 windows)."""
+    from kernels.squeal import state as st
+
+    J = 60
+    rows = []
+    for k in range(40):
+        j = np.arange(J, dtype=float)
+        kind = k % 8
+        noise = rng.normal(0.0, 0.02, J)
+        if kind == 0:  # decaying, down to numerical silence at its end
+            a, state = 2.0 - rng.uniform(0.05, 0.6) * j + noise, st.DECAYING
+        elif kind in (1, 2):  # trough, exponential growth, saturation
+            r, top = rng.uniform(0.1, 0.5), rng.uniform(3.0, 9.0)
+            a, state = np.minimum(-1.0 + np.abs(j - 6) * r, top) + noise, (st.LIMIT_CYCLE, st.IRREGULAR)[kind - 1]
+        elif kind == 3:  # growing to the cap
+            a, state = -3.0 + rng.uniform(0.05, 0.3) * j + noise, st.GROWING
+        elif kind == 4:  # flat
+            a, state = 1.0 + noise, (st.STATIONARY, st.UNDECIDED)[k % 2]
+        elif kind == 5:  # silent from the second window on
+            a, state = np.r_[1.0, np.full(J - 1, -40.0)], st.DECAYING
+        elif kind == 6:  # a step: the exponential phase has fewer than three windows
+            a, state = np.where(j < 20, -2.0, 6.0) + noise, st.LIMIT_CYCLE
+        else:  # slow rise, frequency never measured in half the windows
+            a, state = 0.5 + 0.01 * j + noise, st.GROWING
+        w = 2 * np.pi * rng.uniform(400.0, 460.0, J)
+        w[rng.uniform(size=J) < (0.5 if kind == 7 else 0.1)] = 0.0
+        n_dec = int(rng.choice([J, J - 7, 30, 5, 1])) if k >= 8 else J
+        rows.append((a, w, state, n_dec))
+    return rows
+
+
+def test_growth_many_equals_the_per_case_polyfit_and_ignores_the_batch():
+    """growth_many (one call, closed-form slope) against the per-case np.polyfit it replaces on envelopes of
+    every kind (_envelopes): the same windows (first, last), the same frequency (bitwise: the same median), the
+    rate within 1e-12 of the envelope's level per window (np.polyfit solves the line by SVD, so the last bits
+    differ: measured 2e-14 relative on 1 400 batch cases); and each case's values bitwise the same whatever
+    the other cases of the call, i.e. the array's width (NaN after the case's windows), and through growth."""
+    from kernels.squeal import state as st
+
+    rng = np.random.default_rng(32)
+    rows = _envelopes(rng)
+    M, dt = 432, 0.5e-3 / (50 / 3.6)
+    T = M * dt
+    width = 80
+    a = np.full((len(rows), width), np.nan)
+    w = np.full((len(rows), width), np.nan)
+    for i, (ai, wi, _, nd) in enumerate(rows):
+        a[i, :nd], w[i, :nd] = ai[:nd], wi[:nd]
+    states = [r[2] for r in rows]
+    many = st.growth_many(a, w, states, [r[3] for r in rows], M, dt)
+    kinds = set()
+    for i, (ai, wi, state, nd) in enumerate(rows):
+        rate, freq, first, last = _growth_polyfit(ai, wi, state, nd, M, dt)
+        assert (many["first"][i], many["last"][i]) == (first, last), i
+        assert many["frequency"][i] == freq, i
+        scale = np.max(np.abs(ai[:nd]), initial=0.0) / T
+        assert abs(many["rate"][i] - rate) <= 1e-12 * max(abs(rate), scale), (i, many["rate"][i], rate)
+        one = st.growth(ai, wi, state, nd, M, dt)
+        assert (one.rate, one.frequency, one.first, one.last) == (many["rate"][i], many["frequency"][i],
+                                                                  many["first"][i], many["last"][i]), i
+        kinds.add((state, first == -1, first == last == 0))
+    # every branch is exercised: too short, silent, a line, a phase
+    assert {k[1] for k in kinds} == {True, False} and any(k[2] for k in kinds)
+    # the same cases in another batch: reversed, in a wider array
+    wide = st.growth_many(np.pad(a[::-1], ((0, 0), (0, 37)), constant_values=np.nan),
+                          np.pad(w[::-1], ((0, 0), (0, 37)), constant_values=np.nan), states[::-1],
+                          [r[3] for r in rows][::-1], M, dt)
+    for k in many:
+        np.testing.assert_array_equal(wide[k][::-1], many[k], err_msg=k)
+
+
+def test_periodogram_is_scipys_bitwise():
+    """kernels.squeal.metrics.periodogram against scipy.signal.periodogram (Hann, constant detrend, density):
+    bitwise equal, frequencies and powers, for even and odd windows, three time steps, a strided batch (the
+    kernel's records) and one row."""
+    from scipy import signal
+
+    from kernels.squeal.metrics import periodogram
+
+    rng = np.random.default_rng(7)
+    for n in (1000, 999, 64):
+        for dt in (3.6e-5, 1.8e-5, 1e-5 / 3):
+            x = 1e4 + rng.normal(0.0, 50.0, (20, 3 * n)) + 300 * np.sin(0.05 * np.arange(3 * n))
+            for rows in (x[:, ::3], x[0, :n]):
+                f0, P0 = signal.periodogram(rows, fs=1.0 / dt, window="hann", detrend="constant", axis=-1)
+                f1, P1 = periodogram(rows, dt)
+                np.testing.assert_array_equal(f1, f0)
+                np.testing.assert_array_equal(P1, P0)
+
+
+def test_rail_velocity_spectrum_bitwise_as_the_mean_over_the_window_axis():
+    """rail_velocity_spectrum (the window's mean summed on a transposed copy) bitwise equal to the same
+    formula with the mean and the FFT taken along the window axis of the forces as given (before issue 32's
+    second round), on the batch's strided records, a gathered copy and one case, waveguide and beam rail."""
+    from kernels import default_case
+    from kernels.dynamics.case import case_dynamics
+    from kernels.sound import rail_velocity as rv
+
+    rng = np.random.default_rng(3)
+    for rail in ("wfe", "beam"):
+        case = default_case(rail_model=rail)
+        green = case_dynamics(case).rail
+        records = rng.normal(0.0, 1e3, (6, 1000, 7)) + 5e4
+        for F in (records[:, :, 1:3], records[[0, 3, 5], :, 1:3], records[2, :, 1:3]):
+            f, ms = rv.rail_velocity_spectrum(green, F, case.dt)
+            n = F.shape[-2]
+            _, H = rv.transfer_function(green, n)
+            Fw = np.fft.rfft(F - F.mean(axis=-2, keepdims=True), axis=-2)
+            V = ((1 - np.exp(-2j * np.pi * f * case.dt)) / case.dt)[:, None] * rv._apply(H, Fw)
+            c = np.full(len(f), 2.0)
+            c[0] = 1.0
+            c[-1] = 1.0  # n even
+            np.testing.assert_array_equal(ms, c[:, None] * np.abs(V) ** 2 / n ** 2)

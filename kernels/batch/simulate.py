@@ -30,7 +30,7 @@ from ..params import Case
 from ..registry import CONTACT_MODELS, load
 from .runtime import taichi_config
 from ..squeal.metrics import (METRIC_NAMES, N_WINDOW, SQUEAL_LEVEL_DB, SQUEAL_TONALITY_DB,
-                              rail_metrics_many, sound_metrics_many, state_metrics, window_metrics_many)
+                              rail_metrics_many, sound_metrics_many, state_metrics_many, window_metrics_many)
 
 #: models run by a Taichi kernel; the others go case by case through the numpy reference
 TAICHI_MODELS = tuple(name for name, m in CONTACT_MODELS.items() if m.batch)
@@ -346,11 +346,9 @@ def _metrics_of(cases, dyns, run, n_window, thresholds, idx) -> dict:
 
 
 def _state_metrics(cases, run, n_window, idx) -> dict:
-    """:func:`kernels.squeal.metrics.state_metrics` of the done cases ``idx`` from the kernel's envelopes,
-    name -> array over them."""
-    rows = []
-    for i in idx:
-        M, stop = int(run.envelope_steps[i]), int(run.stop[i])
-        rows.append(state_metrics(int(run.state[i]), int(run.k_decided[i]), run.envelope[i, :stop // M],
-                                  run.envelope_frequency[i, :stop // M], M, cases[i].dt, stop, n_window))
-    return {k: np.array([r[k] for r in rows], float) for k in rows[0]}
+    """:func:`kernels.squeal.metrics.state_metrics_many` of the done cases ``idx`` from the kernel's envelopes,
+    name -> array over them (``state`` as float, as the other metrics)."""
+    out = state_metrics_many(run.state[idx], run.k_decided[idx], run.envelope[_rows(idx)],
+                             run.envelope_frequency[_rows(idx)], run.envelope_steps[idx],
+                             [cases[i].dt for i in idx], run.stop[idx], n_window)
+    return {k: np.asarray(v, float) for k, v in out.items()}

@@ -74,8 +74,13 @@ def rail_velocity_spectrum(rail_green: ExponentialGreen, F_window, dt: float):
     F = v.array("F_window", F)
     n = F.shape[-2]
     f, H = transfer_function(rail_green, n)
-    # mean removed first (it drops out of the velocity anyway): keeps the static preload's rounding out
-    Fw = np.fft.rfft(F - F.mean(axis=-2, keepdims=True), axis=-2)  # (..., n_bins, 2)
+    # mean removed first (it drops out of the velocity anyway): keeps the static preload's rounding out. On a
+    # copy with the window's axis last (contiguous rows for the sums, the FFT and _apply's planes): the mean
+    # summed left to right, as F.mean(axis=-2) sums it, so bitwise as before, in half the time on a batch's
+    # strided force records (issue 32)
+    X = np.ascontiguousarray(np.moveaxis(F, -2, -1))  # (..., 2, n)
+    X = X - np.cumsum(X, axis=-1)[..., -1:] / n
+    Fw = np.moveaxis(np.fft.rfft(X, axis=-1), -1, -2)  # (..., n_bins, 2)
     D = (1 - np.exp(-2j * np.pi * f * dt)) / dt
     V = D[:, None] * _apply(H, Fw)
     c = np.full(len(f), 2.0)

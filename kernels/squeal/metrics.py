@@ -22,10 +22,10 @@ Every metric is computed from the analysis window, the last ``n`` samples (paper
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
+from scipy import fft, signal
 
 from ..sound.power import SOUND_METRICS, wheel_sound
-from .state import DECAYING, STATE_FLAGS, UNDECIDED, growth
+from .state import DECAYING, STATE_FLAGS, UNDECIDED, growth_many
 from ..sound.rail import RAIL_SOUND_METRICS, rail_sound
 
 #: lateral force level above which an oscillation counts as squeal, dB re 1 N (100 N rms)
@@ -87,10 +87,33 @@ def lateral_force_level(F2, n: int = N_WINDOW) -> float:
         return float(20.0 * np.log10(rms))
 
 
+def periodogram(x, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""Hann-windowed periodogram of every row of ``x`` (..., n), mean removed, one-sided: (frequencies in Hz,
+    power spectral density in N^2/Hz per row), bitwise what ``scipy.signal.periodogram(x, 1/dt, "hann",
+    detrend="constant")`` returns (``tests/test_batch_threads.py``),
+
+    .. math::
+        P_j = \frac{c_j\,\Delta t}{\sum_k w_k^2}\Big|\sum_k w_k (x_k - \bar x) e^{-2\pi i jk/n}\Big|^2,
+
+    :math:`w` the periodic Hann window, :math:`c_j` = 2 but for DC and an even ``n``'s Nyquist bin; its steps
+    in scipy's order without the short-time-FFT machinery that scipy 1.17 runs it through (copies of the
+    whole batch: 2.5x the time, issue 32).
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    n = x.shape[-1]
+    fs = 1.0 / dt
+    win = signal.get_window("hann", n)
+    win = win * (1 / np.sqrt(sum(win ** 2) / (1 / fs)))  # scipy's PSD scaling, its Python sum included
+    X = fft.rfft((x - np.mean(x, -1, keepdims=True)) * win, n=n, axis=-1)
+    P = X.real ** 2 + X.imag ** 2
+    P[..., 1:-1 if n % 2 == 0 else None] *= 2  # the bins that stand for a +- pair
+    return fft.rfftfreq(n, 1 / fs), P
+
+
 def spectrum(F2, dt: float, n: int = N_WINDOW) -> tuple[np.ndarray, np.ndarray]:
     """Hann-windowed periodogram of ``F2`` over the last ``n`` samples, mean removed, DC bin dropped:
-    (frequencies in Hz, power spectral density in N^2/Hz); ``scipy.signal.periodogram``."""
-    f, P = signal.periodogram(_window(F2, n), fs=1.0 / dt, window="hann", detrend="constant")
+    (frequencies in Hz, power spectral density in N^2/Hz); :func:`periodogram`."""
+    f, P = periodogram(_window(F2, n), dt)
     return f[1:], P[1:]
 
 
@@ -128,10 +151,27 @@ def state_metrics(state: int, k_decided: int, envelope, envelope_frequency, M: i
     """``state``, ``growth_rate``, ``growth_frequency``, ``window_start``, ``simulated_time`` of a run of
     ``n_run`` steps decided at step ``k_decided`` (-1: never) with the envelope ``envelope`` (ln N per window
     of ``M`` steps) and ``envelope_frequency`` (rad/s), the window its last ``n`` steps
-    (:func:`kernels.squeal.state.growth`)."""
-    n_decided = (k_decided + 1) // M if k_decided >= 0 else len(envelope)
-    g = growth(envelope, envelope_frequency, state, n_decided, M, dt)
-    return {"state": int(state), "growth_rate": g.rate, "growth_frequency": g.frequency,
+    (:func:`state_metrics_many` of one case, as Python scalars)."""
+    out = state_metrics_many([state], [k_decided], np.asarray(envelope, float)[None],
+                             np.asarray(envelope_frequency, float)[None], [M], [dt], [n_run], n)
+    return {k: (int if k == "state" else float)(v[0]) for k, v in out.items()}
+
+
+def state_metrics_many(state, k_decided, envelope, envelope_frequency, M, dt, n_run, n: int = N_WINDOW) -> dict:
+    """:func:`state_metrics` of many cases, one call of :func:`kernels.squeal.state.growth_many`: ``state``,
+    ``k_decided``, ``M`` (steps per envelope window), ``dt`` (s) and ``n_run`` (steps run) one per case,
+    ``envelope`` (ln N) and ``envelope_frequency`` (rad/s) (n_cases, n_windows), NaN or anything beyond a
+    case's windows (they are not read). Returns each metric as an array over the cases
+    (``state`` int, the others float)."""
+    state, k_decided, M, n_run = (np.asarray(x, int) for x in (state, k_decided, M, n_run))
+    dt = np.asarray(dt, float)
+    env = np.asarray(envelope, float)
+    if env.ndim != 2 or env.shape[0] != len(state):
+        raise ValueError(f"envelope has shape {env.shape}, not allowed: must be ({len(state)}, n_windows)")
+    # undecided: every complete window of the run (those the envelope holds)
+    n_decided = np.where(k_decided >= 0, (k_decided + 1) // M, np.minimum(n_run // M, env.shape[1]))
+    g = growth_many(env, envelope_frequency, state, n_decided, M, dt)
+    return {"state": state, "growth_rate": g["rate"], "growth_frequency": g["frequency"],
             "window_start": (n_run - n) * dt, "simulated_time": n_run * dt}
 
 
@@ -194,7 +234,7 @@ def _windows(name: str, x, n: int, n_cases: int | None = None) -> np.ndarray:
 def spectrum_peaks_many(F2, dt, n: int = N_WINDOW) -> tuple[np.ndarray, np.ndarray]:
     """(dominant frequency in Hz, tonality in dB) per row of ``F2`` (n_cases, n_samples), time step ``dt``
     (s, scalar or one per case): :func:`spectrum_peak` of every case, one
-    ``scipy.signal.periodogram`` over the cases of each distinct time step."""
+    :func:`periodogram` over the cases of each distinct time step."""
     w = _windows("F2", F2, n)
     dt = np.asarray(dt, dtype=float)
     if dt.ndim and dt.shape != (len(w),):
@@ -205,7 +245,7 @@ def spectrum_peaks_many(F2, dt, n: int = N_WINDOW) -> tuple[np.ndarray, np.ndarr
     f_dom, ton = np.zeros(len(w)), np.zeros(len(w))
     for d in np.unique(dt):
         idx = np.flatnonzero(dt == d)
-        f, P = signal.periodogram(w[idx], fs=1.0 / d, window="hann", detrend="constant", axis=-1)
+        f, P = periodogram(w[idx], d)
         f, P = f[1:], P[:, 1:]
         k = np.argmax(P, axis=1)
         peak = P[np.arange(len(idx)), k]

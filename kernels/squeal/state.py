@@ -284,7 +284,8 @@ class Growth:
 
 def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     """Growth rate and frequency from the envelope ``a`` (ln rms per window) and ``w`` (rad/s per window) of a
-    case whose state ``state`` was decided after ``n_decided`` complete windows (module docstring).
+    case whose state ``state`` was decided after ``n_decided`` complete windows (module docstring):
+    :func:`growth_many` of one case.
 
     A decaying, stationary or undecided case, and one whose exponential phase has fewer than three windows, gets the line
     through its last ``STATE_WINDOWS`` windows above ``QUIET_FLOOR_DB`` (with fewer than two there, the rate
@@ -292,45 +293,130 @@ def growth(a, w, state: int, n_decided: int, M: int, dt: float) -> Growth:
     fewer than two windows has none: 0.0 and 0.0 (the store reads NaN as a lost result)."""
     a = np.asarray(a, float)[:n_decided]
     w = np.asarray(w, float)[:n_decided]
-    T = M * dt
+    g = growth_many(a[None], w[None], [state], [len(a)], M, dt)
+    return Growth(float(g["rate"][0]), float(g["frequency"][0]), int(g["first"][0]), int(g["last"][0]))
 
-    def line(idx):
-        b = np.polyfit(idx.astype(float), a[idx], 1)[0]
-        return Growth(float(b / T), _frequency(w[idx]), int(idx[0]), int(idx[-1]))
 
-    if len(a) < 2:
-        return Growth(0.0, 0.0)
-    # the last line above numerical silence (round-off below it would make the rate noise), else the fall
-    # from the seed's window to the next
-    audible = np.flatnonzero(a * DB > QUIET_FLOOR_DB)[-STATE_WINDOWS:]
-    if len(audible) < 2:  # silent from the second window on: it decays at least this fast
-        return Growth(float((QUIET_FLOOR_DB / DB - a[0]) / T), _frequency(w[:1]), 0, 0)
-    last = audible
-    if state in (UNDECIDED, DECAYING, STATIONARY):
-        return line(last)
-    # saturated level: the decision line's mean; growing: no saturation, the phase runs to the end
-    sat = float(np.mean(a[-STATE_WINDOWS:])) if state in (LIMIT_CYCLE, IRREGULAR) else np.inf
-    reach = np.flatnonzero(a >= sat - EXP_END_DB / DB)
-    i_sat = int(reach[0]) if len(reach) else len(a) - 1
-    i_min = int(np.argmin(a[:i_sat + 1]))
-    lo, hi = a[i_min] + EXP_START_DB / DB, sat - EXP_END_DB / DB
-    idx = np.arange(i_min, i_sat + 1)
-    idx = idx[(a[idx] >= lo) & (a[idx] <= hi)]
-    if len(idx) < 3:
-        idx = np.arange(i_min, i_sat + 1)
-        if len(idx) < 3:
-            return line(last)
-    slope = np.polyfit(idx.astype(float), a[idx], 1)[0]
+def growth_many(a, w, state, n_decided, M, dt) -> dict:
+    r""":func:`growth` of many cases at once (issue 32: case by case it was the largest serial part of the
+    metrics after a batch kernel).
+
+    Per case the windows fitted are chosen as :func:`growth` describes; the rate is the least-squares slope
+    through them, in closed form,
+
+    .. math::
+        r = \frac{\sum_{j}(j - \bar j)(a_j - \bar a)}{T\sum_{j}(j - \bar j)^2}, \qquad T = M\Delta t,
+
+    (``np.polyfit`` before: the same line solved by SVD, equal to round-off, about 1e-15 of the envelope's
+    level per window), the frequency the median of the measured (> 0) window frequencies, as :func:`growth`.
+
+    Parameters
+    ----------
+    a, w : (n_cases, n_windows) float
+        Envelope, ln N, and window frequency, rad/s, per window (entries from ``n_decided`` on are ignored).
+    state : (n_cases,) int
+        State codes (module constants).
+    n_decided : (n_cases,) int
+        Complete windows at the decision (<= n_windows).
+    M : int or (n_cases,) int
+        Steps per envelope window.
+    dt : float or (n_cases,) float
+        Time step, s.
+
+    Returns
+    -------
+    dict of (n_cases,) arrays: ``rate`` 1/s, ``frequency`` Hz, ``first``, ``last`` (the windows fitted,
+    inclusive; -1 when none).
+    """
+    a = np.asarray(a, float)
+    w = np.asarray(w, float)
+    if a.ndim != 2 or w.shape != a.shape:
+        raise ValueError(f"a has shape {a.shape} and w {w.shape}, not allowed: must be equal (n_cases, n_windows)")
+    n, J = a.shape
+    if J == 0:
+        return {"rate": np.zeros(n), "frequency": np.zeros(n), "first": np.full(n, -1), "last": np.full(n, -1)}
+    state = np.broadcast_to(np.asarray(state, int), (n,))
+    nd = np.broadcast_to(np.asarray(n_decided, int), (n,))
+    if np.any((nd < 0) | (nd > J)):
+        raise ValueError(f"n_decided = {nd[(nd < 0) | (nd > J)][0]} is not allowed: must be in 0..{J} (windows)")
+    T = np.broadcast_to(np.asarray(M) * np.asarray(dt, float), (n,))
+    j = np.arange(J)
+    valid = j < nd[:, None]
+    with np.errstate(invalid="ignore"):
+        A = np.where(valid, a, np.nan)  # NaN compares False: the windows after the decision drop out
+        audible = A * DB > QUIET_FLOOR_DB
+    # the last STATE_WINDOWS audible windows: those with at most STATE_WINDOWS audible ones from them on
+    from_end = np.cumsum(audible[:, ::-1], axis=1)[:, ::-1]
+    last = audible & (from_end <= STATE_WINDOWS)
+    n_last = last.sum(axis=1)
+
+    # the exponential phase of the grown cases (limit cycle, irregular, growing)
+    grown = np.isin(state, (LIMIT_CYCLE, IRREGULAR, GROWING)) & (nd >= 2) & (n_last >= 2)
+    sat = np.full(n, np.inf)  # growing: no saturation, the phase runs to the end
+    saturated = grown & (state != GROWING)
+    L = np.minimum(nd, STATE_WINDOWS)
+    for length in np.unique(L[saturated]):  # np.mean of the last windows, as one case's (rows of one length)
+        rows = np.flatnonzero(saturated & (L == length))
+        cols = nd[rows, None] - length + np.arange(length)
+        sat[rows] = np.take_along_axis(a[rows], cols, axis=1).mean(axis=1)
+    hi = sat - EXP_END_DB / DB
+    with np.errstate(invalid="ignore"):
+        reach = A >= hi[:, None]
+    i_sat = np.where(reach.any(axis=1), reach.argmax(axis=1), nd - 1)
+    before = j <= i_sat[:, None]
+    i_min = np.where(before & valid, A, np.inf).argmin(axis=1)
+    lo = a[np.arange(n), i_min] + EXP_START_DB / DB
+    phase = before & (j >= i_min[:, None])
+    with np.errstate(invalid="ignore"):
+        idx = phase & (A >= lo[:, None]) & (A <= hi[:, None])
+    idx = np.where((idx.sum(axis=1) < 3)[:, None], phase, idx)
+    grown &= idx.sum(axis=1) >= 3
+    fit = np.where(grown[:, None], idx, last)
+    k = fit.sum(axis=1)
     # the frequency where the growing mode dominates most: the upper half of the phase (near the trough the
     # crossings are those of the ringing modes it outgrows)
-    top = idx[len(idx) // 2:]
-    return Growth(float(slope / T), _frequency(w[top]), int(idx[0]), int(idx[-1]))
+    top = idx & (np.cumsum(idx, axis=1) > (idx.sum(axis=1) // 2)[:, None])
+    freq_windows = np.where(grown[:, None], top, last)
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        jm = _row_sums(fit * j) / k
+        am = _row_sums(np.where(fit, A, 0.0)) / k
+        dj = np.where(fit, j - jm[:, None], 0.0)
+        rate = _row_sums(dj * np.where(fit, A - am[:, None], 0.0)) / _row_sums(dj * dj) / T
+    frequency = _frequency_many(np.where(freq_windows, w, np.nan))
+    first = np.where(k > 0, fit.argmax(axis=1), -1)
+    final = np.where(k > 0, J - 1 - fit[:, ::-1].argmax(axis=1), -1)
+
+    # silent from the second window on: it decays at least this fast (the fall from the seed's window to the floor)
+    silent = (nd >= 2) & (n_last < 2)
+    rate = np.where(silent, (QUIET_FLOOR_DB / DB - a[:, 0]) / T, rate)
+    frequency = np.where(silent, _frequency_many(w[:, :1]), frequency)
+    first, final = np.where(silent, 0, first), np.where(silent, 0, final)
+    short = nd < 2  # no envelope to fit
+    return {"rate": np.where(short, 0.0, rate), "frequency": np.where(short, 0.0, frequency),
+            "first": np.where(short, -1, first), "last": np.where(short, -1, final)}
 
 
-def _frequency(w) -> float:
-    """Median of the windows' frequencies that were measured (> 0), Hz; 0.0 when none was."""
-    w = w[w > 0]
-    return float(np.median(w)) / (2 * np.pi) if len(w) else 0.0
+def _row_sums(x) -> np.ndarray:
+    """Sums along the rows of ``x`` (n_cases, n), left to right: the zeros that pad a row add nothing
+    exactly, so a case's sum does not depend on the width of the array, i.e. on the other cases of the
+    batch (``x.sum(axis=1)`` adds in blocks of 8 whose bounds move with the width)."""
+    return np.cumsum(x, axis=1)[:, -1]
+
+
+def _frequency_many(w) -> np.ndarray:
+    """Per row of ``w`` (n_cases, n) rad/s, NaN: not taken, the median of the windows' frequencies that were
+    measured (> 0), Hz; 0.0 where none was. The median as ``np.median`` takes it (the middle value, or the
+    mean of the middle two), row by row."""
+    if w.shape[1] == 0:
+        return np.zeros(len(w))
+    with np.errstate(invalid="ignore"):
+        s = np.sort(np.where(w > 0, w, np.nan), axis=1)  # NaN last
+    c = np.count_nonzero(np.isfinite(s), axis=1)
+    r = np.arange(len(s))
+    lower, upper = s[r, np.maximum((c - 1) // 2, 0)], s[r, c // 2]
+    mid = np.where(c % 2 == 1, lower, (lower + upper) / 2)
+    return np.where(c > 0, mid / (2 * np.pi), 0.0)
 
 
 def state_name(code) -> str:
