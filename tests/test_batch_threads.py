@@ -352,3 +352,65 @@ def test_rail_velocity_spectrum_bitwise_as_the_mean_over_the_window_axis():
             c[0] = 1.0
             c[-1] = 1.0  # n even
             np.testing.assert_array_equal(ms, c[:, None] * np.abs(V) ** 2 / n ** 2)
+
+
+# -- the dask path: a worker's batch runs on the worker's threads ------------------------------------------
+
+def _in_worker(n: int, duration: float) -> dict:
+    """In a dask worker: the thread count the runner gives a batch task there (services.runner), the Taichi
+    configuration it initialised, and the per-thread CPU seconds (all threads but the task's own) of one
+    SPOINT batch of ``n`` cases with that count."""
+    import threading
+    import time
+
+    import psutil
+
+    from kernels import default_case
+    from kernels.batch.runtime import taichi_config
+    from kernels.contact.global_friction import friction_curve_for
+    from kernels.dynamics.case import case_dynamics
+    from kernels.registry import CONTACT_MODELS, load
+    from services.runner import _worker_threads
+
+    threads = _worker_threads(None)
+    cases = [default_case(mu=0.3 + 0.1 * (i % 4), gy=-0.001 - 0.0005 * i, duration=duration) for i in range(n)]
+    dyn = case_dynamics(cases[0])
+    frs = [friction_curve_for(c) for c in cases]
+    runner = load(CONTACT_MODELS["spoint"].batch)
+    runner(cases[:2], [dyn] * 2, frs[:2], 1000, [], threads)  # compile / load outside the measurement
+    me = threading.get_native_id()
+
+    def cpu():
+        return {t.id: t.user_time + t.system_time for t in psutil.Process().threads() if t.id != me}
+
+    a, w0, c0 = cpu(), time.perf_counter(), time.process_time()
+    run = runner(cases, [dyn] * n, frs, 1000, [], threads)
+    wall, total = time.perf_counter() - w0, time.process_time() - c0
+    b = cpu()
+    return {"threads": threads, "taichi": taichi_config(), "wall": wall, "cpu": total,
+            "busy": sorted((b[k] - a.get(k, 0.0) for k in b), reverse=True), "done": int((run.status == 1).sum())}
+
+
+@pytest.mark.slow  # a spawned worker: Taichi's start and the kernel's load, ~15 s
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
+def test_a_dask_workers_batch_uses_the_workers_threads():
+    """A LocalCluster worker with 2 threads (spawned, as services.cluster starts them): the runner gives its
+    batch task 2 Taichi threads (the worker's, not the machine's core count nor 1), Taichi runs with 2, and
+    each of the two busiest threads does at least 20 % of their CPU time (as
+    test_two_threads_share_the_batch_kernel: CPU / wall itself depends on the machine's load; measured 0.4
+    for 512 cases with load 6 on 2 cores, when the two threads still did 0.55 and 0.52 CPU-s)."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    env = {"TI_SKIP_VERSION_CHECK": "ON", "CURVE_SQUEAL_TI_DEBUG": "0"}
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn", "distributed.worker.daemon": False}):
+        with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
+                          dashboard_address=None, env=env, silence_logs=50) as lc, Client(lc) as client:
+            t = client.submit(_in_worker, 256, 0.5, pure=False).result()
+    assert t["done"] == 256
+    assert t["threads"] == 2 and t["taichi"]["threads"] == 2, t
+    busy = t["busy"]
+    share = busy[1] / (busy[0] + busy[1])
+    assert share >= 0.2, (f"second busiest thread did {share:.1%}; per thread {[round(x, 3) for x in busy[:4]]} s, "
+                          f"wall {t['wall']:.2f} s, cpu {t['cpu']:.2f} s (cpu/wall {t['cpu'] / t['wall']:.2f}), "
+                          f"load {os.getloadavg()}")
