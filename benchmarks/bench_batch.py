@@ -47,9 +47,10 @@ printed: on a shared machine wall times are only comparable within one run.
 
 ``--models spoint spoint-t fastsim:200`` (with ``--thread-scan``): the scan of every model in turn (``:N``
 sets that model's case count, default ``--cases``), each model's table, then one summary table over the
-models: per thread count the speed-ups over the first thread count of launch, kernel and e2e (best of all
-repeats, and the range over the processes: process k of one count against process k of the first), and
-e2e over kernel-only throughput (issue 32 asks >= 1.8x at 2 threads and >= 85 %).
+models: per thread count kernel-only and e2e wall and CPU seconds and CPU / wall (best of all repeats), e2e
+over kernel-only throughput, and the speed-ups over the first thread count of launch, kernel and e2e (best,
+and the range over the processes: process k of one count against process k of the first), each marked
+against issue 32's targets (>= 1.8x at 2 threads end to end, e2e >= 85 % of kernel-only).
 """
 
 import argparse
@@ -328,13 +329,25 @@ def thread_scan(args):
     return counts, best, res
 
 
+#: issue 32's targets: end-to-end speed-up of 2 threads over 1, and end-to-end over kernel-only throughput
+TARGET_SPEEDUP, TARGET_E2E_SHARE = 1.8, 0.85
+
+
 def scan_summary(scans):
     """One table over the models' scans (``[(model, cases, (counts, best, res)), ...]``, :func:`thread_scan`):
-    speed-ups over the first thread count, best and range over the processes, and e2e / kernel-only."""
-    print("\nsummary: speed-up over the first thread count (wall; best of all repeats, [range over the processes, "
-          "process k against process k]); e2e/kernel = throughput of simulate_batch over the runner's")
-    print(f"{'model':>9} {'cases':>6} {'threads':>7} | {'launch':>18} | {'kernel':>18} | {'e2e':>18} | "
-          f"{'e2e/kernel':>17} | e2e wall s [range]")
+    per model and thread count the kernel-only and end-to-end seconds (wall and CPU, best of all repeats),
+    e2e / kernel-only throughput, and the speed-ups over the first thread count (best, and the range over the
+    processes), each against issue 32's target."""
+    print(f"\nsummary (issue 32). kernel = the runner alone (packing + Taichi launch + reading back); e2e = "
+          f"simulate_batch (the runner + friction curves, checks, metrics, sound). Seconds are the best of all "
+          f"repeats, wall and CPU (all threads); cpu/wall ~ the threads kept busy. e2e/kernel = throughput of e2e "
+          f"over kernel-only = kernel wall / e2e wall (target >= {TARGET_E2E_SHARE:.0%}); speed-up = wall at the "
+          f"first thread count / wall here x that count (target >= {TARGET_SPEEDUP}x at 2 threads, e2e). "
+          f"[a-b]: the range over the processes (process k of a count against process k of the first); "
+          f"ok / SHORT: against the target.")
+    print(f"{'model':>9} {'cases':>6} {'thr':>3} | {'kernel: wall s  cpu s cpu/wall':>31} | "
+          f"{'e2e: wall s  cpu s cpu/wall':>28} | {'e2e/kernel [range]':>25} | "
+          f"{'speed-up: launch':>16} {'kernel [range]':>20} {'e2e [range]':>25}")
     for model, cases, (counts, best, res) in scans:
         base, t0 = best[counts[0]], counts[0]
 
@@ -342,15 +355,21 @@ def scan_summary(scans):
             return [min(p[0] for p in a[what]) for a in res[t]]
 
         for t in counts:
-            cells = []
-            for what in ("launch", "kernel", "e2e"):
-                su = [w0 / w * t0 for w0, w in zip(per_process(t0, what), per_process(t, what))]
-                cells.append(f"{base[what][0] / best[t][what][0] * t0:5.2f}x [{min(su):4.2f}-{max(su):4.2f}]")
+            b = best[t]
+            (kw_, kc), (ew, ec) = b["kernel"], b["e2e"]
+            share = kw_ / ew
             ratio = [k / e for k, e in zip(per_process(t, "kernel"), per_process(t, "e2e"))]
-            e2e = per_process(t, "e2e")
-            print(f"{model:>9} {cases:6d} {t:7d} | {cells[0]:>18} | {cells[1]:>18} | {cells[2]:>18} | "
-                  f"{best[t]['kernel'][0] / best[t]['e2e'][0]:5.1%} [{min(ratio):.0%}-{max(ratio):.0%}] | "
-                  f"{best[t]['e2e'][0]:.3f} [{min(e2e):.3f}-{max(e2e):.3f}]")
+            su = {what: base[what][0] / b[what][0] * t0 for what in ("launch", "kernel", "e2e")}
+            rng = {what: [w0 / w * t0 for w0, w in zip(per_process(t0, what), per_process(t, what))]
+                   for what in ("kernel", "e2e")}
+            mark_share = "ok" if share >= TARGET_E2E_SHARE else "SHORT"
+            mark_su = "" if t == t0 else (" ok" if t != 2 or su["e2e"] >= TARGET_SPEEDUP else " SHORT")
+            print(f"{model:>9} {cases:6d} {t:3d} | {kw_:12.3f} {kc:6.2f} {kc / kw_:8.2f} | "
+                  f"{ew:9.3f} {ec:6.2f} {ec / ew:8.2f} | {share:6.1%} [{min(ratio):.0%}-{max(ratio):.0%}] "
+                  f"{mark_share:>5} | {su['launch']:15.2f}x "
+                  f"{su['kernel']:5.2f}x [{min(rng['kernel']):4.2f}-{max(rng['kernel']):4.2f}] "
+                  f"{su['e2e']:5.2f}x [{min(rng['e2e']):4.2f}-{max(rng['e2e']):4.2f}]{mark_su}")
+    print(f"load average at the end: {_load()}")
 
 
 def main():
