@@ -15,12 +15,15 @@ import functools
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass, field
 
 from . import _validate as v
 from . import registry
 
 KMH = 1.0 / 3.6  # m/s per km/h
+#: the shipped wheel (kernels/data/wheel_c20_modes.npz); Case.wheel may name a section file instead
+DEFAULT_WHEEL = "c20"
 #: the seed's default impulse: 100 N for one step at the seed's 50 km/h and dx = 0.5 mm, N s
 DEFAULT_SEED_IMPULSE = 100.0 * 0.5e-3 / (50.0 * KMH)
 #: the seed's rail pad (kernels.dynamics.rail_beam.RailPad): Young's modulus, Pa, and loss factor
@@ -202,6 +205,11 @@ class Case:
     wheel_damper_family : str
         Which modes of n >= ``wheel_damper_n_min`` it acts on: ``"all"`` (default), ``"axial"``
         (out of plane) or ``"radial"`` (in plane, radial and circumferential).
+    wheel : str
+        The wheel: ``"c20"`` (default, the shipped 780 mm wheel) or the path of a wheel section file
+        (:mod:`kernels.dynamics.wheel_section`; checked when a sweep's spec is read and when the case's
+        dynamics are built, its FE modes solved once per file content and cached). Its bytes, not its
+        path, enter the case key.
     material : Material
         Wheel and rail material (identical bodies).
     geometry : ContactGeometry
@@ -247,6 +255,7 @@ class Case:
     wheel_damper_zeta: float = _field(0.0, "1", "damping ratio added by the wheel damper")
     wheel_damper_n_min: int = _field(2, "1", "lowest number of nodal diameters the wheel damper acts on")
     wheel_damper_family: str = _field("all", "1", "wheel mode family the wheel damper acts on")
+    wheel: str = _field(DEFAULT_WHEEL, "1", "wheel: the shipped default or a wheel section file")
     material: Material = field(default_factory=Material)
     geometry: ContactGeometry = field(default_factory=ContactGeometry)
     friction_law: str = _field("coulomb", "1", "local friction law")
@@ -291,6 +300,16 @@ class Case:
             n_min = int(n_min)
         object.__setattr__(self, "wheel_damper_n_min", v.integer("Case.wheel_damper_n_min", n_min, lo=0, hi=20))
         v.choice("Case.wheel_damper_family", self.wheel_damper_family, DAMPER_FAMILIES)
+        if self.wheel != DEFAULT_WHEEL:
+            if not isinstance(self.wheel, str) or not self.wheel:
+                raise ValueError(f"Case.wheel = {self.wheel!r} is not allowed: must be {DEFAULT_WHEEL!r} or the "
+                                 "path of a wheel section file (TOML)")
+            # its contents are checked where the wheel is built (kernels.dynamics.wheel_section.read_section:
+            # a sweep's spec does it for every wheel before the store) -- params stays below the FE wheel
+            if not os.path.isfile(self.wheel):
+                raise ValueError(f"Case.wheel = {self.wheel!r} is not allowed: no such file; must be "
+                                 f"{DEFAULT_WHEEL!r} or the path of a wheel section file (TOML, e.g. a copy of "
+                                 "kernels/data/wheel_c20_section.toml)")
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
@@ -307,7 +326,8 @@ class Case:
         v.real("Case.friction_memory", self.friction_memory, lo=0.0)
         if self.friction_memory != 0:
             raise ValueError(f"Case.friction_memory = {self.friction_memory!r} is not allowed: must be 0 "
-                             "(friction memory is not built yet, issue 28)")
+                             "(friction memory is built in CONTACT's solver, kernels.contact.contact, not yet for "
+                             "SPOINT and the squeal cases, issue 28)")
         if self.friction_law != "coulomb" and self.mu_kinetic != self.mu and self.model not in FRICTION_LAW_MODELS:
             raise ValueError(f"Case.friction_law = {self.friction_law!r} is not allowed with model "
                              f"{self.model!r}: a falling law is built for models {list(FRICTION_LAW_MODELS)} so "
@@ -360,8 +380,17 @@ class Case:
         resolves = registry.RAIL_MODELS[self.rail_model].resolves_contact_offset
         damper = ((self.wheel_damper_zeta, self.wheel_damper_n_min, self.wheel_damper_family)
                   if self.wheel_damper_zeta > 0 else ())
-        return (self.rail_model, self.dx, self.speed, self.contact_offset,
-                self.rail_contact_offset if resolves else 0.0, (self.pad_modulus, self.pad_loss_factor), damper)
+        key = (self.rail_model, self.dx, self.speed, self.contact_offset,
+               self.rail_contact_offset if resolves else 0.0, (self.pad_modulus, self.pad_loss_factor), damper)
+        return key if self.wheel == DEFAULT_WHEEL else key + (self.wheel_identity,)
+
+    @property
+    def wheel_identity(self) -> tuple:
+        """``()`` for the default wheel, else (digest, path): what the wheel is (its file's bytes,
+        :func:`wheel_digest`) and where to read it."""
+        if self.wheel == DEFAULT_WHEEL:
+            return ()
+        return (wheel_digest(self.wheel), str(self.wheel))
 
     @property
     def local_friction(self):
@@ -379,6 +408,23 @@ class Case:
         key = (self.mu, g.A, g.B, self.preload, m.G, m.nu, self.speed, self.dx)
         law = self.local_friction
         return key if law.is_constant else key + (law.key,)
+
+
+def _stat(path) -> tuple:
+    st = os.stat(path)
+    return (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+
+
+def wheel_digest(path) -> str:
+    """SHA-256 (16 hex digits) of a wheel section file's bytes: what the file is, wherever it lies; read
+    once per file state (every case of a sweep asks)."""
+    return _digest(_stat(path))
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(stat: tuple) -> str:
+    with open(stat[0], "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()[:16]
 
 
 @functools.lru_cache(maxsize=1024)
@@ -434,6 +480,7 @@ UNUSED_OPTIONS = (
      lambda c: (c.pad_modulus, c.pad_loss_factor) == (SEED_PAD_MODULUS, SEED_PAD_LOSS_FACTOR)),
     (("wheel_damper_zeta", "wheel_damper_n_min", "wheel_damper_family"), lambda c: c.wheel_damper_zeta == 0.0),
     (("analysis",), lambda c: c.analysis == "time"),
+    (("wheel",), lambda c: c.wheel == DEFAULT_WHEEL),
 )
 
 
@@ -445,6 +492,8 @@ def case_key(case: Case) -> str:
         if unused(case):
             for f in fields_:
                 del rec[f]
+    if "wheel" in rec:  # what the wheel is, not where its file lies
+        rec["wheel"] = case.wheel_identity[0]
     text = json.dumps(rec, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -318,6 +318,8 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
             err.fail("axes", k, v, f"{name_} is already an axis (as {written[name_]}); give it once")
         given = _with_unit(err, "axes", k, v) if k in TEXT_UNITS else v
         axes[name_], written[name_] = _axis(err, k, given, max_cases, factor), k
+        if name_ == "wheel":
+            axes[name_] = tuple(_wheel_path(err, w) for w in axes[name_])
     size = math.prod(len(a) for a in axes.values())
     if size > max_cases:
         shape = " x ".join(f"{written[k]} {len(a)}" for k, a in axes.items())
@@ -421,6 +423,20 @@ def _string(err, section, key, value, required=False):
     return value
 
 
+def _wheel_path(err, value: str) -> str:
+    """A ``wheel`` value: the default wheel's name, or a section file's path made absolute, a relative one
+    taken from the spec file's folder (so a spec and its wheel travel together, and the store records
+    where the file was)."""
+    from kernels.params import DEFAULT_WHEEL  # noqa: PLC0415
+    if value == DEFAULT_WHEEL:
+        return value
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        spec_file = Path(err.source)
+        path = (spec_file.parent if spec_file.is_file() else Path.cwd()) / path
+    return str(path.resolve())
+
+
 def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
@@ -512,7 +528,8 @@ def _fixed_value(err, key, value, factor: float = 1.0):
             err.fail("fixed", key, value, str(e))
         return out
     if key in STRING_FIELDS:
-        return _string(err, "fixed", key, value)
+        return _wheel_path(err, _string(err, "fixed", key, value)) if key == "wheel" else _string(err, "fixed", key,
+                                                                                                    value)
     if not _is_number(value) or not math.isfinite(value):
         err.fail("fixed", key, value, "must be a finite number")
     return float(value) * factor
@@ -688,11 +705,25 @@ def _expand(spec):
     return cases
 
 
+def _check_wheel(case, checked: set) -> None:
+    """A case's own wheel: its section file read and its contact point on the file's tread, once per
+    (file, contact offset) -- before the store, as every other field."""
+    from kernels.params import DEFAULT_WHEEL  # noqa: PLC0415
+    if case.wheel == DEFAULT_WHEEL or (case.wheel, case.contact_offset) in checked:
+        return
+    from kernels.dynamics.wheel_section import read_section  # noqa: PLC0415
+    try:
+        read_section(case.wheel).profile.contact_point(case.contact_offset)
+    except ValueError as e:
+        raise ValueError(f"Case.wheel = {case.wheel!r}: {e}") from None
+    checked.add((case.wheel, case.contact_offset))
+
+
 def _validate_cases(spec, err, written):
     """Build every case once; name the section/key of a value Case refuses (as the spec wrote it:
     ``written`` maps a Case field to its spec key, e.g. speed -> speed_kmh); cap the step count and
     the number of cases; warn once per field about implausible values."""
-    n_total, seen = 0, {name: set() for name, *_ in PLAUSIBLE}
+    n_total, seen, wheels = 0, {name: set() for name, *_ in PLAUSIBLE}, set()
     extra = (PRESCREEN,) if spec.prescreen is not None else ()
     for ref_i, ref in enumerate((None,) + spec.references + extra):
         n_sel = 0
@@ -703,6 +734,7 @@ def _validate_cases(spec, err, written):
             n_sel += 1
             try:
                 case = _build(spec, point, ref)[0]
+                _check_wheel(case, wheels)
             except ValueError as e:
                 m = re.search(r"Case\.(\w+)", str(e))
                 field = m.group(1) if m else None

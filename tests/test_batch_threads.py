@@ -221,7 +221,9 @@ def _growth_polyfit(a, w, state, n_decided, M, dt):
     if state in (st.UNDECIDED, st.DECAYING, st.STATIONARY):
         return line(audible)
     sat = float(np.mean(a[-st.STATE_WINDOWS:])) if state in (st.LIMIT_CYCLE, st.IRREGULAR) else np.inf
+    trough = int(np.argmin(a[:max(len(a) - st.STATE_WINDOWS, 1)]))
     reach = np.flatnonzero(a >= sat - st.EXP_END_DB / st.DB)
+    reach = reach[reach > trough]
     i_sat = int(reach[0]) if len(reach) else len(a) - 1
     i_min = int(np.argmin(a[:i_sat + 1]))
     lo, hi = a[i_min] + st.EXP_START_DB / st.DB, sat - st.EXP_END_DB / st.DB

@@ -125,6 +125,18 @@ def envelope_steps(dt: float) -> int:
     return max(2, int(round(ENVELOPE_WINDOW / dt)))
 
 
+def envelope_windows(n_steps: int, dt: float) -> int:
+    """Complete envelope windows a run of ``n_steps`` steps of ``dt`` s can hold, n_steps // envelope_steps(dt):
+    the width of a case's stored envelope at its cap (the store's ``envelope_window`` dimension)."""
+    return int(n_steps) // envelope_steps(dt)
+
+
+def envelope_level_db(a) -> np.ndarray:
+    r"""The envelope ``a`` (ln N per window, module docstring) as a level, :math:`L_j = 20 a_j / \ln 10`
+    = 20 log10(rms), dB re 1 N (the reference of every level here, e.g. ``QUIET_FLOOR_DB``); NaN stays NaN."""
+    return np.asarray(a, float) * DB
+
+
 def crossing_frequency(n: int, t_first: float, t_last: float, dt: float) -> float:
     r"""A window's angular frequency from its ``n`` level crossings, the first and last at steps ``t_first``
     and ``t_last`` (module docstring): :math:`\pi (n - 1) / ((t_{last} - t_{first}) \Delta t)`, rad/s; 0.0
@@ -360,8 +372,12 @@ def growth_many(a, w, state, n_decided, M, dt) -> dict:
         cols = nd[rows, None] - length + np.arange(length)
         sat[rows] = np.take_along_axis(a[rows], cols, axis=1).mean(axis=1)
     hi = sat - EXP_END_DB / DB
+    # saturation is reached after the trough before the decision line: the seed's window itself may lie within
+    # EXP_END_DB of a low limit cycle (mu = 0.4, gy = -0.007: seed 14.8 dB, limit cycle 25 dB), and taking it
+    # as the saturation left no exponential phase (0.95 1/s stored against 10.4 linear)
+    trough = np.where(j < np.maximum(nd - STATE_WINDOWS, 1)[:, None], A, np.inf).argmin(axis=1)
     with np.errstate(invalid="ignore"):
-        reach = A >= hi[:, None]
+        reach = (A >= hi[:, None]) & (j > trough[:, None])
     i_sat = np.where(reach.any(axis=1), reach.argmax(axis=1), nd - 1)
     before = j <= i_sat[:, None]
     i_min = np.where(before & valid, A, np.inf).argmin(axis=1)
