@@ -254,6 +254,8 @@ def _envelopes(rng):
             a, state = 2.0 - rng.uniform(0.05, 0.6) * j + noise, st.DECAYING
         elif kind in (1, 2):  # trough, exponential growth, saturation
             r, top = rng.uniform(0.1, 0.5), rng.uniform(3.0, 9.0)
+            if k == 1:  # the seed's window within EXP_END_DB of the saturation: it is sought after the trough
+                top = -1.0 + 6 * r + 0.5
             a, state = np.minimum(-1.0 + np.abs(j - 6) * r, top) + noise, (st.LIMIT_CYCLE, st.IRREGULAR)[kind - 1]
         elif kind == 3:  # growing to the cap
             a, state = -3.0 + rng.uniform(0.05, 0.3) * j + noise, st.GROWING
