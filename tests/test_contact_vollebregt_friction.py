@@ -178,13 +178,16 @@ def _solver(c, solver="krylov"):
                             tuple(D["window"]), solver=solver, friction=_law(c), speed=c["speed"])
 
 
-STEADY = [k for k, c in CASES.items() if c["kind"] == "steady"]
-TRANSIENT = [k for k, c in CASES.items() if c["kind"] == "transient"]
+#: one-term and two-term laws (``two_term_cases``, his second term; the tolerance uses the law's largest slope,
+#: :func:`_max_slope`): the same checks
+LAW_CASES = CASES | DATA["two_term_cases"]
+STEADY = [k for k, c in LAW_CASES.items() if c["kind"] == "steady"]
+TRANSIENT = [k for k, c in LAW_CASES.items() if c["kind"] == "transient"]
 
 
 @pytest.mark.parametrize("name", STEADY)
 def test_steady_rolling_with_falling_friction_matches_vollebregt(name):
-    c = CASES[name]
+    c = LAW_CASES[name]
     law, ref = _law(c), c["steps"][0]
     r = _solver(c).steady(load=c["load"], gx=c["gx"], gy=c["gy"], gw=c["gw"])
     eps, ds = _estimate(law, ref, r)
@@ -195,7 +198,7 @@ def test_steady_rolling_with_falling_friction_matches_vollebregt(name):
 @pytest.mark.parametrize("name", TRANSIENT)
 def test_transient_rolling_with_falling_friction_matches_vollebregt(name, solver):
     """Every step from rest; the tolerance sums the steps' estimates (the rolling memory carries them)."""
-    c = CASES[name]
+    c = LAW_CASES[name]
     law, s = _law(c), _solver(c, solver)
     eps_sum = ds_sum = 0.0
     for k, ref in enumerate(c["steps"]):
@@ -337,8 +340,6 @@ def test_friction_memory_removes_the_chatter_in_both_codes(kind):
 # -- two-term laws (``two_term_cases``) -------------------------------------------------------------------
 
 TWO_TERM = DATA["two_term_cases"]
-TWO_TERM_STEADY = [k for k, c in TWO_TERM.items() if c["kind"] == "steady"]
-TWO_TERM_TRANSIENT = [k for k, c in TWO_TERM.items() if c["kind"] == "transient"]
 
 
 @pytest.mark.parametrize("kind", ["linear", "rational", "exponential"])
@@ -372,27 +373,3 @@ def test_two_term_references_are_two_term():
                          friction=one, speed=c["speed"]).steady(load=c["load"], gy=c["gy"])
     assert abs(r.F2 - c["steps"][0]["F2"]) > 0.05 * 0.4 * c["load"]
 
-
-@pytest.mark.parametrize("name", TWO_TERM_STEADY)
-def test_steady_rolling_with_two_term_friction_matches_vollebregt(name):
-    """Steady rolling with his two-term laws: the one-term cases' check and tolerance (his outer
-    iteration's estimate with the law's largest slope, :func:`_max_slope`)."""
-    c = TWO_TERM[name]
-    law, ref = _law(c), c["steps"][0]
-    r = _solver(c).steady(load=c["load"], gx=c["gx"], gy=c["gy"], gw=c["gw"])
-    eps, ds = _estimate(law, ref, r)
-    _check(r, ref, law, eps, ds, c["speed"])
-
-
-@pytest.mark.parametrize("solver", ["krylov", "newton"])
-@pytest.mark.parametrize("name", TWO_TERM_TRANSIENT)
-def test_transient_rolling_with_two_term_friction_matches_vollebregt(name, solver):
-    """Every step from rest with his two-term laws; the tolerance sums the steps' estimates, as for one term."""
-    c = TWO_TERM[name]
-    law, s = _law(c), _solver(c, solver)
-    eps_sum = ds_sum = 0.0
-    for k, ref in enumerate(c["steps"]):
-        r = s.step(load=c["load"], gx=c["gx"], gy=c["gy"][k], gw=c["gw"])
-        eps, ds = _estimate(law, ref, r)
-        eps_sum, ds_sum = eps_sum + eps, ds_sum + ds
-        _check(r, ref, law, eps_sum, ds_sum, c["speed"])

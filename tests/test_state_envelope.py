@@ -9,17 +9,7 @@ import pytest
 
 from kernels import default_case, simulate, simulate_batch
 from kernels.squeal import state as st
-
-DT = 0.5e-3 / (50 / 3.6)
-
-
-def _monitor(x, n_window=1000, decide=True):
-    m = st.StateMonitor(DT, len(x), n_window, decide)
-    for k, v in enumerate(x):
-        if k == m.stop:
-            break
-        m.step(k, v)
-    return m
+from test_state import DT, _monitor  # the state tests' time step and monitor run
 
 
 def test_envelope_of_a_growing_sinusoid_rises_20_log10_e_times_its_rate():

@@ -278,30 +278,45 @@ def friction(exe):
     speed = default_case().speed
     cases = {}
     for kind, mu_k, vel in FRICTION_LAWS:
-        law = FrictionLaw(kind, MU, mu_k, velocity=vel)
         rec = {"law": {"kind": kind, "mu_static": MU, "mu_kinetic": mu_k, "velocity": vel, "memory_distance": 0.0},
                "speed": speed, "load": N}
-        for name, (gx, gy, gw) in FRICTION_STEADY.items():
-            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
-                         friction_speed=speed)
-            cases[f"{kind}_v{vel:g}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
-        for name, (gys, gw) in FRICTION_TRANSIENT.items():
-            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
-                           for k, g in enumerate(gys))
-            steps = _run(exe, text, friction_speed=speed)
-            assert len(steps) == len(gys), name
-            cases[f"{kind}_v{vel:g}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw,
-                                                              steps=steps)
+        cases |= _law_cases(exe, FrictionLaw(kind, MU, mu_k, velocity=vel), rec, f"{kind}_v{vel:g}", FRICTION_STEADY,
+                            FRICTION_TRANSIENT)
+    _store("friction", cases, ("Vollebregt's CONTACT, open-source version, revision 2707 (2025-07-23), "
+                               "github.com/eve70a/CONTACT, gfortran 12 build with MKL FFTs, -O3; forces summed "
+                               "from the .mat tractions, outer iterations from its screen log (W = 4)"))
+
+
+def _law_cases(exe, law, rec, tag, steady, transient) -> dict:
+    """His runs of one law: steady rolling at each of ``steady`` (name -> gx, gy, gw) and transient rolling from
+    rest at each of ``transient`` (name -> per-step gy, gw), as ``{tag_steady_name: ..., tag_transient_name: ...}``
+    records (``rec`` and the run's creepages and steps)."""
+    speed = rec["speed"]
+    cases = {}
+    for name, (gx, gy, gw) in steady.items():
+        steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
+                     friction_speed=speed)
+        cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
+    for name, (gys, gw) in transient.items():
+        text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
+                       for k, g in enumerate(gys))
+        steps = _run(exe, text, friction_speed=speed)
+        assert len(steps) == len(gys), name
+        cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
+    return cases
+
+
+def _store(name: str, cases: dict, source: str | None = None) -> None:
+    """Write ``cases`` into the JSON as ``<name>_cases`` with ``<name>_source`` (default: the friction
+    references' source), the rest untouched."""
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
     with open(path) as f:
         out = json.load(f)
-    out["friction_source"] = ("Vollebregt's CONTACT, open-source version, revision 2707 (2025-07-23), "
-                              "github.com/eve70a/CONTACT, gfortran 12 build with MKL FFTs, -O3; forces summed "
-                              "from the .mat tractions, outer iterations from its screen log (W = 4)")
-    out["friction_cases"] = cases
+    out[f"{name}_source"] = source or out["friction_source"]
+    out[f"{name}_cases"] = cases
     with open(path, "w") as f:
         json.dump(out, f, indent=1)
-    print(f"wrote {path}: {len(cases)} friction cases")
+    print(f"wrote {path}: {len(cases)} {name.replace('_', ' ')} cases")
 
 
 #: friction memory references (issue 28): the two steepest laws of :data:`FRICTION_LAWS` (the chatter
@@ -327,25 +342,9 @@ def friction_memory(exe):
         law = FrictionLaw(kind, MU, mu_k, velocity=vel, memory_distance=d, memory_velocity=s0)
         rec = {"law": {"kind": kind, "mu_static": MU, "mu_kinetic": mu_k, "velocity": vel, "memory_distance": d,
                        "memory_velocity": s0}, "speed": speed, "load": N}
-        tag = f"{kind}_v{vel:g}_mem{d * 1e6:g}um_s{s0 * 1e3:g}mm"
-        for name, (gx, gy, gw) in MEMORY_STEADY.items():
-            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
-                         friction_speed=speed)
-            cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
-        for name, (gys, gw) in MEMORY_TRANSIENT.items():
-            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
-                           for k, g in enumerate(gys))
-            steps = _run(exe, text, friction_speed=speed)
-            assert len(steps) == len(gys), name
-            cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
-    with open(path) as f:
-        out = json.load(f)
-    out["friction_memory_source"] = out["friction_source"]
-    out["friction_memory_cases"] = cases
-    with open(path, "w") as f:
-        json.dump(out, f, indent=1)
-    print(f"wrote {path}: {len(cases)} friction memory cases")
+        cases |= _law_cases(exe, law, rec, f"{kind}_v{vel:g}_mem{d * 1e6:g}um_s{s0 * 1e3:g}mm", MEMORY_STEADY,
+                            MEMORY_TRANSIENT)
+    _store("friction_memory", cases)
 
 
 #: two-term references (issue 28): mu_k and CONTACT's two terms ((F1, SABSH1), (F2, SABSH2)) in SI (m/s), each
@@ -368,25 +367,9 @@ def two_term(exe):
         assert len(law.terms) == 2, law
         rec = {"law": {"kind": kind, "mu_static": law.mu_static, "mu_kinetic": mu_k,
                        "terms": [list(t) for t in terms], "memory_distance": 0.0}, "speed": speed, "load": N}
-        tag = f"{kind}_" + "_".join(f"a{a:g}v{v:g}" for a, v in terms)
-        for name, (gx, gy, gw) in FRICTION_STEADY.items():
-            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
-                         friction_speed=speed)
-            cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
-        for name, (gys, gw) in FRICTION_TRANSIENT.items():
-            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
-                           for k, g in enumerate(gys))
-            steps = _run(exe, text, friction_speed=speed)
-            assert len(steps) == len(gys), name
-            cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
-    with open(path) as f:
-        out = json.load(f)
-    out["two_term_source"] = out["friction_source"]
-    out["two_term_cases"] = cases
-    with open(path, "w") as f:
-        json.dump(out, f, indent=1)
-    print(f"wrote {path}: {len(cases)} two-term cases")
+        cases |= _law_cases(exe, law, rec, f"{kind}_" + "_".join(f"a{a:g}v{v:g}" for a, v in terms), FRICTION_STEADY,
+                            FRICTION_TRANSIENT)
+    _store("two_term", cases)
 
 
 if __name__ == "__main__":
