@@ -168,3 +168,20 @@ def test_memory_removes_the_step_to_step_chatter_of_a_steep_falling_law():
     assert np.abs(np.diff(hs.F2[-300:])).mean() < 0.05 * np.abs(np.diff(h.F2[-300:])).mean()
     hl = simulate(base.replace(friction_memory=1e-3))
     assert hl.F2[-300:].std() < 1.0
+
+
+def test_two_term_law_with_memory():
+    """A two-term law's memory: the curve is the one without memory; the numpy stepper takes it (its level
+    from the law's mu(s) at the rigid slip), the batch kernel, whose law has one term, refuses it before work."""
+    two = dict(friction_law="rational", mu_kinetic=0.3, friction_velocity=0.5, friction_amplitude2=0.04,
+               friction_velocity2=3.0)
+    base = default_case(duration=0.01, run_until="duration", **two)
+    mem = base.replace(friction_memory=1e-4)
+    assert mem.local_friction.terms and mem.local_friction.has_memory
+    assert mem.friction_key == base.friction_key and not mem.curve_friction.has_memory
+    h = simulate(mem)
+    st = SpointStepper(mem, case_dynamics(mem), friction_curve_for(mem))
+    assert st.level == mem.local_friction.mu(abs(mem.gy) * mem.speed)
+    assert np.all(np.isfinite(h.F2))
+    with pytest.raises(ValueError, match=r"cases\[0\]\.friction_amplitude2 = 0\.04 is not allowed"):
+        simulate_batch([mem.replace(duration=0.04)])

@@ -362,6 +362,12 @@ def pack_parameters(cases, dynamics, friction):
     from .common import pack_columns
     from .friction_table import pack_friction
 
+    for i, c in enumerate(cases):
+        if c.local_friction.has_memory and c.local_friction.terms:  # law_lanes has one term
+            raise ValueError(f"cases[{i}].friction_amplitude2 = {c.friction_amplitude2!r} is not allowed with "
+                             f"friction_memory = {c.friction_memory!r} in SPOINT's batch kernel (kernels.batch.spoint: "
+                             "a one-term law's memory only): must be 0, or run the case with the numpy reference "
+                             "(kernels.simulate)")
     curve, ftab, itab, steps = pack_friction(friction)
     rows, g0s = [], {}
     for c, d, fr in zip(cases, dynamics, friction):

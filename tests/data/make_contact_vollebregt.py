@@ -28,6 +28,10 @@ results are: his example ``examples/veldep_fric.inp`` run with this build prints
 ``veldep_fric.ref_out`` in 3 of its 4 printed cases, the fourth (a time step started from above, the
 example's multiple-solution demonstration) Fx/(mu Fn) 0.5637 against 0.5638.
 
+Two-term laws (issue 28, ``two_term_cases``): ``python tests/data/make_contact_vollebregt.py
+/path/to/contact_exe twoterm`` adds them (same build), the rest untouched: the laws of :data:`TWO_TERM_LAWS`
+(his FKIN, F1, SABSH1, F2, SABSH2, MEMDST = 0) at :data:`FRICTION_STEADY` and :data:`FRICTION_TRANSIENT`.
+
 Friction memory (issue 28, ``friction_memory_cases``): ``python tests/data/make_contact_vollebregt.py
 /path/to/contact_exe memory`` adds them (same build), the rest untouched: the laws of :data:`MEMORY_LAWS`
 with his MEMDST (mm) and MEM_S0 (mm/s) from the law's ``memory_distance`` and ``memory_velocity``, at
@@ -100,9 +104,7 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
         if law is None:
             lines.append(f"   {MU}  {MU}    FSTAT, FKIN")
         else:
-            lines += [f"   {law.mu_kinetic!r}  {law.mu_static - law.mu_kinetic!r}  {law.velocity * 1e3!r}  0.0  0.0"
-                      f"    FKIN, {TERM[law.kind]}, SABSH1, 2nd term, SABSH2",
-                      _memory_line(law)]
+            lines += [_law_line(law), _memory_line(law)]
         veloc = "13888.9" if speed is None else f"{speed * 1e3!r}"
         lines += [f"   0.000  {dq}   {veloc}     CHI, DQ, VELOC",
                   f"   {NU}  {NU}  {g!r}  {g!r}   POISS 1,2,  GG 1,2",
@@ -111,6 +113,15 @@ def _case(first, tang, *, fn=None, pen=None, cksi=0.0, ceta=0.0, cphi=0.0, eps=1
                   "    1    1      IBASE, IPLAN",
                   f"  {A * 1e-3!r}  0.0  {B * 1e-3!r}  0.0  0.0  0.0     B(1:6)"]
     return "\n".join(lines) + "\n"
+
+
+def _law_line(law):
+    """CONTACT's FKIN, F1, SABSH1 (mm/s), F2, SABSH2 (mm/s) line of ``law``: a one-term law with
+    F1 = mu_s - mu_k, F2 = SABSH2 = 0 (as the first friction references), a two-term law its terms."""
+    (a1, v1), *second = law.all_terms
+    a2, v2 = second[0] if second else (0.0, 0.0)
+    return (f"   {law.mu_kinetic!r}  {a1!r}  {v1 * 1e3!r}  {a2!r}  {v2 * 1e3!r}"
+            f"    FKIN, {TERM[law.kind]}, SABSH1, 2nd term, SABSH2")
 
 
 def _memory_line(law):
@@ -267,30 +278,45 @@ def friction(exe):
     speed = default_case().speed
     cases = {}
     for kind, mu_k, vel in FRICTION_LAWS:
-        law = FrictionLaw(kind, MU, mu_k, velocity=vel)
         rec = {"law": {"kind": kind, "mu_static": MU, "mu_kinetic": mu_k, "velocity": vel, "memory_distance": 0.0},
                "speed": speed, "load": N}
-        for name, (gx, gy, gw) in FRICTION_STEADY.items():
-            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
-                         friction_speed=speed)
-            cases[f"{kind}_v{vel:g}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
-        for name, (gys, gw) in FRICTION_TRANSIENT.items():
-            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
-                           for k, g in enumerate(gys))
-            steps = _run(exe, text, friction_speed=speed)
-            assert len(steps) == len(gys), name
-            cases[f"{kind}_v{vel:g}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw,
-                                                              steps=steps)
+        cases |= _law_cases(exe, FrictionLaw(kind, MU, mu_k, velocity=vel), rec, f"{kind}_v{vel:g}", FRICTION_STEADY,
+                            FRICTION_TRANSIENT)
+    _store("friction", cases, ("Vollebregt's CONTACT, open-source version, revision 2707 (2025-07-23), "
+                               "github.com/eve70a/CONTACT, gfortran 12 build with MKL FFTs, -O3; forces summed "
+                               "from the .mat tractions, outer iterations from its screen log (W = 4)"))
+
+
+def _law_cases(exe, law, rec, tag, steady, transient) -> dict:
+    """His runs of one law: steady rolling at each of ``steady`` (name -> gx, gy, gw) and transient rolling from
+    rest at each of ``transient`` (name -> per-step gy, gw), as ``{tag_steady_name: ..., tag_transient_name: ...}``
+    records (``rec`` and the run's creepages and steps)."""
+    speed = rec["speed"]
+    cases = {}
+    for name, (gx, gy, gw) in steady.items():
+        steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
+                     friction_speed=speed)
+        cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
+    for name, (gys, gw) in transient.items():
+        text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
+                       for k, g in enumerate(gys))
+        steps = _run(exe, text, friction_speed=speed)
+        assert len(steps) == len(gys), name
+        cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
+    return cases
+
+
+def _store(name: str, cases: dict, source: str | None = None) -> None:
+    """Write ``cases`` into the JSON as ``<name>_cases`` with ``<name>_source`` (default: the friction
+    references' source), the rest untouched."""
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
     with open(path) as f:
         out = json.load(f)
-    out["friction_source"] = ("Vollebregt's CONTACT, open-source version, revision 2707 (2025-07-23), "
-                              "github.com/eve70a/CONTACT, gfortran 12 build with MKL FFTs, -O3; forces summed "
-                              "from the .mat tractions, outer iterations from its screen log (W = 4)")
-    out["friction_cases"] = cases
+    out[f"{name}_source"] = source or out["friction_source"]
+    out[f"{name}_cases"] = cases
     with open(path, "w") as f:
         json.dump(out, f, indent=1)
-    print(f"wrote {path}: {len(cases)} friction cases")
+    print(f"wrote {path}: {len(cases)} {name.replace('_', ' ')} cases")
 
 
 #: friction memory references (issue 28): the two steepest laws of :data:`FRICTION_LAWS` (the chatter
@@ -316,35 +342,47 @@ def friction_memory(exe):
         law = FrictionLaw(kind, MU, mu_k, velocity=vel, memory_distance=d, memory_velocity=s0)
         rec = {"law": {"kind": kind, "mu_static": MU, "mu_kinetic": mu_k, "velocity": vel, "memory_distance": d,
                        "memory_velocity": s0}, "speed": speed, "load": N}
-        tag = f"{kind}_v{vel:g}_mem{d * 1e6:g}um_s{s0 * 1e3:g}mm"
-        for name, (gx, gy, gw) in MEMORY_STEADY.items():
-            steps = _run(exe, _case(True, 3, fn=N, cksi=gx, ceta=gy, cphi=gw, law=law, speed=speed, maxin=1000),
-                         friction_speed=speed)
-            cases[f"{tag}_steady_{name}"] = dict(rec, kind="steady", gx=gx, gy=gy, gw=gw, steps=steps)
-        for name, (gys, gw) in MEMORY_TRANSIENT.items():
-            text = "".join(_case(k == 0, 2, fn=N, ceta=g, cphi=gw, law=law, speed=speed, maxin=1000)
-                           for k, g in enumerate(gys))
-            steps = _run(exe, text, friction_speed=speed)
-            assert len(steps) == len(gys), name
-            cases[f"{tag}_transient_{name}"] = dict(rec, kind="transient", gx=0.0, gy=gys, gw=gw, steps=steps)
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "contact_vollebregt.json")
-    with open(path) as f:
-        out = json.load(f)
-    out["friction_memory_source"] = out["friction_source"]
-    out["friction_memory_cases"] = cases
-    with open(path, "w") as f:
-        json.dump(out, f, indent=1)
-    print(f"wrote {path}: {len(cases)} friction memory cases")
+        cases |= _law_cases(exe, law, rec, f"{kind}_v{vel:g}_mem{d * 1e6:g}um_s{s0 * 1e3:g}mm", MEMORY_STEADY,
+                            MEMORY_TRANSIENT)
+    _store("friction_memory", cases)
+
+
+#: two-term references (issue 28): mu_k and CONTACT's two terms ((F1, SABSH1), (F2, SABSH2)) in SI (m/s), each
+#: kind: a mild law (a slow and a moderate term) and one whose second term is steep (0.1 falling over 0.1 m/s
+#: on a slow 0.05 over 2 m/s)
+TWO_TERM_LAWS = [(kind, 0.25, terms) for terms in (((0.1, 0.5), (0.05, 0.2)), ((0.05, 2.0), (0.1, 0.1)))
+                 for kind in ("linear", "rational", "exponential")]
+
+
+def two_term(exe):
+    """Two-term references (issue 28) added to the JSON as ``two_term_cases``, the rest untouched: as
+    :func:`friction`, for the laws of :data:`TWO_TERM_LAWS` (his FKIN, F1, SABSH1, F2, SABSH2; MEMDST = 0)
+    at :data:`FRICTION_STEADY` and :data:`FRICTION_TRANSIENT`."""
+    from kernels import default_case
+    from kernels.contact.friction_law import FrictionLaw
+    speed = default_case().speed
+    cases = {}
+    for kind, mu_k, terms in TWO_TERM_LAWS:
+        law = FrictionLaw(kind, mu_kinetic=mu_k, terms=terms)
+        assert len(law.terms) == 2, law
+        rec = {"law": {"kind": kind, "mu_static": law.mu_static, "mu_kinetic": mu_k,
+                       "terms": [list(t) for t in terms], "memory_distance": 0.0}, "speed": speed, "load": N}
+        cases |= _law_cases(exe, law, rec, f"{kind}_" + "_".join(f"a{a:g}v{v:g}" for a, v in terms), FRICTION_STEADY,
+                            FRICTION_TRANSIENT)
+    _store("two_term", cases)
 
 
 if __name__ == "__main__":
-    # python make_contact_vollebregt.py EXE [friction | memory]: all references, or only the friction ones,
-    # or only the friction memory ones
+    # python make_contact_vollebregt.py EXE [friction | memory | twoterm]: all references, or only the friction
+    # ones, the friction memory ones or the two-term ones
     if sys.argv[2:] == ["friction"]:
         friction(os.path.abspath(sys.argv[1]))
     elif sys.argv[2:] == ["memory"]:
         friction_memory(os.path.abspath(sys.argv[1]))
+    elif sys.argv[2:] == ["twoterm"]:
+        two_term(os.path.abspath(sys.argv[1]))
     else:
         main(os.path.abspath(sys.argv[1]))
         friction(os.path.abspath(sys.argv[1]))
         friction_memory(os.path.abspath(sys.argv[1]))
+        two_term(os.path.abspath(sys.argv[1]))
