@@ -319,8 +319,8 @@ def _beat(ref, stop: threading.Event, period: float) -> None:
 # compilation, the report
 
 #: measured cost of the phases (low, high), s, cold cache (issue 30, README "First run"): low from a quiet
-#: 2-core AMD EPYC (2026-12-25: a friction curve 0.5-0.6 s, the FASTSIM and SPOINT compiles with their first
-#: batch 13 and 18 s, the demo's report 4-5 s), high from 2 cores shared at load 3-12 (2026-12-21: a friction
+#: 2-core AMD EPYC (2026-12-25 15:13: a friction curve 0.6 s, the FASTSIM and SPOINT compiles with their first
+#: batch 28 and 41 s, the demo's report 4-6 s), high from 2 cores shared at load 3-12 (2026-12-21: a friction
 #: curve up to 10.5 s, compiles 30-113 s, the report 20-40 s); the waveguide rail's speed-independent wave
 #: solutions ~52 s of CPU, 242 s wall loaded; one (speed, dx) set 8-30 s; a compile from a warm offline
 #: cache 2-14 s
@@ -328,7 +328,7 @@ PHASE_SECONDS = {
     "friction curve": (0.5, 10.0),
     "wave solutions": (52.0, 250.0),
     "Green's functions": (8.0, 30.0),
-    "kernel compile, cold": (12.0, 120.0),
+    "kernel compile, cold": (25.0, 120.0),
     "kernel compile, warm": (2.0, 20.0),
     "report": (4.0, 40.0),
 }
