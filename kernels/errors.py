@@ -23,3 +23,9 @@ class TangentialSolveError(ContactSolveError):
 
 
 __all__ = ["SolveError", "ContactSolveError", "NormalSolveError", "TangentialSolveError"]
+
+
+class InputFileMissing(ValueError):
+    """A case names an input file (``Case.wheel``, ``Case.traction_curve``) that is not on this machine. Bad
+    input when a case is made to run; where a stored case is only rebuilt (a shared store's ``verify`` or
+    report), what cannot be checked without the file (its case key) is left unchecked instead."""

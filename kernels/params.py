@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from . import _validate as v
 from . import registry
+from .errors import InputFileMissing
 
 KMH = 1.0 / 3.6  # m/s per km/h
 #: the shipped wheel (kernels/data/wheel_c20_modes.npz); Case.wheel may name a section file instead
@@ -339,9 +340,9 @@ class Case:
             # its contents are checked where the wheel is built (kernels.dynamics.wheel_section.read_section:
             # a sweep's spec does it for every wheel before the store) -- params stays below the FE wheel
             if not os.path.isfile(self.wheel):
-                raise ValueError(f"Case.wheel = {self.wheel!r} is not allowed: no such file; must be "
-                                 f"{DEFAULT_WHEEL!r} or the path of a wheel section file (TOML, e.g. a copy of "
-                                 "kernels/data/wheel_c20_section.toml)")
+                raise InputFileMissing(f"Case.wheel = {self.wheel!r} is not allowed: no such file; must be "
+                                       f"{DEFAULT_WHEEL!r} or the path of a wheel section file (TOML, e.g. a copy of "
+                                       "kernels/data/wheel_c20_section.toml)")
         if not isinstance(self.material, Material):
             raise ValueError(f"Case.material = {self.material!r} is not allowed: must be a Material")
         if not isinstance(self.geometry, ContactGeometry):
@@ -387,9 +388,9 @@ class Case:
                                  f"{self.mu!r}, mu_kinetic = {self.mu_kinetic!r}: {e}") from None
         if self.traction_curve != DERIVED_CURVE:
             if not isinstance(self.traction_curve, str) or not os.path.isfile(self.traction_curve):
-                raise ValueError(f"Case.traction_curve = {self.traction_curve!r} is not allowed: no such file; must be "
-                                 f"{DERIVED_CURVE!r} (the curve derived from CONTACT) or the path of a traction-curve "
-                                 "CSV (header slip_velocity,traction or creepage,traction)")
+                raise InputFileMissing(f"Case.traction_curve = {self.traction_curve!r} is not allowed: no such file; "
+                                       f"must be {DERIVED_CURVE!r} (the curve derived from CONTACT) or the path of a "
+                                       "traction-curve CSV (header slip_velocity,traction or creepage,traction)")
             # its contents are read where the curve is built (kernels.contact.global_friction), not here:
             # params stays below CONTACT
             if self.model != "spoint":

@@ -65,7 +65,7 @@ def law_groups(ds) -> list[LawGroup]:
             continue
         if cols[c] not in laws:  # one Case rebuilt per distinct law, not per case
             # the law its curve is derived from: cases differing only in memory share law and curve
-            laws[cols[c]] = st.case_of(ds, c).curve_friction
+            laws[cols[c]] = st.case_of(ds, c, input_files=False).curve_friction
         law = laws[cols[c]]
         if law.is_constant:
             continue

@@ -248,6 +248,12 @@ def test_an_own_wheel_as_a_measure_in_a_sweep(tmp_path):
     assert not np.allclose(ds["growth_rate"].values[own], ds["growth_rate"].values[~own], rtol=1e-3)
     rows = mitigation_rows(ds)
     assert [r["measure"] for r in rows] == ["thick web"] and rows[0]["cases"] == 2
+    # shared without its wheel file: the store verifies (the own wheel's keys left unchecked) and reports
+    (tmp_path / "thick.toml").rename(tmp_path / "elsewhere.toml")
+    assert st.verify(url).ok
+    from services.report import write_report
+    assert write_report(url, tmp_path / "report").is_file()
+    assert mitigation_rows(st.open_dataset(url)) == []  # the measure's cases cannot be paired without it
 
 
 # -- polygon sections ----------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ Part of :mod:`services.store`; :func:`verify` and :func:`repair` are the entry p
 from __future__ import annotations
 
 import json
+import logging
 import re
 from dataclasses import dataclass
 
@@ -15,8 +16,10 @@ import numpy as np
 
 # _put_atomic through its module: the tests that count (and kill at) object writes patch that one name
 from . import urls
-from .schema import DONE, ENVELOPES, FAILED, PENDING, _result_vars, computes, holds_envelope
+from .schema import DONE, ENVELOPES, FAILED, MODE_ARRAYS, PENDING, _result_vars, computes, holds_envelope
 from .urls import StoreDamaged, _zarr_store, fs_root, quiet, read_json, state
+
+log = logging.getLogger(__name__)
 
 def dimension_conflicts(meta: dict) -> list[str]:
     """Dimensions that the arrays of ``meta`` (name -> array ``zarr.json``) give different sizes, as text
@@ -214,7 +217,8 @@ def verify(url, storage_options: dict | None = None) -> Verification:
     reason, and every case's parameters rebuild a Case whose key is its ``case_key``. Damage is reported
     per variable and chunk-aligned case range, merged across neighbouring chunks.
     """
-    from kernels.params import case_from_record, case_key, parameter_attrs  # noqa: PLC0415
+    from kernels.errors import InputFileMissing  # noqa: PLC0415
+    from kernels.params import DEFAULT_WHEEL, case_from_record, case_key, parameter_attrs  # noqa: PLC0415
     url = str(url)
     fs, root = fs_root(url, storage_options)
     try:
@@ -300,6 +304,9 @@ def verify(url, storage_options: dict | None = None) -> Verification:
                 computes(name, analysis, n)
             if name in ENVELOPES and all(p in arrays and arrays[p].shape == (n,) for p in ("duration", "dx", "speed")):
                 need &= holds_envelope(arrays["duration"], arrays["dx"], arrays["speed"])  # a cap under one window
+            if name in MODE_ARRAYS and "wheel" in arrays and arrays["wheel"].shape == (n,):
+                # the wheel_mode axis is the default wheel's modes: an own wheel's case has no per-mode values
+                need &= np.array([str(w) == DEFAULT_WHEEL for w in arrays["wheel"].ravel()], bool)
             added = (cons[name].get("attributes") or {}).get("added_at")
             if added is not None and "written_at" in arrays:  # upgrade(): older cases never had it
                 need &= ~(arrays["written_at"].astype(float) < float(added))
@@ -315,13 +322,16 @@ def verify(url, storage_options: dict | None = None) -> Verification:
                                 arrays["friction_curve"], max(1, group["friction_curve"].chunks[0]))
     params = [p for p in parameter_attrs() if p in arrays]
     if params and "case_key" in arrays:
-        bad_case, bad_var = np.zeros(n, bool), {}
+        bad_case, bad_var, unchecked = np.zeros(n, bool), {}, 0
         keys = [str(k) for k in arrays["case_key"].ravel()]
         for i in range(n):
             rec = {p: (str(arrays[p][i]) if arrays[p].dtype.kind in "OTU" else arrays[p][i]) for p in params}
             try:
                 ok = case_key(case_from_record(rec)) == keys[i]
                 var = "case_key"
+            except InputFileMissing:  # a shared store without the case's wheel or curve file: its key is
+                ok, var = True, "case_key"  # what the file's bytes were, which only the file can tell
+                unchecked += 1
             except ValueError as e:
                 ok = False
                 m = re.search(r"(Case|Material|ContactGeometry)\.(\w+)", str(e))
@@ -334,6 +344,9 @@ def verify(url, storage_options: dict | None = None) -> Verification:
             why = ("the case parameters do not hash to it: a parameter or key chunk damaged"
                    if var == "case_key" else "not a valid value of the case parameter: a damaged chunk")
             damage += _per_chunk(mask, var if var in group else "case_key", group, why, False)
+        if unchecked:
+            log.warning("%s: %d case keys not checked: their wheel or traction-curve file is not on this machine",
+                        url, unchecked)
     if "case_key" in arrays:
         keys = np.array([str(k) for k in arrays["case_key"].ravel()])
         _, first = np.unique(keys, return_index=True)

@@ -227,11 +227,15 @@ def chunk_slices(n: int, chunk: int) -> list[slice]:
     return [slice(a, min(a + chunk, n)) for a in range(0, n, chunk)]
 
 
-def case_of(ds, k: int):
-    """Rebuild the :class:`kernels.Case` of store entry ``k``."""
-    from kernels.params import case_from_record  # noqa: PLC0415
+def case_of(ds, k: int, *, input_files: bool = True):
+    """Rebuild the :class:`kernels.Case` of store entry ``k``; ``input_files=False``: with the built-in wheel
+    and friction curve instead of the files it names (for what does not depend on them, e.g. its local
+    friction law, on a machine without those files)."""
+    from kernels.params import DEFAULT_WHEEL, DERIVED_CURVE, case_from_record  # noqa: PLC0415
     row = ds.isel(case=int(k))
     rec = {name: row[name].values.item() for name in row.coords if row[name].ndim == 0}
+    if not input_files:
+        rec |= {"wheel": DEFAULT_WHEEL, "traction_curve": DERIVED_CURVE}
     return case_from_record(rec)
 
 
