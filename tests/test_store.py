@@ -57,6 +57,7 @@ def _results(idx, tail):
     res["F2_tail"] = idx[:, None] + np.arange(tail)[None, :] / 10.0
     res["F3_tail"] = -res["F2_tail"]
     res["sound_power_mode"] = idx[:, None] * 1e-6 + np.arange(st._wheel_modes()["wheel_mode"][1].size)[None, :] * 1e-9
+    res["F2_envelope"] = idx[:, None] + np.arange(3)[None, :] / 10.0  # three windows, NaN after them in the store
     return res
 
 
