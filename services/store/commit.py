@@ -219,6 +219,12 @@ def _extend_arrays(url, storage_options, ds, spec, new, n_old, friction, calibra
         arr.resize((n,) + arr.shape[1:])
         if block is None or name in CASE_ARRAYS:  # the fill value (NaN) is what a pending case has
             continue
+        if name == "envelope_time":  # new cases with shorter caps hold fewer windows, linear ones none
+            if name not in block.variables:
+                continue
+            v = np.asarray(block[name].values, float)
+            arr[n_old:n] = np.pad(v, ((0, 0), (0, arr.shape[1] - v.shape[1])), constant_values=np.nan)
+            continue
         v = np.asarray(block[name].values)
         arr[n_old:n] = np.array([str(x) for x in v.ravel()], dtype=object).reshape(v.shape) \
             if v.dtype.kind in "OTU" else v
