@@ -197,7 +197,7 @@ def test_the_default_wheel_as_a_section_file_runs_as_the_default(own_wheels):
     for k in ("L_F2", "dominant_frequency", "growth_rate", "L_WA", "L_pA"):
         assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-9), k
     assert "sound_power_mode" in a and "sound_power_mode" not in b
-    batch = kernels.simulate_batch([base.replace(wheel=same)], threads=1)
+    batch = kernels.simulate_batch([base.replace(wheel=same)])
     for k in ("L_F2", "growth_rate", "L_WA"):
         assert float(np.asarray(batch[k])[0]) == pytest.approx(b[k], rel=1e-9, abs=1e-12), k
     assert np.isnan(np.asarray(batch["sound_power_mode"])[0]).all()
