@@ -22,7 +22,6 @@ within 0.03 % of the parametric section's with the same straight web).
 from __future__ import annotations
 
 import functools
-import hashlib
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
